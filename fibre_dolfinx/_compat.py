@@ -1,0 +1,234 @@
+"""Everything that differs between dolfinx releases lives here (written for Debian 12's 0.5.2).
+
+Leaving 0.5.2 means editing this module only; the rest of fibre_dolfinx imports these names.
+The 0.5.2 → newer mapping is in ``../shared/cookbook/README.md`` (table "0.5.2 name → newer name").
+"""
+
+from __future__ import annotations
+
+import dolfinx.fem.petsc  # noqa: F401  (binds fem.petsc explicitly, required from 0.7 on)
+import numpy as np
+import ufl
+from dolfinx import cpp as _cpp
+from dolfinx import fem, io
+from dolfinx import mesh as dmesh
+from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
+from petsc4py import PETSc
+
+ScalarType = PETSc.ScalarType
+DOLFINX_VERSION = "0.5.2"
+
+# -- function spaces ---------------------------------------------------------------------------
+
+
+def vector_space(msh: dmesh.Mesh, family: str, degree: int, dim: int) -> fem.FunctionSpace:
+    """Vector Lagrange space with `dim` components (0.7+: fem.functionspace(msh, (f, k, (d,))))."""
+    return fem.VectorFunctionSpace(msh, (family, degree), dim=dim)
+
+
+def scalar_space(msh: dmesh.Mesh, family: str, degree: int) -> fem.FunctionSpace:
+    return fem.FunctionSpace(msh, (family, degree))
+
+
+def quadrature_space(msh: dmesh.Mesh, degree: int, shape: tuple = ()) -> fem.FunctionSpace:
+    """Quadrature space of the default scheme (0.7+: basix.ufl.quadrature_element)."""
+    cell = msh.ufl_cell()
+    if shape == ():
+        element = ufl.FiniteElement("Quadrature", cell, degree, quad_scheme="default")
+    elif len(shape) == 1:
+        element = ufl.VectorElement("Quadrature", cell, degree, dim=shape[0],
+                                    quad_scheme="default")
+    else:
+        element = ufl.TensorElement("Quadrature", cell, degree, shape=shape,
+                                    quad_scheme="default")
+    return fem.FunctionSpace(msh, element)
+
+
+def dofmap_array(V: fem.FunctionSpace) -> np.ndarray:
+    """Cell → dof table as a 2D array (0.5.2: AdjacencyList; 0.7+: already an array)."""
+    ncells = V.mesh.topology.index_map(V.mesh.topology.dim)
+    n = ncells.size_local + ncells.num_ghosts
+    return V.dofmap.list.array.reshape(n, V.dofmap.dof_layout.num_dofs)
+
+
+def geometry_dofmap(msh: dmesh.Mesh) -> np.ndarray:
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local + msh.topology.index_map(tdim).num_ghosts
+    return msh.geometry.dofmap.array.reshape(n, msh.geometry.cmap.create_dof_layout().num_dofs)
+
+
+# -- forms and JIT ---------------------------------------------------------------------------
+
+
+def form(expr, jit_options: dict | None = None):
+    """Compile a UFL form (0.6+: jit_options=, form_compiler_options=)."""
+    return fem.form(expr, jit_params=jit_options or {})
+
+
+def expression(expr, points: np.ndarray, jit_options: dict | None = None) -> fem.Expression:
+    return fem.Expression(expr, points, jit_params=jit_options or {})
+
+
+def interpolation_points(V: fem.FunctionSpace) -> np.ndarray:
+    """0.10 turns this method into a property."""
+    return V.element.interpolation_points()
+
+
+# -- PETSc assembly ----------------------------------------------------------------------------
+
+
+def create_vector(L) -> PETSc.Vec:
+    return fem.petsc.create_vector(L)
+
+
+def create_matrix(a) -> PETSc.Mat:
+    return fem.petsc.create_matrix(a)
+
+
+def create_vector_block(L: list) -> PETSc.Vec:
+    return fem.petsc.create_vector_block(L)
+
+
+def create_matrix_block(a: list) -> PETSc.Mat:
+    return fem.petsc.create_matrix_block(a)
+
+
+def assemble_vector_into(b: PETSc.Vec, L) -> None:
+    fem.petsc.assemble_vector(b, L)
+
+
+def assemble_vector_array(b: np.ndarray, L) -> None:
+    """Assemble into a local numpy array (owned + ghost entries)."""
+    fem.assemble_vector(b, L)
+
+
+def apply_lifting(b, a: list, bcs: list, x0: list, scale: float) -> None:
+    """b ← b − scale·A(g − x0) (0.9+: keyword alpha=)."""
+    if isinstance(b, np.ndarray):
+        fem.apply_lifting(b, a, bcs=bcs, x0=x0, scale=scale)
+    else:
+        fem.petsc.apply_lifting(b, a, bcs=bcs, x0=x0, scale=scale)
+
+
+def set_bc(b, bcs: list, x0=None, scale: float = 1.0) -> None:
+    if isinstance(b, np.ndarray):
+        fem.set_bc(b, bcs, x0, scale)
+    else:
+        fem.petsc.set_bc(b, bcs, x0, scale)
+
+
+def assemble_matrix_into(A: PETSc.Mat, a, bcs: list) -> None:
+    fem.petsc.assemble_matrix(A, a, bcs=bcs)
+
+
+def assemble_matrix_block_into(A: PETSc.Mat, a: list, bcs: list) -> None:
+    fem.petsc.assemble_matrix_block(A, a, bcs=bcs)
+
+
+def block_maps(spaces: list) -> list:
+    return [(V.dofmap.index_map, V.dofmap.index_map_bs) for V in spaces]
+
+
+def get_local_vectors(x: PETSc.Vec, maps: list) -> list[np.ndarray]:
+    """Owned + ghost parts of each block of a ghosted block vector."""
+    return _cpp.la.petsc.get_local_vectors(x, maps)
+
+
+def scatter_local_vectors(x: PETSc.Vec, arrays: list, maps: list) -> None:
+    _cpp.la.petsc.scatter_local_vectors(x, arrays, maps)
+
+
+def function_vector(u: fem.Function) -> PETSc.Vec:
+    """The PETSc vector of a Function (0.8+: u.x.petsc_vec)."""
+    return u.vector
+
+
+def bc_in_space(bc: fem.DirichletBCMetaClass, V: fem.FunctionSpace) -> bool:
+    """Whether a Dirichlet condition acts on (a sub-space of) V (0.5.2: C++ space objects)."""
+    return V._cpp_object.contains(bc.function_space)
+
+
+def bc_owned_dofs(bc: fem.DirichletBCMetaClass, size_local: int) -> np.ndarray:
+    """Unrolled (block-expanded) local dof indices of a Dirichlet condition, owned part only."""
+    dofs, _ = bc.dof_indices()
+    return dofs[dofs < size_local]
+
+
+def _unroll(blocks: np.ndarray, V: fem.FunctionSpace, component: int | None) -> np.ndarray:
+    """Block dofs → dofs of one component in V's unrolled numbering (what dirichletbc on V.sub
+    expects). Done by hand because V.sub(i).collapse() segfaults in 0.5.2 on a rank that owns
+    no cells (one-element meshes on 2 ranks)."""
+    if component is None:
+        return blocks
+    bs = V.dofmap.index_map_bs
+    return (np.asarray(blocks, dtype=np.int32) * bs + component).astype(np.int32)
+
+
+def locate_dofs_geometrical(V: fem.FunctionSpace, component: int | None, marker) -> np.ndarray:
+    """Dofs (in V's numbering) of the nodes where `marker(x)` holds, for one component or all."""
+    return _unroll(fem.locate_dofs_geometrical(V, marker), V, component)
+
+
+def locate_dofs_topological(V: fem.FunctionSpace, component: int | None, dim: int,
+                            entities: np.ndarray) -> np.ndarray:
+    return _unroll(fem.locate_dofs_topological(V, dim, entities), V, component)
+
+
+def node_coordinates(V: fem.FunctionSpace) -> np.ndarray:
+    """Coordinates (n_owned, 3) of V's owned nodes (blocks)."""
+    return V.tabulate_dof_coordinates()[: V.dofmap.index_map.size_local]
+
+
+def dirichletbc(value, dofs: np.ndarray, V: fem.FunctionSpace, component: int | None):
+    space = V if component is None else V.sub(component)
+    if isinstance(value, fem.Function):
+        return fem.dirichletbc(value, dofs)
+    return fem.dirichletbc(value, dofs, space)
+
+
+# -- meshes ------------------------------------------------------------------------------------
+
+
+def model_to_mesh(model, comm, rank: int, gdim: int):
+    """(mesh, cell_tags, facet_tags); 0.10 returns a MeshData object instead of a tuple."""
+    return gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
+
+
+def create_mesh(comm, cells: np.ndarray, x: np.ndarray, cell_type: str, gdim: int,
+                degree: int = 1) -> dmesh.Mesh:
+    """Mesh from raw arrays (0.10 swaps x and the element argument)."""
+    cell = ufl.Cell(cell_type, geometric_dimension=gdim)
+    domain = ufl.Mesh(ufl.VectorElement("Lagrange", cell, degree))
+    return dmesh.create_mesh(comm, cells, x, domain)
+
+
+def meshtags(msh: dmesh.Mesh, dim: int, entities: np.ndarray, values: np.ndarray):
+    order = np.argsort(entities)
+    return dmesh.meshtags(msh, dim, entities[order].astype(np.int32),
+                          values[order].astype(np.int32))
+
+
+def original_cell_index(msh: dmesh.Mesh) -> np.ndarray:
+    return msh.topology.original_cell_index
+
+
+# -- output ------------------------------------------------------------------------------------
+
+
+def xdmf_file(comm, path: str, mode: str = "w") -> io.XDMFFile:
+    return io.XDMFFile(comm, path, mode)
+
+
+def vtk_file(comm, path: str, mode: str = "w") -> io.VTKFile:
+    return io.VTKFile(comm, path, mode)
+
+
+def xdmf_writes_all_dofs(V: fem.FunctionSpace) -> bool:
+    """0.5.2's XDMF silently keeps only vertex values of a field whose degree exceeds the
+    mesh degree (0.7+ raises). Fields with all dofs at vertices, or cell-wise constant, are safe."""
+    element = V.ufl_element()
+    family = element.family()
+    degree = element.degree()
+    if family in ("Discontinuous Lagrange", "DG", "DQ") and degree == 0:
+        return True
+    return family in ("Lagrange", "Q", "CG") and degree == 1

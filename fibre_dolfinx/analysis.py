@@ -1,0 +1,71 @@
+"""Verification helpers: tangent matrices side by side, blocks of them, convergence tables."""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import _compat
+from .loads import nearest_node, node_marker
+
+
+def assemble_matrix(problem, tangent: str) -> PETSc.Mat:
+    """The displacement-block Jacobian of the problem's current state, without any boundary
+    conditions, for tangent "ufl", "thesis" or "symmetric"."""
+    form = _compat.form(problem.tangent_form(tangent), problem.jit_options)
+    A = _compat.create_matrix(form)
+    _compat.assemble_matrix_into(A, form, [])
+    A.assemble()
+    return A
+
+
+def relative_difference(A: PETSc.Mat, B: PETSc.Mat) -> float:
+    """||A − B||_F / ||A||_F (collective)."""
+    norm = A.norm(PETSc.NormType.FROBENIUS)
+    D = A.copy()
+    D.axpy(-1.0, B)
+    diff = D.norm(PETSc.NormType.FROBENIUS)
+    D.destroy()
+    return diff / norm
+
+
+def tangent_agreement(problem, tangent: str = "thesis") -> float:
+    """||K_ufl − K_tangent|| / ||K_ufl|| at the problem's current state."""
+    K_ufl, K = assemble_matrix(problem, "ufl"), assemble_matrix(problem, tangent)
+    value = relative_difference(K_ufl, K)
+    K_ufl.destroy()
+    K.destroy()
+    return value
+
+
+def node_block(A: PETSc.Mat, V: fem.FunctionSpace, point: list[float]) -> np.ndarray:
+    """The (bs x bs) block of A for the node nearest to `point`, on every rank."""
+    bs = V.dofmap.index_map_bs
+    blocks = fem.locate_dofs_geometrical(V, node_marker(nearest_node(V, point)))
+    n_owned = V.dofmap.index_map.size_local
+    owned = blocks[blocks < n_owned]
+    block = np.zeros((bs, bs))
+    if len(owned):
+        first = V.dofmap.index_map.local_range[0]
+        rows = [(first + int(owned[0])) * bs + i for i in range(bs)]
+        block = A.getValues(rows, rows)
+    return V.mesh.comm.allreduce(block, op=MPI.SUM)
+
+
+def interpolate_displacement(problem, function) -> None:
+    """Set the displacement from a callable x (3, n) -> (dim, n), e.g. a random smooth field."""
+    problem.u.interpolate(function)
+    problem.u.x.scatter_forward()
+
+
+def thesis_table(iterations: list[dict], probe: str) -> list[tuple[int, float, float | None]]:
+    """(iteration, probe value, n) rows as the thesis tabulates them (tables C.1, D.2, E.1):
+    row i shows the convergence power n_{i+1} = log ε_{i+1} / log ε_i of eq. C.23."""
+    its = [r for r in iterations if r["iteration"] > 0]
+    rows = []
+    for k, record in enumerate(its):
+        n_next = its[k + 1]["power_d"] if k + 1 < len(its) else None
+        rows.append((record["iteration"], record["probes"][probe], n_next))
+    return rows

@@ -1,0 +1,78 @@
+"""Command line: ``fibre-dolfinx run|check|schema`` (also ``python3 -m fibre_dolfinx``).
+
+Exit status: 0 done, 2 bad scene (one line naming the field and value, before any JIT),
+3 the load path could not be completed (outputs of the last converged step are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SceneError, StepFailure
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fibre-dolfinx", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scene (default: the built-in bias extension)")
+    check = sub.add_parser("check", help="validate a scene, mesh and tags without solving")
+    for p in (run, check):
+        p.add_argument("scene", nargs="?", default=None, help="scene TOML file")
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a scene value, e.g. --set steps.count=4")
+    run.add_argument("--out", default=None, help="output directory (default results/<scene>)")
+    run.add_argument("--json", default=None, help="JSON summary (default OUT/summary.json)")
+    run.add_argument("--verbose", action="store_true", help="print every Newton iteration")
+    run.add_argument("--petsc", action="append", default=[], metavar="KEY=VALUE",
+                     help="PETSc option for the solver, without prefix, e.g. ksp_view=")
+    sub.add_parser("schema", help="print the scene format with its defaults")
+    return parser
+
+
+def _petsc_options(items: list[str]) -> dict[str, str]:
+    options = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        if not key:
+            raise SceneError("--petsc", item, "expected KEY=VALUE")
+        options[key.lstrip("-")] = value
+    return options
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "schema":
+        from .scene import describe_schema
+
+        print(describe_schema())
+        return 0
+
+    from mpi4py import MPI
+
+    from .scene import DEFAULT_SCENE, load_scene
+
+    comm = MPI.COMM_WORLD
+    try:
+        scene = load_scene(args.scene, args.set)
+        from .runner import Simulation
+
+        simulation = Simulation(scene, comm)       # mesh, problem, tags: no JIT yet
+        if args.command == "check":
+            if comm.rank == 0:
+                print(f"scene OK: {scene['title']}")
+            return 0
+        name = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
+        out = Path(args.out) if args.out else Path("results") / name
+        simulation.run(out, args.json, verbose=args.verbose,
+                       petsc_options=_petsc_options(args.petsc))
+        return 0
+    except SceneError as exc:
+        if comm.rank == 0:
+            print(f"fibre-dolfinx: scene error: {exc}", file=sys.stderr, flush=True)
+        return exc.exit_status
+    except StepFailure as exc:
+        if comm.rank == 0:
+            print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
+        return exc.exit_status

@@ -1,0 +1,35 @@
+"""The errors fibre_dolfinx raises on purpose, each mapped to a CLI exit status."""
+
+from __future__ import annotations
+
+
+class SceneError(ValueError):
+    """Bad input in a scene: names the offending field and value (exit status 2)."""
+
+    exit_status = 2
+
+    def __init__(self, field: str, value: object, message: str):
+        self.field, self.value, self.message = field, value, message
+        super().__init__(f"{field} = {value!r}: {message}")
+
+
+class NonConvergence(RuntimeError):
+    """One Newton solve failed; the stepping logic turns this into a cut-back."""
+
+    def __init__(self, reason: int, reason_name: str, iterations: int):
+        self.reason, self.reason_name, self.iterations = reason, reason_name, iterations
+        super().__init__(f"Newton solve failed after {iterations} iterations: {reason_name} "
+                         f"(SNES reason {reason})")
+
+
+class StepFailure(RuntimeError):
+    """The stepping gave up after the allowed cut-backs (exit status 3).
+
+    The problem keeps the last converged state; outputs up to that state are written."""
+
+    exit_status = 3
+
+    def __init__(self, load_factor: float, increment: float, cause: NonConvergence):
+        self.load_factor, self.increment, self.cause = load_factor, increment, cause
+        super().__init__(f"gave up at load factor {load_factor:.6g}: the increment was cut back "
+                         f"to {increment:.3g} and still {cause}")

@@ -1,0 +1,202 @@
+"""Boundary conditions and loads: supports, prescribed (ramped) displacements, rigid clamp
+rotations and point forces, located by physical tag, coordinate predicate or nearest node."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat
+from .errors import SceneError
+from .mesh import MeshData
+from .scene import (
+    BC_SPEC,
+    COMPONENTS,
+    LOAD_SPEC,
+    ROTATION_SPEC,
+    CoordinatePredicate,
+    exactly_one,
+    validate_table,
+)
+
+LOCATIONS = ("tag", "where", "point")
+
+
+# -- validation ---------------------------------------------------------------------------------
+
+def _check_components(path: str, names, dim: int) -> None:
+    for name in names:
+        if COMPONENTS.index(name) >= dim:
+            raise SceneError(path, name, f"the kinematics have {dim} displacement components")
+
+
+def _check_point(path: str, point: list[float], dim: int) -> None:
+    if len(point) > dim and any(point[dim:]):
+        raise SceneError(path, point, f"needs {dim} coordinates")
+
+
+def validate_bc(path: str, table: dict, dim: int) -> dict:
+    bc = validate_table(path, table, BC_SPEC)
+    exactly_one(path, bc, LOCATIONS)
+    if bc["point"] is not None:
+        _check_point(f"{path}.point", bc["point"], dim)
+    if bc["fix"] is None and bc["displacement"] is None and bc["rotation"] is None:
+        raise SceneError(path, table, "give fix, displacement and/or rotation")
+    if bc["fix"] is not None:
+        _check_components(f"{path}.fix", bc["fix"], dim)
+    if bc["displacement"] is not None:
+        _check_components(f"{path}.displacement", bc["displacement"], dim)
+    if bc["fix"] and bc["displacement"] and set(bc["fix"]) & set(bc["displacement"]):
+        raise SceneError(f"{path}.fix", bc["fix"], "a component cannot be fixed and prescribed")
+    if bc["rotation"] is not None:
+        rot = validate_table(f"{path}.rotation", bc["rotation"], ROTATION_SPEC)
+        _check_point(f"{path}.rotation.center", rot["center"], dim)
+        if dim == 2 and np.linalg.norm(np.cross(rot["axis"], [0.0, 0.0, 1.0])) > 0.0:
+            raise SceneError(f"{path}.rotation.axis", rot["axis"], "in plane the axis is z")
+        if bc["fix"] is not None:
+            raise SceneError(f"{path}.fix", bc["fix"], "a rotating clamp moves all components; "
+                             "give its translation as displacement")
+        bc["rotation"] = rot
+    return bc
+
+
+def validate_load(path: str, table: dict, dim: int) -> dict:
+    load = validate_table(path, table, LOAD_SPEC)
+    _check_point(f"{path}.at", load["at"], dim)
+    if len(load["force"]) > dim and any(load["force"][dim:]):
+        raise SceneError(f"{path}.force", load["force"], f"needs {dim} components")
+    return load
+
+
+# -- locating nodes -----------------------------------------------------------------------------
+
+def nearest_node(V: fem.FunctionSpace, point: list[float]) -> np.ndarray:
+    """Coordinates (3,) of the node of V nearest to `point`, the same on every rank."""
+    comm = V.mesh.comm
+    x = _compat.node_coordinates(V)
+    n = len(x)
+    p = np.zeros(3)
+    p[:len(point)] = point
+    if n:
+        d = np.linalg.norm(x - p, axis=1)
+        i = int(np.argmin(d))
+        local = (float(d[i]), comm.rank, x[i])
+    else:
+        local = (math.inf, comm.rank, np.zeros(3))
+    best = min(comm.allgather(local), key=lambda t: (t[0], t[1]))
+    return best[2]
+
+
+def node_marker(node: np.ndarray):
+    tol = 1e-10 * (1.0 + float(np.linalg.norm(node)))
+    return lambda x: np.linalg.norm(x.T - node, axis=1) < tol
+
+
+def locate_dofs(path: str, spec: dict, V: fem.FunctionSpace, mesh_data: MeshData,
+                component: int | None) -> np.ndarray:
+    """Dofs at the location given by spec["tag"] | spec["where"] | spec["point"]; for one
+    component (sub-space numbering unrolled into V) or, with component None, V's blocks."""
+    if spec.get("tag") is not None:
+        number = mesh_data.facet_tag_number(f"{path}.tag", spec["tag"])
+        facets = mesh_data.facet_tags.indices[mesh_data.facet_tags.values == number]
+        fdim = mesh_data.mesh.topology.dim - 1
+        return _compat.locate_dofs_topological(V, component, fdim, facets)
+    if spec.get("where") is not None:
+        marker = CoordinatePredicate(spec["where"], f"{path}.where")
+    else:
+        marker = node_marker(nearest_node(V, spec["point"]))
+    dofs = _compat.locate_dofs_geometrical(V, component, marker)
+    found = V.mesh.comm.allreduce(len(dofs), op=MPI.SUM)
+    if found == 0:
+        what = "where" if spec.get("where") is not None else "point"
+        raise SceneError(f"{path}.{what}", spec[what], "selects no node of the mesh")
+    return dofs
+
+
+# -- Dirichlet conditions -------------------------------------------------------------------------
+
+def rotation_matrix(axis, angle: float, dim: int) -> np.ndarray:
+    """Rotation by `angle` [rad] about `axis` (Rodrigues), restricted to dim."""
+    k = np.asarray(axis, dtype=float)
+    k = k / np.linalg.norm(k)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    Q = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
+    return Q[:dim, :dim]
+
+
+class Supports:
+    """All Dirichlet conditions of a scene, ramped by the load factor λ."""
+
+    def __init__(self, specs: list[dict], V: fem.FunctionSpace, mesh_data: MeshData):
+        self.V, self.dim = V, V.num_sub_spaces
+        self.bcs: list = []
+        self._ramped: list = []       # (constant, final value) pairs
+        self._clamps: list = []       # (function, rotation spec, translation)
+        msh = V.mesh
+        for i, spec in enumerate(specs):
+            path = f"bc[{i}]"
+            if spec["rotation"] is not None:
+                g = fem.Function(V, name=f"clamp_{i}")
+                dofs = locate_dofs(path, spec, V, mesh_data, None)
+                self.bcs.append(_compat.dirichletbc(g, dofs, V, None))
+                translation = np.zeros(self.dim)
+                for c, value in (spec["displacement"] or {}).items():
+                    translation[COMPONENTS.index(c)] = value
+                self._clamps.append((g, spec["rotation"], translation))
+                continue
+            for c in spec["fix"] or []:
+                comp = COMPONENTS.index(c)
+                dofs = locate_dofs(path, spec, V, mesh_data, comp)
+                zero = fem.Constant(msh, _compat.ScalarType(0.0))
+                self.bcs.append(_compat.dirichletbc(zero, dofs, V, comp))
+            for c, value in (spec["displacement"] or {}).items():
+                comp = COMPONENTS.index(c)
+                dofs = locate_dofs(path, spec, V, mesh_data, comp)
+                g = fem.Constant(msh, _compat.ScalarType(0.0))
+                self.bcs.append(_compat.dirichletbc(g, dofs, V, comp))
+                self._ramped.append((g, value))
+
+    def set_load_factor(self, lam: float) -> None:
+        for constant, value in self._ramped:
+            constant.value = lam * value
+        for g, rot, translation in self._clamps:
+            Q = rotation_matrix(rot["axis"], lam * math.radians(rot["angle"]), self.dim)
+            c = np.asarray(rot["center"][:self.dim], dtype=float)
+
+            def motion(x, Q=Q, c=c, t=lam * translation):
+                X = x[:self.dim].T - c
+                return (X @ (Q - np.eye(self.dim)).T + t).T
+            g.interpolate(motion)
+
+
+class PointLoads:
+    """Nodal forces at the nodes nearest to given points, ramped by λ."""
+
+    def __init__(self, specs: list[dict], V: fem.FunctionSpace):
+        bs = V.dofmap.index_map_bs
+        n_owned = V.dofmap.index_map.size_local * bs
+        self.indices, self.values = [], []
+        for spec in specs:
+            node = node_marker(nearest_node(V, spec["at"]))
+            for comp, force in enumerate(spec["force"][:bs]):
+                dofs = _compat.locate_dofs_geometrical(V, comp, node)
+                dofs = dofs[dofs < n_owned]
+                if len(dofs) and force != 0.0:
+                    self.indices.append(dofs[:1])
+                    self.values.append(force)
+        self.lam = 0.0
+
+    def set_load_factor(self, lam: float) -> None:
+        self.lam = lam
+
+    def subtract_from(self, residual_owned: np.ndarray) -> None:
+        """residual = f_int − f_ext: subtract λ·F at the loaded dofs (owned entries)."""
+        for idx, value in zip(self.indices, self.values, strict=True):
+            residual_owned[idx] -= self.lam * value
+
+    def add_to(self, force_owned: np.ndarray) -> None:
+        for idx, value in zip(self.indices, self.values, strict=True):
+            force_owned[idx] += self.lam * value

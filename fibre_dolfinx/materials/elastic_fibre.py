@@ -1,0 +1,99 @@
+"""Linearly elastic uniaxial fibre (section 2.4, appendix C).
+
+The fibre strain ε = ½(ℓ² − ℓ0²)/ℓ0² (eq. 2.30) gives the invariant local stress
+τ = ρEℓ²/(2ρ0ℓ0⁶) a0a0a0a0 : (C − I) (eq. C.2) and σ = R·τ·Rᵀ (eq. C.3) with R·a0 = (ℓ0/ℓ) a.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import ufl
+
+from ..errors import SceneError
+from ..kinematics import (
+    FibreKinematics,
+    Kinematics,
+    fibre_kinematics,
+    tangent_direction,
+    unit_vector,
+)
+from ..scene import Key, number, positive, vector
+from .base import MaterialLaw
+
+
+def local_stress(E: float, fibre: FibreKinematics, rho_ratio, strain=None):
+    """τ of eq. C.2; a0a0:(C − I) = 2ℓ0²ε, so τ = (ρ/ρ0) E ℓ² ε / ℓ0⁴ a0a0.
+
+    `strain` replaces ε(u) by an assumed fibre strain (multi-field elements)."""
+    eps = fibre.strain if strain is None else strain
+    return rho_ratio * E * fibre.ell ** 2 * eps / fibre.ell0 ** 4 * ufl.outer(fibre.a0, fibre.a0)
+
+
+def cauchy_stress(R, tau):
+    """σ = R·τ·Rᵀ (eq. 2.12, C.3)."""
+    return R * tau * R.T
+
+
+def fibre_tangent(E: float, fibre: FibreKinematics, rho_ratio, grad_w, grad_v):
+    """Material part of eq. C.20: (ρE/ρ0ℓ0⁴) (½(w∇ + ∇w)·aa) : (aa·½(v∇ + ∇v))."""
+    a = fibre.a
+    return (rho_ratio * E / fibre.ell0 ** 4 * ufl.dot(a, ufl.sym(grad_w) * a)
+            * ufl.dot(a, ufl.sym(grad_v) * a))
+
+
+def initial_direction(path: str, params: dict, dim: int) -> np.ndarray:
+    """a0 from `angle` [deg, in the xy-plane] or `direction`, as a unit vector of length dim."""
+    if (params["angle"] is None) == (params["direction"] is None):
+        raise SceneError(path, {k: params[k] for k in ("angle", "direction")},
+                         "give exactly one of angle, direction")
+    if params["direction"] is not None:
+        d = list(params["direction"])
+        if len(d) > dim:
+            raise SceneError(f"{path}.direction", d, f"needs {dim} components")
+        d = d + [0.0] * (dim - len(d))
+        return unit_vector(d)
+    theta = math.radians(params["angle"])
+    return unit_vector([math.cos(theta), math.sin(theta)] + [0.0] * (dim - 2))
+
+
+class ElasticFibre(MaterialLaw):
+    """A family of linearly elastic fibres along a0 (one family per fraction)."""
+
+    PARAMS = {
+        "modulus": Key(positive, None, "Young's modulus of the fibre E [MPa]"),
+        "angle": Key(number, None, "initial direction, angle to the x-axis [deg]"),
+        "direction": Key(vector(nonzero=True), None, "initial direction vector (instead of "
+                         "angle); on a membrane, projected on the tangent plane"),
+    }
+    kind = "fibre"
+    thesis_equations = "C.2, C.3, C.20"
+
+    def __init__(self, path: str, params: dict, scene: dict):
+        super().__init__(path, params, scene)
+        if params["modulus"] is None:
+            raise SceneError(f"{path}.modulus", None, "required field is missing")
+        self.E = params["modulus"]
+        self.a0 = initial_direction(path, params, scene["dim"])
+        self.family = 0          # set by the problem: 1, 2, ... in order of the fibre fractions
+
+    def kinematics(self, kin: Kinematics) -> FibreKinematics:
+        return fibre_kinematics(kin, tangent_direction(kin, self.a0))
+
+    def cauchy(self, kin: Kinematics, strain=None):
+        fibre = self.kinematics(kin)
+        return cauchy_stress(fibre.R, local_stress(self.E, fibre, kin.rho_ratio, strain))
+
+    def tangent(self, kin: Kinematics, grad_w, grad_v):
+        return fibre_tangent(self.E, self.kinematics(kin), kin.rho_ratio, grad_w, grad_v)
+
+    def fields(self, kin: Kinematics) -> dict:
+        fibre = self.kinematics(kin)
+        k = self.family
+        # the fibre's Cauchy stress σ = s â⊗â: R·a0 = ℓ0 â gives s = (ρ/ρ0) E ε ℓ²/ℓ0²
+        stress = kin.rho_ratio * self.E * fibre.strain * fibre.ell ** 2 / fibre.ell0 ** 2
+        return {f"fibre_direction_{k}": fibre.a / fibre.ell,
+                f"fibre_strain_{k}": fibre.strain,
+                f"fibre_stretch_{k}": fibre.ell / fibre.ell0,
+                f"fibre_stress_{k}": stress}

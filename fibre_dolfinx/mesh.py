@@ -1,0 +1,192 @@
+"""Scene → mesh: gmsh geometry builders from ``meshes/``, ``.msh`` files, or inline arrays.
+
+Every mesh passes through a gmsh model on rank 0 and ``gmshio.model_to_mesh`` (the cookbook
+r01 route), so physical tags and names work the same for all three sources and any blank can be
+saved as ``.msh``. Builders in ``meshes/`` are small modules with ``PARAMS`` (a scene spec) and
+``build(gmsh, params, gdim)``; structured patterns go in through :func:`add_discrete_mesh`.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+import gmsh
+import numpy as np
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+from . import _compat
+from .errors import SceneError
+from .scene import REPO_ROOT, exactly_one, validate_table
+
+MESH_DIR = REPO_ROOT / "meshes"
+GMSH_CELL = {"triangle": (2, 2, 3), "quadrilateral": (2, 3, 4), "tetrahedron": (3, 4, 4),
+             "hexahedron": (3, 5, 8)}            # name: (tdim, gmsh element type, nodes)
+GMSH_FACET = {1: (1, 2), 2: (2, 3)}              # facet dim: (gmsh type of 2-node line,
+                                                 #             3-node triangle)
+CELL_BY_NODES = {(2, 3): "triangle", (2, 4): "quadrilateral", (3, 4): "tetrahedron",
+                 (3, 8): "hexahedron"}
+
+
+@dataclass
+class MeshData:
+    """A distributed mesh with its physical tags; names map physical names to tag numbers."""
+
+    mesh: dmesh.Mesh
+    cell_tags: object
+    facet_tags: object
+    names: dict[str, int] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def cell_type(self) -> str:
+        return self.mesh.topology.cell_type.name
+
+    def summary(self) -> dict:
+        tdim = self.mesh.topology.dim
+        cells = self.mesh.topology.index_map(tdim).size_global
+        vertices = self.mesh.topology.index_map(0).size_global
+        return {"source": self.source, "cell_type": self.cell_type, "cells": cells,
+                "vertices": vertices, "gdim": self.mesh.geometry.dim, "tdim": tdim,
+                "physical_names": self.names}
+
+    def facet_tag_number(self, path: str, value: int | str) -> int:
+        """A facet tag given by number or name, checked to exist somewhere in the mesh."""
+        number = self.names.get(value) if isinstance(value, str) else value
+        if number is None:
+            raise SceneError(path, value, f"no physical group of that name (known: "
+                             f"{', '.join(sorted(self.names)) or 'none'})")
+        local = self.facet_tags is not None and bool(np.any(self.facet_tags.values == number))
+        if not self.mesh.comm.allreduce(local, op=MPI.LOR):
+            raise SceneError(path, value, "tag is not in the mesh's facet groups")
+        return int(number)
+
+
+def load_builder(path: str, name: str) -> ModuleType:
+    file = MESH_DIR / f"{name}.py"
+    if not file.is_file():
+        known = sorted(p.stem for p in MESH_DIR.glob("*.py") if not p.stem.startswith("_"))
+        raise SceneError(path, name, f"no such geometry in meshes/ (known: {', '.join(known)})")
+    spec = importlib.util.spec_from_file_location(f"fibre_dolfinx_meshes_{name}", file)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _resolve_file(path: str, name: str, base_dir: Path) -> Path:
+    for candidate in (Path(name), base_dir / name, REPO_ROOT / name, MESH_DIR / name):
+        if candidate.is_file():
+            return candidate.resolve()
+    raise SceneError(path, name, "mesh file not found (looked relative to the scene file, the "
+                     "repository and meshes/)")
+
+
+def validate_mesh_source(scene: dict, base_dir: Path) -> None:
+    """Check the [mesh] table in place: one source, valid builder parameters or arrays."""
+    spec = scene["mesh"]
+    source = exactly_one("mesh", spec, ("geometry", "file", "nodes"))
+    plane = scene["dim"] == 2
+    if spec["gdim"] is None:
+        spec["gdim"] = 2 if plane else 3
+    if source == "geometry":
+        builder = load_builder("mesh.geometry", spec["geometry"])
+        spec["params"] = validate_table("mesh.params", spec["params"], builder.PARAMS)
+        spec["cell_type"] = builder.cell_type(spec["params"], scene["kinematics"]["kind"])
+    elif source == "file":
+        spec["file"] = str(_resolve_file("mesh.file", spec["file"], base_dir))
+        if spec["params"]:
+            raise SceneError("mesh.params", spec["params"], "only geometry builders take params")
+    else:
+        if spec["cells"] is None:
+            raise SceneError("mesh.cells", None, "an inline mesh needs cells as well as nodes")
+        nodes, cells = np.array(spec["nodes"]), np.array(spec["cells"])
+        if nodes.shape[1] not in (2, 3):
+            raise SceneError("mesh.nodes", spec["nodes"], "nodes need 2 or 3 coordinates")
+        if cells.max() >= len(nodes):
+            raise SceneError("mesh.cells", int(cells.max()),
+                             f"node index out of range (there are {len(nodes)} nodes)")
+        tdim = 2 if scene["kinematics"]["kind"] != "solid" else 3
+        inferred = CELL_BY_NODES.get((tdim, cells.shape[1]))
+        if spec["cell_type"] is None:
+            if inferred is None:
+                raise SceneError("mesh.cells", spec["cells"][0],
+                                 f"cannot infer a {tdim}D cell type from {cells.shape[1]} nodes")
+            spec["cell_type"] = inferred
+        elif GMSH_CELL[spec["cell_type"]][2] != cells.shape[1]:
+            raise SceneError("mesh.cell_type", spec["cell_type"],
+                             f"cells have {cells.shape[1]} nodes")
+        if plane and nodes.shape[1] == 3 and np.any(nodes[:, 2] != 0.0):
+            raise SceneError("mesh.nodes", "z != 0", "plane kinematics need z = 0")
+
+
+def add_discrete_mesh(model, points: np.ndarray, cells: np.ndarray, cell_type: str,
+                      facet_groups: dict[str, tuple[int, np.ndarray]] | None = None,
+                      cell_tag: int = 1, cell_name: str = "blank") -> None:
+    """Put raw arrays into a gmsh model as a discrete entity with physical groups.
+
+    facet_groups maps a physical name to (tag number, facets as node-index rows)."""
+    tdim, gmsh_type, _ = GMSH_CELL[cell_type]
+    points = np.column_stack([points, np.zeros((len(points), 3 - points.shape[1]))])
+    entity = model.addDiscreteEntity(tdim)
+    model.mesh.addNodes(tdim, entity, np.arange(1, len(points) + 1), points.ravel())
+    model.mesh.addElementsByType(entity, gmsh_type, [], (np.asarray(cells) + 1).ravel())
+    model.addPhysicalGroup(tdim, [entity], cell_tag)
+    model.setPhysicalName(tdim, cell_tag, cell_name)
+    for name, (number, facets) in (facet_groups or {}).items():
+        facets = np.asarray(facets)
+        if len(facets) == 0:
+            continue
+        fdim = tdim - 1
+        line = model.addDiscreteEntity(fdim)
+        facet_type = GMSH_FACET[fdim][0] if facets.shape[1] == 2 else GMSH_FACET[fdim][1]
+        model.mesh.addElementsByType(line, facet_type, [], (facets + 1).ravel())
+        model.addPhysicalGroup(fdim, [line], number)
+        model.setPhysicalName(fdim, number, name)
+
+
+def _physical_names(model) -> dict[str, int]:
+    names = {}
+    for dim, number in model.getPhysicalGroups():
+        name = model.getPhysicalName(dim, number)
+        if name:
+            names[name] = number
+    return names
+
+
+def build_mesh(scene: dict, comm: MPI.Comm) -> MeshData:
+    """Mesh the blank on rank 0 with gmsh and distribute it."""
+    spec = scene["mesh"]
+    gdim = spec["gdim"]
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    error = None
+    try:
+        names = {}
+        if comm.rank == 0:
+            try:
+                gmsh.model.add("blank")
+                if spec["geometry"] is not None:
+                    builder = load_builder("mesh.geometry", spec["geometry"])
+                    builder.build(gmsh, spec["params"], gdim)
+                    source = f"meshes/{spec['geometry']}.py"
+                elif spec["file"] is not None:
+                    gmsh.merge(spec["file"])
+                    source = spec["file"]
+                else:
+                    add_discrete_mesh(gmsh.model, np.array(spec["nodes"], dtype=float),
+                                      np.array(spec["cells"]), spec["cell_type"])
+                    source = "inline"
+                names = _physical_names(gmsh.model)
+            except SceneError as exc:     # builder-detected bad parameters: share with all ranks
+                error = exc
+        error = comm.bcast(error, root=0)
+        if error is not None:
+            raise error
+        names, source = comm.bcast((names, source if comm.rank == 0 else None), root=0)
+        msh, cell_tags, facet_tags = _compat.model_to_mesh(gmsh.model, comm, 0, gdim)
+    finally:
+        gmsh.finalize()
+    return MeshData(msh, cell_tags, facet_tags, names, source)

@@ -1,0 +1,222 @@
+"""Outputs: fields for ParaView, the JSON summary, PNG plots.
+
+Fields keep their data for every element technology: a displacement whose dofs are all at
+vertices goes to XDMF (HDF5, parallel-safe); a higher-order one to VTK (.pvd, Lagrange cells),
+because 0.5.2's XDMF silently keeps only vertex values (cookbook r09). Fibre and thickness fields
+are cell values at the cell midpoint (DG0) in ``fields.xdmf``: for one-point rules (LTR, SRI
+fibres) and constant assumed strains (CMF) this is exactly what the element uses.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat
+
+
+class FieldOutput:
+    """Time series of the displacement and the cell fields, written at converged steps."""
+
+    def __init__(self, problem, out_dir: Path, jit_options: dict | None = None):
+        self.problem, self.comm = problem, problem.comm
+        msh = problem.mesh
+        self.files: dict[str, str] = {}
+        V = problem.V
+        if _compat.xdmf_writes_all_dofs(V):
+            path = out_dir / "displacement.xdmf"
+            self.displacement = _compat.xdmf_file(self.comm, str(path))
+            self.displacement.write_mesh(msh)
+        else:
+            path = out_dir / "displacement.pvd"
+            self.displacement = _compat.vtk_file(self.comm, str(path))
+        self.files["displacement"] = str(path)
+
+        t0 = time.perf_counter()
+        fields = {name: expr for name, (expr, _) in problem.fields().items()}
+        dim = problem.V.num_sub_spaces
+        self.scalar_space = _compat.scalar_space(msh, "DG", 0)
+        self.vector_space = _compat.vector_space(msh, "DG", 0, dim)
+        self.functions, parts = [], []
+        for name, expr in fields.items():
+            space = self.scalar_space if expr.ufl_shape == () else self.vector_space
+            self.functions.append(fem.Function(space, name=name))
+            parts += [expr] if expr.ufl_shape == () else [expr[i] for i in range(dim)]
+        self.expression = _compat.expression(
+            ufl.as_vector(parts), _compat.interpolation_points(self.scalar_space), jit_options)
+        self.jit_s = time.perf_counter() - t0
+        tdim = msh.topology.dim
+        imap = msh.topology.index_map(tdim)
+        self.cells = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
+        self.scalar_dofs = _compat.dofmap_array(self.scalar_space)[:, 0]
+        self.vector_dofs = _compat.dofmap_array(self.vector_space)[:, 0]
+        path = out_dir / "fields.xdmf"
+        self.cell_file = _compat.xdmf_file(self.comm, str(path))
+        self.cell_file.write_mesh(msh)
+        self.files["fields"] = str(path)
+
+    def update_fields(self) -> None:
+        """Evaluate all cell fields at the cell midpoints (one compiled expression)."""
+        values = self.expression.eval(self.cells)
+        column = 0
+        for f in self.functions:
+            if f.function_space is self.scalar_space:
+                f.x.array[self.scalar_dofs] = values[:, column]
+                column += 1
+            else:
+                bs = self.vector_space.dofmap.index_map_bs
+                for i in range(bs):
+                    f.x.array[self.vector_dofs * bs + i] = values[:, column + i]
+                column += bs
+
+    def cell_values(self, name: str) -> np.ndarray | None:
+        for f in self.functions:
+            if f.name == name:
+                return f.x.array[self.scalar_dofs][: self.problem.num_owned_cells]
+        return None
+
+    def write(self, t: float) -> None:
+        self.update_fields()
+        self.displacement.write_function(self.problem.u, t)
+        for f in self.functions:
+            self.cell_file.write_function(f, t)
+
+    def close(self) -> None:
+        self.displacement.close()
+        self.cell_file.close()
+
+
+def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
+    """Rank 0 writes atomically (tmp file + rename): a reader never sees half a file."""
+    if comm.rank == 0:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=1, default=_json_default)
+        os.replace(tmp, path)
+    comm.barrier()
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value)}")
+
+
+# -- plots (rank 0) ----------------------------------------------------------------------------
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
+    """log ε_u and log ε_d against the iteration, one line per step (as fig. C.3)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    converged = [s for s in steps if s["converged"]]
+    many = len(converged) > 8
+    for k, step in enumerate(converged):
+        its = [r for r in step["iterations"] if r["iteration"] > 0]
+        n = [r["iteration"] for r in its]
+        eu = [max(r["eps_u"], 1e-17) for r in its]
+        ed = [max(r["eps_d"], 1e-17) for r in its]
+        label = None if many and k else f"step {step['step']}"
+        ax.semilogy(n, eu, "o-", color="C0", alpha=0.4 if many else 1.0,
+                    label=(r"$\epsilon_u$ " + label) if label else None)
+        ax.semilogy(n, ed, "s--", color="C1", alpha=0.4 if many else 1.0,
+                    label=(r"$\epsilon_d$ " + label) if label else None)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("error norm")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    if converged:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_probes(steps: list[dict], path: Path, title: str) -> None:
+    """Every probe against the load factor (force–displacement and the like)."""
+    plt = _pyplot()
+    converged = [s for s in steps if s["converged"]]
+    names = list(converged[0]["probes"]) if converged else []
+    if not names:
+        return
+    cols = min(3, len(names))
+    rows = -(-len(names) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    lam = [0.0] + [s["load_factor"] for s in converged]
+    for ax, name in zip(axes.ravel(), names, strict=False):
+        start = converged[0].get("initial_probes", {}).get(name, 0.0)
+        ax.plot(lam, [start] + [s["probes"][name] for s in converged], "o-")
+        ax.set_xlabel("load factor")
+        ax.set_title(name, fontsize=9)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.ravel()[len(names):]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def gather_deformed_cells(problem, values: np.ndarray) -> tuple | None:
+    """Deformed polygons (projected on xy) of the owned cells and their values, on rank 0."""
+    msh = problem.mesh
+    x = msh.geometry.x
+    cells = _compat.geometry_dofmap(msh)[: problem.num_owned_cells]
+    V1 = _compat.vector_space(msh, "Lagrange", 1, problem.V.num_sub_spaces)
+    u1 = fem.Function(V1)
+    u1.interpolate(problem.u)
+    # geometry and P1 dofmaps number nodes differently but list a cell's vertices in the same
+    # local order, so each cell's deformed corners are x[geometry dofs] + u1[P1 dofs]
+    ncorner = {"triangle": 3, "quadrilateral": 4}.get(problem.mesh_data.cell_type, 3)
+    bs = V1.dofmap.index_map_bs
+    disp = u1.x.array.reshape(-1, bs)
+    p1 = _compat.dofmap_array(V1)[: problem.num_owned_cells, :ncorner]
+    moved = x[cells[:, :ncorner]].copy()
+    moved[:, :, :bs] += disp[p1]
+    polys = moved[:, :, :2]
+    if ncorner == 4:
+        polys = polys[:, [0, 1, 3, 2]]           # dolfinx quad vertex order → polygon order
+    parts = msh.comm.gather((polys, values), root=0)
+    if msh.comm.rank != 0:
+        return None
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def plot_field_map(problem, values: np.ndarray, name: str, path: Path, title: str) -> None:
+    gathered = gather_deformed_cells(problem, values)
+    if gathered is None:
+        return
+    polys, vals = gathered
+    plt = _pyplot()
+    from matplotlib.collections import PolyCollection
+
+    fig, ax = plt.subplots(figsize=(5.5, 6.0))
+    coll = PolyCollection(polys, array=vals, cmap="viridis", edgecolors="k", linewidths=0.2)
+    ax.add_collection(coll)
+    ax.autoscale_view()
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    fig.colorbar(coll, ax=ax, label=name)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

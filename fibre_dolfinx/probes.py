@@ -1,0 +1,114 @@
+"""Probes: named scalars recorded at every Newton iteration and every step."""
+
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+
+from . import _compat
+from .errors import SceneError
+from .loads import locate_dofs, nearest_node, node_marker
+from .scene import COMPONENTS, PROBE_SPEC, validate_table
+
+
+def scalar_field_names(scene: dict) -> list[str]:
+    """Scalar output fields the scene's fractions provide (valid for field_max/field_min)."""
+    from .materials import LAWS
+
+    names, family = ["thickness"], 0
+    for params in scene["material"]:
+        cls = LAWS[params["law"]]
+        if cls.kind == "fibre":
+            family += 1
+            names += [f"fibre_strain_{family}", f"fibre_stretch_{family}",
+                      f"fibre_stress_{family}"]
+            names += [n.format(k=family) for n in getattr(cls, "EXTRA_FIELDS", ())]
+    if family >= 2:
+        names += ["fibre_angle", "shear_angle"]
+    return names
+
+
+def validate_probe(path: str, table: dict, scene: dict) -> dict:
+    probe = validate_table(path, table, PROBE_SPEC)
+    kind, dim = probe["type"], scene["dim"]
+
+    def need(*keys):
+        for key in keys:
+            if probe[key] is None:
+                raise SceneError(f"{path}.{key}", None, f"required for a {kind} probe")
+
+    if kind == "displacement":
+        need("at", "component")
+    elif kind == "reaction":
+        need("component")
+        if (probe["tag"] is None) == (probe["where"] is None):
+            raise SceneError(path, table, "a reaction probe needs exactly one of tag, where")
+    else:
+        need("field")
+        known = scalar_field_names(scene)
+        if probe["field"] not in known:
+            raise SceneError(f"{path}.field", probe["field"],
+                             f"unknown field for this scene (known: {', '.join(known)})")
+    if probe["component"] is not None and COMPONENTS.index(probe["component"]) >= dim:
+        raise SceneError(f"{path}.component", probe["component"],
+                         f"the kinematics have {dim} components")
+    return probe
+
+
+class Probes:
+    """Evaluates the scene's probes on the current iterate of a problem."""
+
+    def __init__(self, specs: list[dict], problem):
+        self.problem, self.comm = problem, problem.comm
+        self.internal_force = None        # owned internal forces of the displacement block
+        V = problem.V
+        n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+        self._evaluators = {}
+        for i, spec in enumerate(specs):
+            path, kind = f"probe[{i}]", spec["type"]
+            if kind == "displacement":
+                comp = COMPONENTS.index(spec["component"])
+                dofs = _compat.locate_dofs_geometrical(
+                    V, comp, node_marker(nearest_node(V, spec["at"])))
+                owned = dofs[dofs < n_owned][:1]
+                self._evaluators[spec["name"]] = self._displacement(owned)
+            elif kind == "reaction":
+                comp = COMPONENTS.index(spec["component"])
+                dofs = locate_dofs(path, spec, V, problem.mesh_data, comp)
+                self._evaluators[spec["name"]] = self._reaction(dofs[dofs < n_owned])
+            else:
+                reduce = np.max if kind == "field_max" else np.min
+                op = MPI.MAX if kind == "field_max" else MPI.MIN
+                self._evaluators[spec["name"]] = self._field(spec["field"], reduce, op)
+
+    def _displacement(self, owned: np.ndarray):
+        def evaluate() -> float:
+            value = float(self.problem.u.x.array[owned].sum()) if len(owned) else 0.0
+            return self.comm.allreduce(value, op=MPI.SUM)
+        return evaluate
+
+    def _reaction(self, owned: np.ndarray):
+        def evaluate() -> float:
+            force = self.internal_force
+            return self.comm.allreduce(float(force[owned].sum()), op=MPI.SUM)
+        return evaluate
+
+    def _field(self, name: str, reduce, op):
+        """Extreme value over the quadrature points of the field's fraction; compiled at the
+        first evaluation, so that probe locations are all checked before any JIT."""
+        cells = np.arange(self.problem.num_owned_cells, dtype=np.int32)
+        empty = -np.inf if op == MPI.MAX else np.inf
+        compiled = []
+
+        def evaluate() -> float:
+            if not compiled:
+                compiled.append(self.problem.field_expression(name))
+            values = compiled[0].eval(cells) if len(cells) else np.array([empty])
+            return self.comm.allreduce(float(reduce(values)), op=op)
+        return evaluate
+
+    def evaluate(self) -> dict[str, float]:
+        return {name: evaluate() for name, evaluate in self._evaluators.items()}
+
+    def __bool__(self) -> bool:
+        return bool(self._evaluators)

@@ -1,0 +1,155 @@
+"""Scene + mesh → spaces → forms: the mechanical problem, independent of how it is solved.
+
+Only what the scene asks for is created: one displacement space of the element technology, the
+fractions with ν > 0, the supports and loads given, the output fields of the fractions present.
+Residual (eq. B.1 pulled back, eq. 2.47): Σ_i ν_i ∫_V0 σ_i : (grad w · F⁻¹) (dV/dV0) h0 dX_i,
+with the quadrature of each fraction chosen by the element technology.
+Jacobian: ufl.derivative of the residual (tangent "ufl"), or the thesis' hand-derived tangent
+(tangent "thesis"): Σ_i ν_i ∫ [K_i^material + ∇w·v∇ : σ_i (+ w∇ : σ_i tr D)] dV, the last term
+when the density change is neglected (eq. C.26).
+"""
+
+from __future__ import annotations
+
+import math
+
+import basix
+import numpy as np
+import ufl
+from dolfinx import fem
+
+from . import _compat
+from .elements import resolve
+from .kinematics import Kinematics, kinematics
+from .loads import PointLoads, Supports
+from .materials import create_laws
+from .mesh import MeshData
+
+BASIX_CELL = {"triangle": basix.CellType.triangle, "quadrilateral": basix.CellType.quadrilateral,
+              "tetrahedron": basix.CellType.tetrahedron,
+              "hexahedron": basix.CellType.hexahedron}
+
+
+class MechanicsProblem:
+    """Forms, unknowns, supports and loads of a scene (solved by :class:`SNESSolver`)."""
+
+    def __init__(self, scene: dict, mesh_data: MeshData, jit_options: dict | None = None):
+        self.scene, self.mesh_data = scene, mesh_data
+        self.jit_options = jit_options or {}
+        msh = mesh_data.mesh
+        self.mesh, self.comm = msh, msh.comm
+        kin_spec = scene["kinematics"]
+        self.kind = kin_spec["kind"]
+        self.technology = resolve(scene["element"]["type"], mesh_data.cell_type)
+        self.quadrature = scene["element"]["quadrature_degree"] or self.technology.quadrature
+        self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
+        self.u = fem.Function(self.V, name="displacement")
+        self.unknowns = [self.u]
+        self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
+                                          kin_spec["density_change"], msh)
+        self.laws = create_laws(scene)
+        self.neglected_density = (kin_spec["density_change"] == "neglected"
+                                  and self.kind in ("plane_strain", "solid"))
+
+        self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]   # ν = 0: a tracer
+        self.residuals = [self.internal_virtual_work()]
+        self.jacobian = [[self.tangent_form(scene["solver"]["tangent"])]]
+        self.external = [None]
+
+        self.supports = Supports(scene["bc"], self.V, mesh_data)
+        self.point_loads = PointLoads(scene["load"], self.V)
+        self.load_factor = self.committed_load_factor = 0.0
+        self._committed = [u.x.array.copy() for u in self.unknowns]
+        tdim = msh.topology.dim
+        self.num_owned_cells = msh.topology.index_map(tdim).size_local
+
+    def internal_virtual_work(self) -> ufl.Form:
+        """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i  (eq. B.1, 2.47)."""
+        grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
+        return sum(nu * ufl.inner(law.cauchy(self.kin), grad_w) * self.kin.dV()
+                   * self.measure(law) for nu, law in self.stiff)
+
+    def tangent_form(self, tangent: str) -> ufl.Form:
+        """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc)."""
+        dv = ufl.TrialFunction(self.V)
+        if tangent == "ufl":
+            implicit = {}
+            for _, law in self.stiff:
+                implicit.update(law.coefficient_derivatives(self.kin))
+            return ufl.derivative(self.residuals[0], self.u, dv,
+                                  coefficient_derivatives=implicit or None)
+        grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
+        grad_v = self.kin.grad_x(dv)
+        form = 0
+        for nu, law in self.stiff:
+            sigma = law.cauchy(self.kin)
+            k = law.tangent(self.kin, grad_w, grad_v) + ufl.inner(grad_w, grad_v * sigma)
+            if self.neglected_density and tangent == "thesis":
+                k += ufl.inner(sigma, grad_w) * ufl.tr(grad_v)      # eq. C.26
+            form += nu * k * self.kin.dV() * self.measure(law)
+        return form
+
+    def measure(self, law) -> ufl.Measure:
+        return self.technology.measure(self.mesh, law.kind, self.quadrature, law.has_state)
+
+    @property
+    def bcs(self) -> list:
+        return self.supports.bcs
+
+    # -- load path and state -------------------------------------------------------------------
+    def set_load_factor(self, lam: float) -> None:
+        """Loads and supports at λ; time t = λ·duration, Δt from the last converged state."""
+        self.load_factor = lam
+        self.supports.set_load_factor(lam)
+        self.point_loads.set_load_factor(lam)
+        duration = self.scene["steps"]["duration"]
+        for _, law in self.laws:
+            law.set_time(lam * duration, (lam - self.committed_load_factor) * duration)
+
+    def before_assembly(self) -> None:
+        """Local updates of the laws (return mappings) at the new iterate."""
+        for _, law in self.laws:
+            law.update(self.kin)
+
+    def commit(self) -> None:
+        """The current state is converged: keep it (and the laws' state) for cut-backs."""
+        self._committed = [u.x.array.copy() for u in self.unknowns]
+        self.committed_load_factor = self.load_factor
+        for _, law in self.laws:
+            law.commit()
+
+    def restore(self) -> None:
+        for u, saved in zip(self.unknowns, self._committed, strict=True):
+            u.x.array[:] = saved
+        for _, law in self.laws:
+            law.restore()
+
+    # -- output fields ---------------------------------------------------------------------------
+    def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
+        """Named output fields → (UFL expression, quadrature degree of the fraction)."""
+        out = {"thickness": (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)}
+        directions = []
+        for _, law in self.laws:
+            degree = self.measure(law).metadata()["quadrature_degree"]
+            for name, expr in law.fields(self.kin).items():
+                out[name] = (expr, degree)
+            if law.kind == "fibre":
+                directions.append((law, degree))
+        if len(directions) >= 2:
+            (law1, degree), (law2, _) = directions[:2]
+            a1 = out[f"fibre_direction_{law1.family}"][0]
+            a2 = out[f"fibre_direction_{law2.family}"][0]
+            cosine = ufl.max_value(-1.0, ufl.min_value(1.0, ufl.dot(a1, a2)))
+            angle = ufl.acos(cosine) * 180.0 / math.pi
+            initial = math.degrees(math.acos(np.clip(np.dot(law1.a0, law2.a0), -1.0, 1.0)))
+            out["fibre_angle"] = (angle, degree)
+            out["shear_angle"] = (angle - initial, degree)   # fig. 4.16: θ − θ0
+        return out
+
+    def quadrature_points(self, degree: int) -> np.ndarray:
+        points, _ = basix.make_quadrature(BASIX_CELL[self.mesh_data.cell_type], degree)
+        return points
+
+    def field_expression(self, name: str) -> fem.Expression:
+        expr, degree = self.fields()[name]
+        return _compat.expression(expr, self.quadrature_points(degree), self.jit_options)

@@ -1,0 +1,240 @@
+"""One thin wrapper over PETSc SNES (newtonls) for lists of residual forms and unknowns.
+
+The residual of block i is F_i(u) − ext_i(u) − nodal loads, with Dirichlet conditions acting on
+the Newton increment (cookbook r02): rows of constrained dofs hold x − g. The wrapper keeps the
+internal-force vector of block 0 (the displacement) so that the unbalance norm
+ε_u = ||R − F|| / ||R|| and reactions follow without another assembly, and records after every
+iteration ε_u, ε_d = ||Δu|| / ||u|| (eq. 2.48) and the convergence power n = log ε_i / log ε_{i−1}
+(eq. C.23). A step converges when ε_u ≤ eps_u and ε_d ≤ eps_d for every unknown, or, with
+roundoff_stop, when ε_d has stagnated at round-off level; anything else raises NonConvergence.
+PETSc options live under a per-solver prefix and are removed again by close().
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import _compat
+from .errors import NonConvergence
+
+REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+_instances = itertools.count()
+ROUNDOFF = 1e-13
+
+
+def _power(eps: float | None, previous: float | None) -> float | None:
+    """n = log ε_i / log ε_{i−1} (eq. C.23); undefined when either is 0, 1 or missing."""
+    if eps is None or previous is None or eps <= 0.0 or previous <= 0.0 or previous == 1.0:
+        return None
+    return math.log(eps) / math.log(previous)
+
+
+class SNESSolver:
+    """Newton's method on the blocks [u_0, u_1, ...]; block 0 is the displacement."""
+
+    def __init__(self, residuals: list, unknowns: list[fem.Function], jacobian: list[list],
+                 bcs: list, *, external: list | None = None,
+                 nodal_loads: Callable[[np.ndarray], None] | None = None,
+                 eps_u: float = 1e-9, eps_d: float = 1e-9, max_it: int = 25,
+                 roundoff_stop: bool = True, line_search: str = "basic",
+                 linear_solver: str = "mumps", options: dict | None = None,
+                 on_iteration: Callable[[dict], None] | None = None,
+                 before_assembly: Callable[[], None] | None = None,
+                 jit_options: dict | None = None):
+        self.unknowns = unknowns
+        self.comm = unknowns[0].function_space.mesh.comm
+        self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
+        self.on_iteration, self.nodal_loads = on_iteration, nodal_loads
+        self.before_assembly = before_assembly
+        self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
+
+        t0 = time.perf_counter()
+        self.F = [_compat.form(f, jit_options) for f in residuals]
+        external = external or [None] * len(residuals)
+        self.ext = [None if e is None else _compat.form(-e, jit_options) for e in external]
+        self.J = [[None if a is None else _compat.form(a, jit_options) for a in row]
+                  for row in jacobian]
+        self.timing["jit_s"] = time.perf_counter() - t0
+
+        spaces = [u.function_space for u in unknowns]
+        self.maps = _compat.block_maps(spaces)
+        self.sizes = [im.size_local * bs for im, bs in self.maps]
+        self.local_sizes = [(im.size_local + im.num_ghosts) * bs for im, bs in self.maps]
+        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+        self.bcs = bcs
+        self.bcs_by_block = [[bc for bc in bcs if _compat.bc_in_space(bc, V)] for V in spaces]
+        self.free = []
+        for size, block_bcs in zip(self.sizes, self.bcs_by_block, strict=True):
+            mask = np.ones(size, dtype=bool)
+            for bc in block_bcs:
+                mask[_compat.bc_owned_dofs(bc, size)] = False
+            self.free.append(mask)
+
+        self.b = _compat.create_vector_block(self.F)
+        self.lifted = self.b.duplicate()
+        self.x = self.b.duplicate()
+        self.x_prev = self.b.duplicate()
+        self.A = _compat.create_matrix_block(self.J)
+        self.internal = np.zeros(self.sizes[0])
+        self.history: list[dict] = []
+
+        self.prefix = f"fibre{next(_instances)}_"
+        self.options = {"snes_type": "newtonls", "snes_linesearch_type": line_search,
+                        "snes_max_it": str(max_it), "ksp_type": "preonly", "pc_type": "lu",
+                        "pc_factor_mat_solver_type": linear_solver}
+        self.options.update(options or {})
+        db = PETSc.Options()
+        for key, value in self.options.items():
+            db[self.prefix + key] = value
+        snes = PETSc.SNES().create(self.comm)
+        snes.setOptionsPrefix(self.prefix)
+        snes.setFunction(self._residual, self.b)
+        snes.setJacobian(self._jacobian, self.A)
+        snes.setMonitor(self._monitor)
+        snes.setConvergenceTest(self._converged)
+        snes.setFromOptions()
+        snes.getKSP().setFromOptions()
+        self.snes = snes
+
+    # -- vectors ↔ functions ------------------------------------------------------------------
+    def _to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        local = _compat.get_local_vectors(x, self.maps)
+        for array, u in zip(local, self.unknowns, strict=True):
+            u.x.array[:] = array
+        return local
+
+    def _from_functions(self, x: PETSc.Vec) -> None:
+        _compat.scatter_local_vectors(x, [u.x.array for u in self.unknowns], self.maps)
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    def _blocks(self, vec: PETSc.Vec) -> list[np.ndarray]:
+        """Owned entries of each block (views)."""
+        array = vec.array
+        return [array[a:b] for a, b in itertools.pairwise(self.offsets)]
+
+    def _block_norm(self, owned: np.ndarray, mask: np.ndarray | None = None) -> float:
+        values = owned if mask is None else owned[mask]
+        return math.sqrt(self.comm.allreduce(float(np.dot(values, values)), op=MPI.SUM))
+
+    # -- SNES callbacks ---------------------------------------------------------------------------
+    def _residual(self, snes, x, b) -> None:
+        t0 = time.perf_counter()
+        x_local = self._to_functions(x)
+        if self.before_assembly is not None:
+            self.before_assembly()
+        local = [np.zeros(n) for n in self.local_sizes]
+        for array, form in zip(local, self.F, strict=True):
+            _compat.assemble_vector_array(array, form)
+        _compat.scatter_local_vectors(b, local, self.maps)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self.internal[:] = self._blocks(b)[0]
+        local = [np.zeros(n) for n in self.local_sizes]
+        for i, (array, ext) in enumerate(zip(local, self.ext, strict=True)):
+            if ext is not None:
+                _compat.assemble_vector_array(array, ext)
+            _compat.apply_lifting(array, self.J[i], self.bcs_by_block, x_local, -1.0)
+        _compat.scatter_local_vectors(self.lifted, local, self.maps)
+        self.lifted.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.axpy(1.0, self.lifted)
+        blocks = self._blocks(b)
+        if self.nodal_loads is not None:
+            self.nodal_loads(blocks[0])
+        for owned, block_bcs, x0 in zip(blocks, self.bcs_by_block, x_local, strict=True):
+            _compat.set_bc(owned, block_bcs, x0, -1.0)
+        self.timing["assemble_s"] += time.perf_counter() - t0
+
+    def _jacobian(self, snes, x, A, P) -> None:
+        t0 = time.perf_counter()
+        self._to_functions(x)
+        A.zeroEntries()
+        _compat.assemble_matrix_block_into(A, self.J, self.bcs)
+        A.assemble()
+        self.timing["assemble_s"] += time.perf_counter() - t0
+
+    def _monitor(self, snes, it: int, fnorm: float) -> None:
+        t0 = time.perf_counter()
+        x = snes.getSolution()
+        residual = self._blocks(snes.getFunction()[0])
+        unbalance = self._block_norm(residual[0], self.free[0])
+        reaction = self._block_norm(self.internal)
+        eps_u = unbalance / reaction if reaction > 0.0 else (0.0 if unbalance == 0.0 else math.inf)
+        eps_d = []
+        if it > 0:
+            self.x_prev.aypx(-1.0, x)            # x_prev ← x − x_prev
+            for delta, total in zip(self._blocks(self.x_prev), self._blocks(x), strict=True):
+                dn, tn = self._block_norm(delta), self._block_norm(total)
+                eps_d.append(dn / tn if tn > 0.0 else (0.0 if dn == 0.0 else math.inf))
+        x.copy(self.x_prev)
+        previous = self.history[-1] if self.history else {}
+        record = {
+            "iteration": it,
+            "eps_u": eps_u,
+            "eps_d": eps_d[0] if eps_d else None,
+            "power_u": _power(eps_u, previous.get("eps_u")),
+            "power_d": _power(eps_d[0] if eps_d else None, previous.get("eps_d")),
+            "residual_norm": fnorm,
+            "bc_residual": self._block_norm(np.concatenate(
+                [r[~m] for r, m in zip(residual, self.free, strict=True)])),
+        }
+        if len(eps_d) > 1:
+            record["eps_d_fields"] = eps_d[1:]
+        if self.on_iteration is not None:
+            self.on_iteration(record)
+        self.history.append(record)
+        self.timing["solve_s"] -= time.perf_counter() - t0   # bookkeeping is not solving
+
+    def _converged(self, snes, it: int, norms) -> int:
+        record = self.history[-1]
+        values = [record["eps_u"], record["residual_norm"]] + (
+            [record["eps_d"], *record.get("eps_d_fields", [])] if it > 0 else [])
+        if any(not math.isfinite(v) for v in values if v is not None) and it > 0:
+            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
+        if it == 0:
+            at_rest = record["residual_norm"] == 0.0
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS if at_rest else 0
+        eps_d = max([record["eps_d"], *record.get("eps_d_fields", [])])
+        if record["eps_u"] <= self.eps_u and eps_d <= self.eps_d:
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
+        previous = self.history[-2].get("eps_d") if len(self.history) > 1 else None
+        if (self.roundoff_stop and eps_d < ROUNDOFF and previous is not None
+                and eps_d >= 0.5 * previous):
+            return PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE
+        return 0
+
+    # -- public ---------------------------------------------------------------------------------
+    def solve(self) -> list[dict]:
+        """Newton from the current unknowns; returns the per-iteration records."""
+        self.history = []
+        self._from_functions(self.x)
+        t0 = time.perf_counter()
+        assemble_before = self.timing["assemble_s"]
+        self.snes.solve(None, self.x)
+        self._to_functions(self.x)
+        self.timing["solve_s"] += (time.perf_counter() - t0
+                                   - (self.timing["assemble_s"] - assemble_before))
+        reason = self.snes.getConvergedReason()
+        if reason <= 0:
+            raise NonConvergence(reason, REASONS.get(reason, str(reason)),
+                                 self.snes.getIterationNumber())
+        return self.history
+
+    @property
+    def reason_name(self) -> str:
+        return REASONS.get(self.snes.getConvergedReason(), "")
+
+    def close(self) -> None:
+        """Destroy PETSc objects and remove this solver's options from the global database."""
+        db = PETSc.Options()
+        for key in self.options:
+            db.delValue(self.prefix + key)
+        for obj in (self.snes, self.A, self.b, self.lifted, self.x, self.x_prev):
+            obj.destroy()

@@ -1,0 +1,58 @@
+"""Load stepping with automatic cut-back.
+
+The load factor λ goes from 0 to 1 in `count` equal steps. A step whose Newton solve fails is
+undone (the problem returns to its last converged state) and retried with half the increment,
+up to `max_cutbacks` times in a row; after a success the increment grows back (doubling) to the
+nominal one. When the cut-backs are exhausted, StepFailure is raised: the problem then holds
+the last converged state, whose outputs were written when it converged.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from .errors import NonConvergence, StepFailure
+
+LAMBDA_TOL = 1e-12
+
+
+def run_load_path(problem, solver, count: int, max_cutbacks: int,
+                  on_step: Callable[[dict], None],
+                  probes: Callable[[], dict] | None = None) -> list[dict]:
+    """Solve the load path; every attempt (converged or not) becomes a step record."""
+    nominal = 1.0 / count
+    lam, increment, cutbacks = 0.0, nominal, 0
+    steps: list[dict] = []
+    while lam < 1.0 - LAMBDA_TOL:
+        target = lam + increment
+        if target > 1.0 - LAMBDA_TOL:
+            target = 1.0
+        problem.set_load_factor(target)
+        t0 = time.perf_counter()
+        record = {"step": len([s for s in steps if s["converged"]]) + 1,
+                  "load_factor": target, "increment": target - lam}
+        try:
+            iterations = solver.solve()
+        except NonConvergence as exc:
+            record.update(converged=False, reason=exc.reason_name,
+                          iterations=solver.history, probes={},
+                          time_s=time.perf_counter() - t0)
+            steps.append(record)
+            on_step(record)
+            problem.restore()
+            problem.set_load_factor(lam)
+            cutbacks += 1
+            if cutbacks > max_cutbacks:
+                raise StepFailure(lam, target - lam, exc) from None
+            increment = 0.5 * (target - lam)
+            continue
+        problem.commit()
+        lam, cutbacks = target, 0
+        increment = min(nominal, 2.0 * increment)
+        record.update(converged=True, reason=solver.reason_name, iterations=iterations,
+                      probes=probes() if probes is not None else {},
+                      time_s=time.perf_counter() - t0)
+        steps.append(record)
+        on_step(record)
+    return steps

@@ -1,0 +1,67 @@
+"""MPI-safe pytest: run as `mpirun -n 2 python3 -m mpi4py -m pytest tests`.
+
+* Asserts are collective by convention: tests assert on values that are identical on every rank
+  (allreduced, or computed redundantly), so an AssertionError happens on all ranks at once and is
+  reported normally. Any other exception on one rank would leave the others waiting in their next
+  collective call, so it is printed and the whole MPI job is aborted (no hang).
+* After every test: garbage collection (PETSc objects are destroyed collectively) and a barrier.
+* `@pytest.mark.serial` tests run only on a single rank.
+"""
+
+import gc
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+COMM = MPI.COMM_WORLD
+
+
+def pytest_configure(config):
+    if COMM.rank > 0:                       # rank 0 reports in full; the others briefly
+        config.option.verbose = -1
+
+
+def pytest_collection_modifyitems(config, items):
+    skip = pytest.mark.skip(reason=f"serial-only test, {COMM.size} ranks")
+    for item in items:
+        if "serial" in item.keywords and COMM.size > 1:
+            item.add_marker(skip)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    outcome = yield
+    excinfo = outcome.excinfo
+    if excinfo is None or COMM.size == 1:
+        return
+    error = excinfo[1]
+    if isinstance(error, (AssertionError, pytest.skip.Exception, pytest.fail.Exception)):
+        return
+    sys.stderr.write(f"\n[rank {COMM.rank}] {item.nodeid} raised on this rank; aborting all "
+                     "ranks so that none waits forever:\n")
+    traceback.print_exception(*excinfo, file=sys.stderr)
+    sys.stderr.flush()
+    COMM.Abort(1)
+
+
+@pytest.fixture(autouse=True)
+def _collect_and_synchronise():
+    yield
+    gc.collect()
+    COMM.barrier()
+
+
+@pytest.fixture
+def comm():
+    return COMM
+
+
+@pytest.fixture
+def shared_tmp():
+    """A temporary directory shared by all ranks (created on rank 0)."""
+    path = tempfile.mkdtemp(prefix="fibre_dolfinx_test_") if COMM.rank == 0 else None
+    return Path(COMM.bcast(path, root=0))
