@@ -1,13 +1,17 @@
 """Command line: ``fibre-dolfinx run|check|schema`` (also ``python3 -m fibre_dolfinx``).
 
 Exit status: 0 done, 2 bad scene (one line naming the field and value, before any JIT),
-3 the load path could not be completed (outputs of the last converged step are kept).
+3 the load path could not be completed (outputs of the last converged step are kept), 1 an
+unexpected error. In parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) the first two
+are reached by every rank together and each rank exits cleanly with that status; an unexpected
+exception on one rank aborts the whole MPI job instead, so that no rank waits forever.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 
 from .errors import SceneError, StepFailure
@@ -49,7 +53,14 @@ def main(argv: list[str] | None = None) -> int:
         print(describe_schema())
         return 0
 
+    import logging
+
     from mpi4py import MPI
+
+    # the JIT's C compiler build reports through INFO logging (set up by setuptools when it
+    # compiles): keep the output to progress lines unless --verbose
+    if not getattr(args, "verbose", False):
+        logging.disable(logging.INFO)
 
     from .scene import DEFAULT_SCENE, load_scene
 
@@ -76,3 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         if comm.rank == 0:
             print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
         return exc.exit_status
+    except Exception:
+        if comm.size == 1:
+            raise
+        traceback.print_exc()
+        sys.stderr.flush()
+        comm.Abort(1)

@@ -108,12 +108,25 @@ def locate_dofs(path: str, spec: dict, V: fem.FunctionSpace, mesh_data: MeshData
         marker = CoordinatePredicate(spec["where"], f"{path}.where")
     else:
         marker = node_marker(nearest_node(V, spec["point"]))
-    dofs = _compat.locate_dofs_geometrical(V, component, marker)
-    found = V.mesh.comm.allreduce(len(dofs), op=MPI.SUM)
-    if found == 0:
-        what = "where" if spec.get("where") is not None else "point"
-        raise SceneError(f"{path}.{what}", spec[what], "selects no node of the mesh")
-    return dofs
+    return _compat.locate_dofs_geometrical(V, component, marker)
+
+
+def validate_locations(scene: dict, mesh_data: MeshData) -> None:
+    """Tags and predicates of supports and probes against the mesh, before any function space
+    exists (creating one JIT-compiles its element in 0.5.2): unknown tags and predicates that
+    select no mesh node are SceneErrors on every rank."""
+    x = mesh_data.mesh.geometry.x.T
+    for section in ("bc", "probe"):
+        for i, spec in enumerate(scene[section]):
+            path = f"{section}[{i}]"
+            if spec.get("tag") is not None:
+                mesh_data.facet_tag_number(f"{path}.tag", spec["tag"])
+            if spec.get("where") is not None:
+                marker = CoordinatePredicate(spec["where"], f"{path}.where")
+                found = mesh_data.mesh.comm.allreduce(int(np.count_nonzero(marker(x))),
+                                                      op=MPI.SUM)
+                if found == 0:
+                    raise SceneError(f"{path}.where", spec["where"], "selects no mesh node")
 
 
 # -- Dirichlet conditions -------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from mpi4py import MPI
 
 from . import __version__, _compat
 from .errors import StepFailure
+from .loads import validate_locations
 from .mesh import build_mesh
 from .output import FieldOutput, plot_convergence, plot_field_map, plot_probes, write_json
 from .probes import Probes
@@ -42,6 +43,7 @@ class Simulation:
     def __init__(self, scene: dict, comm: MPI.Comm = MPI.COMM_WORLD):
         self.scene, self.comm = scene, comm
         self.mesh_data = build_mesh(scene, comm)
+        validate_locations(scene, self.mesh_data)
         self.problem = MechanicsProblem(scene, self.mesh_data)
         self.probes = Probes(scene["probe"], self.problem)
         self.solver: SNESSolver | None = None
@@ -91,6 +93,12 @@ class Simulation:
         count = scene["steps"]["count"]
         converged = {"n": 0}
 
+        def label(record: dict) -> str:
+            """'step k of N' while the plan holds; after a cut-back the count is open."""
+            if all(s["converged"] for s in summary["steps"]):
+                return f"step {record['step']} of {count}"
+            return f"step {record['step']} (increment {record['increment']:.3g})"
+
         def on_step(record: dict) -> None:
             summary["steps"].append(record)
             elapsed = time.perf_counter() - t_start
@@ -99,16 +107,16 @@ class Simulation:
             last = record["iterations"][-1] if record["iterations"] else {}
             if record["converged"]:
                 eta = elapsed / lam * (1.0 - lam) if lam > 0 else 0.0
-                self._say(f"step {record['step']} of {count}  load factor {lam:.4f}  "
-                          f"{n_it} Newton its  eps_u {_fmt(last.get('eps_u'))}  "
-                          f"elapsed {elapsed:.1f} s  left ~{eta:.1f} s")
+                self._say(f"{label(record)}  load factor {lam:.4f}  {n_it} Newton its  "
+                          f"eps_u {_fmt(last.get('eps_u'))}  elapsed {elapsed:.1f} s  "
+                          f"left ~{eta:.1f} s")
                 converged["n"] += 1
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0
                                            or lam >= 1.0):
                     writer.write(lam)
             else:
-                self._say(f"step {record['step']} of {count}  load factor {lam:.4f}  FAILED "
-                          f"after {n_it} its ({record['reason']}): cutting back")
+                self._say(f"{label(record)}  load factor {lam:.4f}  FAILED after {n_it} its "
+                          f"({record['reason']}): cutting back")
             self._timing(writer, t_start)
             write_json(json_path, summary, comm)
 
@@ -172,7 +180,7 @@ class Simulation:
                     plot_field_map(problem, values, label, path, title)
                     files[f"{name}_map"] = str(path)
                     break
-        return files
+        return self.comm.bcast(files, root=0)          # the same summary on every rank
 
 
 def run(scene: dict, out_dir: Path, json_path: Path | None = None, verbose: bool = False,

@@ -222,7 +222,8 @@ MESH_SPEC: Spec = {
     "params": Key(free_table, {}, "parameters of the geometry builder"),
     "file": Key(string, None, "a .msh file (relative to the scene file or the repository)"),
     "nodes": Key(matrix, None, "inline mesh: node coordinates [[x, y(, z)], ...]"),
-    "cells": Key(index_matrix, None, "inline mesh: node indices per cell"),
+    "cells": Key(index_matrix, None, "inline mesh: node indices per cell, in gmsh order "
+                 "(counter-clockwise for quadrilaterals)"),
     "cell_type": Key(choice("triangle", "quadrilateral", "tetrahedron", "hexahedron"), None,
                      "inline mesh: cell type (default: from the nodes per cell)"),
     "gdim": Key(integer(2), None, "geometric dimension of a file/geometry mesh (default: 2 for "
@@ -275,7 +276,8 @@ LOAD_SPEC: Spec = {
 
 STEPS_SPEC: Spec = {
     "count": Key(integer(1), 1, "number of equal load steps"),
-    "max_cutbacks": Key(integer(0), 6, "how often a failed step may be halved in a row"),
+    "max_cutbacks": Key(integer(0), 6, "a failed step is halved, down to 1/2**max_cutbacks of "
+                        "the nominal step; failing there ends the run"),
     "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
 }
 
@@ -482,7 +484,9 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
                          for i, table in enumerate(fractions)]
     total = sum(f["volume_fraction"] for f in scene["material"])
     if abs(total - 1.0) > 1e-9:
-        raise SceneError("material[*].volume_fraction", total, "volume fractions must sum to one")
+        raise SceneError("material[*].volume_fraction",
+                         [f["volume_fraction"] for f in scene["material"]],
+                         f"volume fractions sum to {total:.12g}, not to one")
 
     scene["element"]["technology"] = element_technology(scene)
     scene["bc"] = [loads.validate_bc(f"bc[{i}]", t, dim)

@@ -1,10 +1,10 @@
 """Load stepping with automatic cut-back.
 
 The load factor λ goes from 0 to 1 in `count` equal steps. A step whose Newton solve fails is
-undone (the problem returns to its last converged state) and retried with half the increment,
-up to `max_cutbacks` times in a row; after a success the increment grows back (doubling) to the
-nominal one. When the cut-backs are exhausted, StepFailure is raised: the problem then holds
-the last converged state, whose outputs were written when it converged.
+undone (the problem returns to its last converged state) and retried with half the increment;
+after a success the increment grows back (doubling) to the nominal one. The increment is never
+cut below nominal / 2**max_cutbacks: a failure at that size raises StepFailure, and the problem
+then holds the last converged state, whose outputs were written when it converged.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ def run_load_path(problem, solver, count: int, max_cutbacks: int,
                   probes: Callable[[], dict] | None = None) -> list[dict]:
     """Solve the load path; every attempt (converged or not) becomes a step record."""
     nominal = 1.0 / count
-    lam, increment, cutbacks = 0.0, nominal, 0
+    smallest = nominal / 2 ** max_cutbacks
+    lam, increment = 0.0, nominal
     steps: list[dict] = []
     while lam < 1.0 - LAMBDA_TOL:
         target = lam + increment
@@ -42,13 +43,12 @@ def run_load_path(problem, solver, count: int, max_cutbacks: int,
             on_step(record)
             problem.restore()
             problem.set_load_factor(lam)
-            cutbacks += 1
-            if cutbacks > max_cutbacks:
+            if target - lam <= smallest * (1.0 + 1e-9):
                 raise StepFailure(lam, target - lam, exc) from None
-            increment = 0.5 * (target - lam)
+            increment = max(0.5 * (target - lam), smallest)
             continue
         problem.commit()
-        lam, cutbacks = target, 0
+        lam = target
         increment = min(nominal, 2.0 * increment)
         record.update(converged=True, reason=solver.reason_name, iterations=iterations,
                       probes=probes() if probes is not None else {},

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -42,12 +43,35 @@ def clean_env(**extra: str) -> dict:
     return env
 
 
-def cli(args: list[str], ranks: int = 1, timeout: float = 600.0, **env: str):
-    """Run `python3 -m mpi4py -m fibre_dolfinx ARGS` on `ranks` ranks from rank 0; the
-    CompletedProcess is broadcast to all ranks."""
+def cli_per_rank(args: list[str], ranks: int = 2, timeout: float = 300.0, **env: str):
+    """Run the CLI on `ranks` ranks from rank 0 and return ({rank: exit status}, {rank: stderr
+    lines}, stdout) on every rank; each rank reports its own exit status."""
     result = None
     if COMM.rank == 0:
-        command = [sys.executable, "-m", "mpi4py", "-m", "fibre_dolfinx", *args]
+        command = shlex.join([sys.executable, "-m", "fibre_dolfinx", *args])
+        proc = subprocess.run(
+            ["mpirun", "--oversubscribe", "--tag-output", "-n", str(ranks), "sh", "-c",
+             f'{command}; echo "exit-status $?"'],
+            capture_output=True, text=True, timeout=timeout, env=clean_env(**env), cwd=REPO)
+        status, errors = {}, {r: [] for r in range(ranks)}
+        for line in proc.stdout.splitlines():
+            tag, _, text = line.partition("<stdout>:")
+            if text.startswith("exit-status"):
+                status[int(tag.strip("[]").split(",")[1])] = int(text.split()[1])
+        for line in proc.stderr.splitlines():
+            tag, _, text = line.partition("<stderr>:")
+            if text and not text.startswith("INFO:"):
+                errors[int(tag.strip("[]").split(",")[1])].append(text)
+        result = (status, errors, proc.stdout)
+    return COMM.bcast(result, root=0)
+
+
+def cli(args: list[str], ranks: int = 1, timeout: float = 600.0, **env: str):
+    """Run `python3 -m fibre_dolfinx ARGS` on `ranks` ranks from rank 0; the CompletedProcess
+    is broadcast to all ranks."""
+    result = None
+    if COMM.rank == 0:
+        command = [sys.executable, "-m", "fibre_dolfinx", *args]
         if ranks > 1:
             command = ["mpirun", "--oversubscribe", "--tag-output", "-n", str(ranks), *command]
         proc = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
