@@ -114,7 +114,7 @@ def _json_default(value):
 
 # -- plots (rank 0) ----------------------------------------------------------------------------
 
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -125,7 +125,7 @@ def _pyplot():
 
 def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
     """log ε_u and log ε_d against the iteration, one line per step (as fig. C.3)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     converged = [s for s in steps if s["converged"]]
     many = len(converged) > 8
@@ -152,7 +152,7 @@ def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
 
 def plot_probes(steps: list[dict], path: Path, title: str) -> None:
     """Every probe against the load factor (force–displacement and the like)."""
-    plt = _pyplot()
+    plt = pyplot()
     converged = [s for s in steps if s["converged"]]
     names = list(converged[0]["probes"]) if converged else []
     if not names:
@@ -205,7 +205,7 @@ def plot_field_map(problem, values: np.ndarray, name: str, path: Path, title: st
     if gathered is None:
         return
     polys, vals = gathered
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import PolyCollection
 
     fig, ax = plt.subplots(figsize=(5.5, 6.0))

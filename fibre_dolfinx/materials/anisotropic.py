@@ -16,7 +16,7 @@ import ufl
 
 from ..errors import SceneError
 from ..kinematics import Kinematics
-from ..scene import Key, number, positive
+from ..scene import REQUIRED, Key, number, positive
 from .base import MaterialLaw
 
 
@@ -52,15 +52,13 @@ class ElasticIsotropic(MaterialLaw):
     """Isotropic bulk: the generalised law of appendix E with an isotropic ⁴E."""
 
     PARAMS = {
-        "modulus": Key(positive, None, "Young's modulus E [MPa]"),
+        "modulus": Key(positive, REQUIRED, "Young's modulus E [MPa]"),
         "poisson": Key(number, 0.0, "Poisson's ratio ν"),
     }
     thesis_equations = "E.1, E.2, E.13"
 
     def __init__(self, path: str, params: dict, scene: dict):
         super().__init__(path, params, scene)
-        if params["modulus"] is None:
-            raise SceneError(f"{path}.modulus", None, "required field is missing")
         nu = params["poisson"]
         upper = 1.0 if self.scene_kind in ("plane_stress", "membrane") else 0.5
         if not -1.0 < nu < upper:

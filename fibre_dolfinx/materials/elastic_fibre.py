@@ -19,7 +19,7 @@ from ..kinematics import (
     tangent_direction,
     unit_vector,
 )
-from ..scene import Key, number, positive, vector
+from ..scene import REQUIRED, Key, number, positive, vector
 from .base import MaterialLaw
 
 
@@ -62,7 +62,7 @@ class ElasticFibre(MaterialLaw):
     """A family of linearly elastic fibres along a0 (one family per fraction)."""
 
     PARAMS = {
-        "modulus": Key(positive, None, "Young's modulus of the fibre E [MPa]"),
+        "modulus": Key(positive, REQUIRED, "Young's modulus of the fibre E [MPa]"),
         "angle": Key(number, None, "initial direction, angle to the x-axis [deg]"),
         "direction": Key(vector(nonzero=True), None, "initial direction vector (instead of "
                          "angle); on a membrane, projected on the tangent plane"),
@@ -72,8 +72,6 @@ class ElasticFibre(MaterialLaw):
 
     def __init__(self, path: str, params: dict, scene: dict):
         super().__init__(path, params, scene)
-        if params["modulus"] is None:
-            raise SceneError(f"{path}.modulus", None, "required field is missing")
         self.E = params["modulus"]
         self.a0 = initial_direction(path, params, scene["dim"])
         self.family = 0          # set by the problem: 1, 2, ... in order of the fibre fractions
