@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
@@ -15,7 +16,7 @@ from .mesh import MeshData
 from .scene import (
     BC_SPEC,
     COMPONENTS,
-    LOAD_SPEC,
+    LOAD_SPECS,
     ROTATION_SPEC,
     CoordinatePredicate,
     exactly_one,
@@ -63,11 +64,20 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
     return bc
 
 
-def validate_load(path: str, table: dict, dim: int) -> dict:
-    load = validate_table(path, table, LOAD_SPEC)
-    _check_point(f"{path}.at", load["at"], dim)
-    if len(load["force"]) > dim and any(load["force"][dim:]):
-        raise SceneError(f"{path}.force", load["force"], f"needs {dim} components")
+def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:
+    kind_of_load = table.get("type") if isinstance(table, dict) else None
+    if kind_of_load not in LOAD_SPECS:
+        raise SceneError(f"{path}.type", kind_of_load, f"must be one of {', '.join(LOAD_SPECS)}")
+    load = validate_table(path, table, LOAD_SPECS[kind_of_load])
+    if kind_of_load == "point_force":
+        _check_point(f"{path}.at", load["at"], dim)
+        if len(load["force"]) > dim and any(load["force"][dim:]):
+            raise SceneError(f"{path}.force", load["force"], f"needs {dim} components")
+    elif kind == "membrane" and load["tag"] is not None:
+        raise SceneError(f"{path}.tag", load["tag"], "a membrane carries the pressure on all "
+                         "its cells")
+    elif kind != "membrane" and load["tag"] is None:
+        raise SceneError(f"{path}.tag", None, "the facets the pressure acts on are required")
     return load
 
 
@@ -185,6 +195,56 @@ class Supports:
             g.interpolate(motion)
 
 
+class Pressures:
+    """Uniform follower pressures on the current surface (appendix G), ramped by λ.
+
+    The external virtual work is ∫ p w·n da = ∫ p w·(n da/dA0) dA0, with Nanson's formula
+    n da/dA0 = (dV/dV0) F⁻ᵀ·N (for a membrane: cof(I + grad u)·N, cookbook r07). Its
+    linearisation, d(n da) = (n tr L − Lᵀ·n) da with L = grad_x v, is eq. G.5–G.11 written
+    without the rotation to the element plane: part b of G.5 is the area change tr(D) n da, part
+    a the normal's rate −Lᵀ·n."""
+
+    def __init__(self, specs: list[dict], kin, mesh_data: MeshData):
+        self.kin, self.mesh_data = kin, mesh_data
+        self.terms = []                # (pressure constant, final value, measure)
+        msh = mesh_data.mesh
+        for i, spec in enumerate(s for s in specs if s["type"] == "pressure"):
+            constant = fem.Constant(msh, _compat.ScalarType(0.0))
+            if kin.kind == "membrane":
+                measure = ufl.dx(domain=msh, metadata={"quadrature_degree": 2})
+            else:
+                number = mesh_data.facet_tag_number(f"load[{i}].tag", spec["tag"])
+                measure = ufl.ds(domain=msh, subdomain_data=mesh_data.facet_tags,
+                                 subdomain_id=number, metadata={"quadrature_degree": 2})
+            self.terms.append((constant, spec["pressure"], measure))
+
+    def __bool__(self) -> bool:
+        return bool(self.terms)
+
+    def normal_area(self):
+        """n da/dA0 on the reference surface (cells of a membrane, facets otherwise)."""
+        kin = self.kin
+        if kin.kind == "membrane":
+            return ufl.cofac(ufl.Identity(3) + kin.H) * kin.N
+        N = ufl.FacetNormal(self.mesh_data.mesh)
+        return kin.volume_ratio * kin.F_inv.T * N * kin.h0
+
+    def work(self, w):
+        """∫ p w·n da (the external virtual work)."""
+        nda = self.normal_area()
+        return sum(p * ufl.dot(w, nda) * dA for p, _, dA in self.terms)
+
+    def thesis_tangent(self, w, v):
+        """d/du of the external work in direction v (eq. G.5–G.11)."""
+        nda = self.normal_area()
+        L = self.kin.grad_x(v)
+        return sum(p * ufl.dot(w, nda * ufl.tr(L) - L.T * nda) * dA for p, _, dA in self.terms)
+
+    def set_load_factor(self, lam: float) -> None:
+        for constant, value, _ in self.terms:
+            constant.value = lam * value
+
+
 class PointLoads:
     """Nodal forces at the nodes nearest to given points, ramped by λ."""
 
@@ -192,7 +252,7 @@ class PointLoads:
         bs = V.dofmap.index_map_bs
         n_owned = V.dofmap.index_map.size_local * bs
         self.indices, self.values = [], []
-        for spec in specs:
+        for spec in (s for s in specs if s["type"] == "point_force"):
             node = node_marker(nearest_node(V, spec["at"]))
             for comp, force in enumerate(spec["force"][:bs]):
                 dofs = _compat.locate_dofs_geometrical(V, comp, node)

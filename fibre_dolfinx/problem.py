@@ -21,7 +21,7 @@ from dolfinx import fem
 from . import _compat
 from .elements import resolve
 from .kinematics import Kinematics, kinematics
-from .loads import PointLoads, Supports
+from .loads import PointLoads, Pressures, Supports
 from .materials import create_laws
 from .mesh import MeshData
 
@@ -52,9 +52,11 @@ class MechanicsProblem:
                                   and self.kind in ("plane_strain", "solid"))
 
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]   # ν = 0: a tracer
+        self.pressures = Pressures(scene["load"], self.kin, mesh_data)
         self.residuals = [self.internal_virtual_work()]
+        self.external = [self.pressures.work(ufl.TestFunction(self.V)) if self.pressures
+                         else None]
         self.jacobian = [[self.tangent_form(scene["solver"]["tangent"])]]
-        self.external = [None]
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
         self.point_loads = PointLoads(scene["load"], self.V)
@@ -70,17 +72,21 @@ class MechanicsProblem:
                    * self.measure(law) for nu, law in self.stiff)
 
     def tangent_form(self, tangent: str) -> ufl.Form:
-        """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc)."""
-        dv = ufl.TrialFunction(self.V)
+        """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc);
+        follower loads add their linearisation unless solver.load_stiffness is false."""
+        w, dv = ufl.TestFunction(self.V), ufl.TrialFunction(self.V)
+        load_stiffness = self.pressures and self.scene["solver"]["load_stiffness"]
         if tangent == "ufl":
             implicit = {}
             for _, law in self.stiff:
                 implicit.update(law.coefficient_derivatives(self.kin))
-            return ufl.derivative(self.residuals[0], self.u, dv,
+            form = ufl.derivative(self.residuals[0], self.u, dv,
                                   coefficient_derivatives=implicit or None)
-        grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
-        grad_v = self.kin.grad_x(dv)
-        form = 0
+            if load_stiffness:
+                form -= ufl.derivative(self.external[0], self.u, dv)
+            return form
+        grad_w, grad_v = self.kin.grad_x(w), self.kin.grad_x(dv)
+        form = -self.pressures.thesis_tangent(w, dv) if load_stiffness else 0
         for nu, law in self.stiff:
             sigma = law.cauchy(self.kin)
             k = law.tangent(self.kin, grad_w, grad_v) + ufl.inner(grad_w, grad_v * sigma)
@@ -102,6 +108,7 @@ class MechanicsProblem:
         self.load_factor = lam
         self.supports.set_load_factor(lam)
         self.point_loads.set_load_factor(lam)
+        self.pressures.set_load_factor(lam)
         duration = self.scene["steps"]["duration"]
         for _, law in self.laws:
             law.set_time(lam * duration, (lam - self.committed_load_factor) * duration)

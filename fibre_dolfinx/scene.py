@@ -268,10 +268,20 @@ ROTATION_SPEC: Spec = {
     "axis": Key(vector(length=(3,), nonzero=True), [0.0, 0.0, 1.0], "rotation axis (3D)"),
 }
 
-LOAD_SPEC: Spec = {
-    "type": Key(choice("point_force"), REQUIRED, "point_force: a nodal force at a location"),
-    "at": Key(vector(), REQUIRED, "the node nearest to this point receives the force"),
-    "force": Key(vector(), REQUIRED, "final force [N], ramped with the load factor"),
+LOAD_SPECS: dict[str, Spec] = {
+    "point_force": {
+        "type": Key(string, REQUIRED, "point_force: a nodal force at a location"),
+        "at": Key(vector(), REQUIRED, "the node nearest to this point receives the force"),
+        "force": Key(vector(), REQUIRED, "final force [N], ramped with the load factor"),
+    },
+    "pressure": {
+        "type": Key(string, REQUIRED, "pressure: a uniform pressure on the current surface "
+                    "(follower load, appendix G)"),
+        "pressure": Key(number, REQUIRED, "final pressure [MPa], ramped; positive pushes along "
+                        "the normal (outwards for meshes/sphere.py and cylinder.py)"),
+        "tag": Key(tag, None, "facet tag it acts on (plane, solid); a membrane carries it "
+                   "on all its cells"),
+    },
 }
 
 STEPS_SPEC: Spec = {
@@ -290,6 +300,8 @@ SOLVER_SPEC: Spec = {
     "eps_u": Key(non_negative, 1e-9, "unbalance norm tolerance, eq. 2.48"),
     "eps_d": Key(non_negative, 1e-9, "displacement norm tolerance, eq. 2.48"),
     "max_it": Key(integer(1), 25, "Newton iterations per step"),
+    "load_stiffness": Key(boolean, True, "include the linearisation of follower loads "
+                          "(eq. G.5-G.11); false: the material tangent only (table G.1)"),
     "roundoff_stop": Key(boolean, True, "accept a step whose increments stagnate at round-off "
                          "(eps_d < 1e-13 and no longer decreasing)"),
     "linear_solver": Key(choice("mumps", "superlu_dist", "petsc"), "mumps", "LU package"),
@@ -491,7 +503,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     scene["element"]["technology"] = element_technology(scene)
     scene["bc"] = [loads.validate_bc(f"bc[{i}]", t, dim)
                    for i, t in enumerate(_array_of_tables("bc", scene["bc"]))]
-    scene["load"] = [loads.validate_load(f"load[{i}]", t, dim)
+    scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
                      for i, t in enumerate(_array_of_tables("load", scene["load"]))]
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
                       for i, t in enumerate(_array_of_tables("probe", scene["probe"]))]
@@ -533,9 +545,11 @@ def describe_schema() -> str:
         table(name, spec)
     for law, cls in LAWS.items():
         table(f"[material] law = \"{law}\"", cls.PARAMS)
-    for name, spec in [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC), ("[load]", LOAD_SPEC),
-                       ("steps", STEPS_SPEC), ("solver", SOLVER_SPEC), ("[probe]", PROBE_SPEC),
-                       ("output", OUTPUT_SPEC)]:
+    specs = [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC)]
+    specs += [(f'[load] type = "{name}"', spec) for name, spec in LOAD_SPECS.items()]
+    specs += [("steps", STEPS_SPEC), ("solver", SOLVER_SPEC), ("[probe]", PROBE_SPEC),
+              ("output", OUTPUT_SPEC)]
+    for name, spec in specs:
         table(name, spec)
     lines.append("element types: " + ", ".join(TECHNOLOGIES))
     return "\n".join(lines)
