@@ -6,6 +6,7 @@ import pytest
 from test_tangents import MESHES, deformation
 from util import COMM, demo_raw, run_raw
 
+from fibre_dolfinx import analytic
 from fibre_dolfinx.analysis import interpolate_displacement, tangent_agreement
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -32,8 +33,12 @@ def test_pressure_tangent_equals_ufl(kind):
 
 
 def radius_error(n: int, out) -> float:
-    summary = run_raw(demo_raw("sphere_inflation_svk.toml"), out,
-                      [f"mesh.params.n={n}", "output.fields=false", "output.plots=false"])
+    raw = demo_raw("sphere_inflation_svk.toml")
+    # the scene's pressure is the analytic one for λ = 1.1
+    assert abs(raw["load"][0]["pressure"]
+               - analytic.sphere_pressure_svk(1.1, 1.0, 0.3, 1.0, 0.1)) < 1e-15
+    summary = run_raw(raw, out, [f"mesh.params.n={n}", "output.fields=false",
+                                 "output.plots=false"])
     pole = summary["steps"][-1]["probes"]["pole_displacement"]
     return (1.0 + pole) / 1.1 - 1.0
 
