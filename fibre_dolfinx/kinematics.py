@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import ufl
 
+VARYING_THICKNESS = ("plane_stress", "membrane")   # kinds whose thickness h = h0/(area ratio)
+
 
 @dataclass
 class Kinematics:
@@ -45,6 +47,14 @@ class Kinematics:
     @property
     def J(self) -> ufl.core.expr.Expr:
         return self.volume_ratio
+
+    @property
+    def I_current(self) -> ufl.core.expr.Expr:
+        """The identity of the current configuration: I, or on a membrane the current tangent
+        projector I − n⊗n (a stress in the current tangent plane uses it, e.g. a pressure)."""
+        if self.n is None:
+            return self.I
+        return ufl.Identity(3) - ufl.outer(self.n, self.n)
 
     def dV(self) -> ufl.core.expr.Expr:
         """Current volume per reference area (2D, membrane) or reference volume (solid)."""

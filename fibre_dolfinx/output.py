@@ -41,10 +41,14 @@ class FieldOutput:
 
         t0 = time.perf_counter()
         fields = {name: expr for name, (expr, _) in problem.fields().items()}
+        self.functions: list[fem.Function] = []
+        if not fields:                           # e.g. a rubber solid: displacement only
+            self.jit_s = 0.0
+            return
         dim = problem.V.num_sub_spaces
         self.scalar_space = _compat.scalar_space(msh, "DG", 0)
         self.vector_space = _compat.vector_space(msh, "DG", 0, dim)
-        self.functions, parts = [], []
+        parts = []
         for name, expr in fields.items():
             space = self.scalar_space if expr.ufl_shape == () else self.vector_space
             self.functions.append(fem.Function(space, name=name))
@@ -83,14 +87,16 @@ class FieldOutput:
         return None
 
     def write(self, t: float) -> None:
-        self.update_fields()
         self.displacement.write_function(self.problem.u, t)
-        for f in self.functions:
-            self.cell_file.write_function(f, t)
+        if self.functions:
+            self.update_fields()
+            for f in self.functions:
+                self.cell_file.write_function(f, t)
 
     def close(self) -> None:
         self.displacement.close()
-        self.cell_file.close()
+        if self.functions:
+            self.cell_file.close()
 
 
 def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:

@@ -13,9 +13,12 @@ from .scene import COMPONENTS, PROBE_SPEC, validate_table
 
 def scalar_field_names(scene: dict) -> list[str]:
     """Scalar output fields the scene's fractions provide (valid for field_max/field_min)."""
+    from .kinematics import VARYING_THICKNESS
     from .materials import LAWS
 
-    names, family = ["thickness"], 0
+    names, family = [], 0
+    if scene["kinematics"]["kind"] in VARYING_THICKNESS:
+        names.append("thickness")
     for params in scene["material"]:
         cls = LAWS[params["law"]]
         if cls.kind == "fibre":

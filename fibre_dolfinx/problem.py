@@ -20,7 +20,7 @@ from dolfinx import fem
 
 from . import _compat
 from .elements import resolve
-from .kinematics import Kinematics, kinematics
+from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
 from .loads import PointLoads, Supports
 from .materials import create_laws
 from .mesh import MeshData
@@ -48,6 +48,8 @@ class MechanicsProblem:
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
         self.laws = create_laws(scene)
+        for _, law in self.laws:
+            law.bind(self.u, self.measure(law).metadata()["quadrature_degree"])
         self.neglected_density = (kin_spec["density_change"] == "neglected"
                                   and self.kind in ("plane_strain", "solid"))
 
@@ -73,11 +75,7 @@ class MechanicsProblem:
         """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc)."""
         dv = ufl.TrialFunction(self.V)
         if tangent == "ufl":
-            implicit = {}
-            for _, law in self.stiff:
-                implicit.update(law.coefficient_derivatives(self.kin))
-            return ufl.derivative(self.residuals[0], self.u, dv,
-                                  coefficient_derivatives=implicit or None)
+            return ufl.derivative(self.residuals[0], self.u, dv)
         grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
         grad_v = self.kin.grad_x(dv)
         form = 0
@@ -127,7 +125,9 @@ class MechanicsProblem:
     # -- output fields ---------------------------------------------------------------------------
     def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
         """Named output fields → (UFL expression, quadrature degree of the fraction)."""
-        out = {"thickness": (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)}
+        out = {}
+        if self.kind in VARYING_THICKNESS:     # elsewhere a constant, which has no mesh
+            out["thickness"] = (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)
         directions = []
         for _, law in self.laws:
             degree = self.measure(law).metadata()["quadrature_degree"]

@@ -4,13 +4,19 @@ from __future__ import annotations
 
 from ..errors import SceneError
 from ..scene import MATERIAL_SPEC_COMMON, validate_table
-from .anisotropic import ElasticIsotropic
+from .anisotropic import ElasticAnisotropic, ElasticIsotropic, ElasticOrthotropic
 from .base import MaterialLaw
 from .elastic_fibre import ElasticFibre
+from .elastoplastic_fibre import ElastoplasticFibre
+from .mooney_rivlin import MooneyRivlin
 
 LAWS: dict[str, type[MaterialLaw]] = {
     "elastic_fibre": ElasticFibre,
+    "elastoplastic_fibre": ElastoplasticFibre,
     "elastic_isotropic": ElasticIsotropic,
+    "elastic_orthotropic": ElasticOrthotropic,
+    "elastic_anisotropic": ElasticAnisotropic,
+    "mooney_rivlin": MooneyRivlin,
 }
 
 

@@ -41,10 +41,12 @@ class MaterialLaw:
         return {}
 
     # -- state and time (plasticity, viscosity); nothing by default --------------------------------
-    def coefficient_derivatives(self, kin: Kinematics) -> dict:
-        """{coefficient: d coefficient / d u} for state updated outside UFL (e.g. a return
-        mapping), so that ufl.derivative of the residual stays the consistent tangent."""
-        return {}
+    def bind(self, u, quadrature_degree: int) -> None:
+        """The problem's displacement Function and the quadrature degree of this fraction's
+        measure, given before any form is built: laws with state allocate it here. State
+        updated outside UFL must enter the stress with its exact dependence on u, so that
+        ufl.derivative of the residual stays the consistent tangent (see elastoplastic_fibre:
+        UFL's coefficient_derivatives cannot express a dependence on grad u)."""
 
     def update(self, kin: Kinematics) -> None:
         """Called before every residual assembly, with the unknowns at the new iterate."""
