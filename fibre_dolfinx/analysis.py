@@ -9,6 +9,7 @@ from petsc4py import PETSc
 
 from . import _compat
 from .loads import nearest_node, node_marker
+from .output import deformed_cell_corners
 
 
 def assemble_matrix(problem, tangent: str) -> PETSc.Mat:
@@ -69,3 +70,17 @@ def thesis_table(iterations: list[dict], probe: str) -> list[tuple[int, float, f
         n_next = its[k + 1]["power_d"] if k + 1 < len(its) else None
         rows.append((record["iteration"], record["probes"][probe], n_next))
     return rows
+
+
+def smallest_element_angle(problem) -> float:
+    """The smallest interior angle [deg] of the deformed triangles (collective)."""
+    corners = deformed_cell_corners(problem)
+    smallest = 180.0
+    for k in range(corners.shape[1]):
+        a = corners[:, (k + 1) % 3] - corners[:, k]
+        b = corners[:, (k + 2) % 3] - corners[:, k]
+        cosine = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1)
+                                                 * np.linalg.norm(b, axis=1))
+        if len(cosine):
+            smallest = min(smallest, float(np.degrees(np.arccos(np.clip(cosine, -1, 1))).min()))
+    return problem.comm.allreduce(smallest, op=MPI.MIN)

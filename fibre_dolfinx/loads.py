@@ -15,6 +15,7 @@ from .mesh import MeshData
 from .scene import (
     BC_SPEC,
     COMPONENTS,
+    FRAME_SPEC,
     LOAD_SPEC,
     ROTATION_SPEC,
     CoordinatePredicate,
@@ -43,6 +44,22 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
     exactly_one(path, bc, LOCATIONS)
     if bc["point"] is not None:
         _check_point(f"{path}.point", bc["point"], dim)
+    if bc["picture_frame"] is not None:
+        others = [k for k in ("fix", "displacement", "rotation") if bc[k] is not None]
+        if others:
+            raise SceneError(f"{path}.{others[0]}", bc[others[0]],
+                             "a picture_frame moves all components itself")
+        if dim != 2:
+            raise SceneError(f"{path}.picture_frame", table["picture_frame"],
+                             "the picture frame is for plane kinematics")
+        frame = validate_table(f"{path}.picture_frame", bc["picture_frame"], FRAME_SPEC)
+        _check_point(f"{path}.picture_frame.hinge", frame["hinge"], dim)
+        closed = (2.0 - math.sqrt(2.0)) * frame["side"]
+        if frame["crosshead"] >= closed:
+            raise SceneError(f"{path}.picture_frame.crosshead", frame["crosshead"],
+                             f"the frame closes (shear angle 90 deg) at d = {closed:.6g} mm")
+        bc["picture_frame"] = frame
+        return bc
     if bc["fix"] is None and bc["displacement"] is None and bc["rotation"] is None:
         raise SceneError(path, table, "give fix, displacement and/or rotation")
     if bc["fix"] is not None:
@@ -61,6 +78,18 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
                              "give its translation as displacement")
         bc["rotation"] = rot
     return bc
+
+
+def validate_predictor(scene: dict) -> None:
+    """A rigid-rotation predictor needs rotating clamps that all turn the same way."""
+    if scene["steps"]["predictor"] != "rigid_rotation":
+        return
+    rotations = [bc["rotation"] for bc in scene["bc"] if bc["rotation"] is not None]
+    if not rotations:
+        raise SceneError("steps.predictor", "rigid_rotation", "the scene has no rotating clamp")
+    if any(r != rotations[0] for r in rotations):
+        raise SceneError("steps.predictor", "rigid_rotation", "the rotating clamps must share "
+                         "angle, center and axis")
 
 
 def validate_load(path: str, table: dict, dim: int) -> dict:
@@ -127,6 +156,41 @@ def rotation_matrix(axis, angle: float, dim: int) -> np.ndarray:
     return Q[:dim, :dim]
 
 
+class PictureFrame:
+    """A pin-jointed square frame (trellis frame, section 4.3.1) of side L, hinged at X_h, arms
+    initially along x and y, pulled at the opposite corner along the diagonal by d: the
+    clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h), F = [[c, s], [s, c]] with
+    c = cos(γ/2), s = sin(γ/2) (each arm turns by γ/2 towards the diagonal, unstretched), and
+    d = √2 L (c + s − 1)."""
+
+    def __init__(self, spec: dict):
+        self.L, self.d_final = spec["side"], spec["crosshead"]
+        self.hinge = np.asarray(spec["hinge"][:2], dtype=float)
+
+    def shear_angle(self, d: float) -> float:
+        """γ [rad] at crosshead displacement d: c + s = √2 cos(γ/2 − π/4) = 1 + d/(√2 L)."""
+        return 2.0 * (0.25 * math.pi - math.acos((1.0 + d / (math.sqrt(2.0) * self.L))
+                                                 / math.sqrt(2.0)))
+
+    def deformation_gradient(self, gamma: float) -> np.ndarray:
+        c, s = math.cos(0.5 * gamma), math.sin(0.5 * gamma)
+        return np.array([[c, s], [s, c]])
+
+    def shear_rate_per_speed(self, gamma: float) -> float:
+        """dγ/dd = √2 / (L (c − s)) [rad/mm]."""
+        return math.sqrt(2.0) / (self.L * (math.cos(0.5 * gamma) - math.sin(0.5 * gamma)))
+
+    def displacement(self, gamma: float):
+        M = self.deformation_gradient(gamma) - np.eye(2)
+        return lambda x: ((x[:2].T - self.hinge) @ M.T).T
+
+    def velocity_per_speed(self, gamma: float):
+        """∂u/∂d: the virtual displacement that turns nodal forces into the crosshead force."""
+        c, s = math.cos(0.5 * gamma), math.sin(0.5 * gamma)
+        dF = 0.5 * self.shear_rate_per_speed(gamma) * np.array([[-s, c], [c, -s]])
+        return lambda x: ((x[:2].T - self.hinge) @ dF.T).T
+
+
 class Supports:
     """All Dirichlet conditions of a scene, ramped by the load factor λ."""
 
@@ -135,9 +199,19 @@ class Supports:
         self.bcs: list = []
         self._ramped: list = []       # (constant, final value) pairs
         self._clamps: list = []       # (function, rotation spec, translation)
+        self.frames: list = []        # (PictureFrame, g, ∂g/∂d, owned unrolled dofs)
         msh = V.mesh
         for i, spec in enumerate(specs):
             path = f"bc[{i}]"
+            if spec["picture_frame"] is not None:
+                g, dg = fem.Function(V, name=f"frame_{i}"), fem.Function(V)
+                dofs = locate_dofs(path, spec, V, mesh_data, None)
+                self.bcs.append(_compat.dirichletbc(g, dofs, V, None))
+                bs, n_owned = V.dofmap.index_map_bs, V.dofmap.index_map.size_local
+                owned = dofs[dofs < n_owned]
+                unrolled = (owned[:, None] * bs + np.arange(bs)).ravel()
+                self.frames.append((PictureFrame(spec["picture_frame"]), g, dg, unrolled))
+                continue
             if spec["rotation"] is not None:
                 g = fem.Function(V, name=f"clamp_{i}")
                 dofs = locate_dofs(path, spec, V, mesh_data, None)
@@ -159,6 +233,17 @@ class Supports:
                 self.bcs.append(_compat.dirichletbc(g, dofs, V, comp))
                 self._ramped.append((g, value))
 
+    def rigid_rotation(self, lam_from: float, lam_to: float):
+        """x ↦ c + ΔQ·(x − c) for the rotation of the rotating clamps from λ_from to λ_to (the
+        predictor of a step), or None without rotating clamps."""
+        if not self._clamps:
+            return None
+        rot = self._clamps[0][1]
+        dQ = rotation_matrix(rot["axis"], (lam_to - lam_from) * math.radians(rot["angle"]),
+                             self.dim)
+        c = np.asarray(rot["center"][:self.dim], dtype=float)
+        return lambda x: (x - c) @ dQ.T + c
+
     def set_load_factor(self, lam: float) -> None:
         for constant, value in self._ramped:
             constant.value = lam * value
@@ -170,6 +255,10 @@ class Supports:
                 X = x[:self.dim].T - c
                 return (X @ (Q - np.eye(self.dim)).T + t).T
             g.interpolate(motion)
+        for frame, g, dg, _ in self.frames:
+            gamma = frame.shear_angle(lam * frame.d_final)
+            g.interpolate(frame.displacement(gamma))
+            dg.interpolate(frame.velocity_per_speed(gamma))
 
 
 class PointLoads:

@@ -181,8 +181,9 @@ def plot_probes(steps: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def gather_deformed_cells(problem, values: np.ndarray) -> tuple | None:
-    """Deformed polygons (projected on xy) of the owned cells and their values, on rank 0."""
+def deformed_cell_corners(problem) -> np.ndarray:
+    """Deformed vertex coordinates (owned cells, corners, 3) of the owned cells, in dolfinx's
+    local vertex order (a polygon for triangles; quadrilaterals go 0, 1, 3, 2 around)."""
     msh = problem.mesh
     x = msh.geometry.x
     cells = _compat.geometry_dofmap(msh)[: problem.num_owned_cells]
@@ -197,8 +198,14 @@ def gather_deformed_cells(problem, values: np.ndarray) -> tuple | None:
     p1 = _compat.dofmap_array(V1)[: problem.num_owned_cells, :ncorner]
     moved = x[cells[:, :ncorner]].copy()
     moved[:, :, :bs] += disp[p1]
-    polys = moved[:, :, :2]
-    if ncorner == 4:
+    return moved
+
+
+def gather_deformed_cells(problem, values: np.ndarray) -> tuple | None:
+    """Deformed polygons (projected on xy) of the owned cells and their values, on rank 0."""
+    msh = problem.mesh
+    polys = deformed_cell_corners(problem)[:, :, :2]
+    if polys.shape[1] == 4:
         polys = polys[:, [0, 1, 3, 2]]           # dolfinx quad vertex order → polygon order
     parts = msh.comm.gather((polys, values), root=0)
     if msh.comm.rank != 0:

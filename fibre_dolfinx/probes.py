@@ -40,7 +40,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
             if probe[key] is None:
                 raise SceneError(f"{path}.{key}", None, f"required for a {kind} probe")
 
-    if kind == "displacement":
+    if kind == "frame_force":
+        if not any(bc["picture_frame"] is not None for bc in scene["bc"]):
+            raise SceneError(f"{path}.type", kind, "needs a [[bc]] with picture_frame")
+    elif kind == "displacement":
         need("at", "component")
     elif kind == "reaction":
         need("component")
@@ -75,6 +78,8 @@ class Probes:
                     V, comp, node_marker(nearest_node(V, spec["at"])))
                 owned = dofs[dofs < n_owned][:1]
                 self._evaluators[spec["name"]] = self._displacement(owned)
+            elif kind == "frame_force":
+                self._evaluators[spec["name"]] = self._frame_force(*problem.supports.frames[0][2:])
             elif kind == "reaction":
                 comp = COMPONENTS.index(spec["component"])
                 dofs = locate_dofs(path, spec, V, problem.mesh_data, comp)
@@ -94,6 +99,13 @@ class Probes:
         def evaluate() -> float:
             force = self.internal_force
             return self.comm.allreduce(float(force[owned].sum()), op=MPI.SUM)
+        return evaluate
+
+    def _frame_force(self, velocity, owned: np.ndarray):
+        """Crosshead force F = Σ_i R_i·∂u_i/∂d (virtual work of the clamping forces) [N]."""
+        def evaluate() -> float:
+            power = float(np.dot(self.internal_force[owned], velocity.x.array[owned]))
+            return self.comm.allreduce(power, op=MPI.SUM)
         return evaluate
 
     def _field(self, name: str, reduce, op):

@@ -104,6 +104,18 @@ class MechanicsProblem:
         for _, law in self.laws:
             law.set_time(lam * duration, (lam - self.committed_load_factor) * duration)
 
+    def predict(self) -> None:
+        """Initial guess of the step to the current load factor (steps.predictor): the last
+        converged configuration turned rigidly with the rotating clamps, so that Newton's first
+        iteration does not linearise a finite rotation (which would stretch stiff fibres)."""
+        if self.scene["steps"]["predictor"] != "rigid_rotation":
+            return
+        motion = self.supports.rigid_rotation(self.committed_load_factor, self.load_factor)
+        bs = self.V.dofmap.index_map_bs
+        X = self.V.tabulate_dof_coordinates()[:, :bs]
+        x = X + self._committed[0].reshape(-1, bs)
+        self.u.x.array[:] = (motion(x) - X).ravel()
+
     def before_assembly(self) -> None:
         """Local updates of the laws (return mappings) at the new iterate."""
         for _, law in self.laws:

@@ -259,6 +259,16 @@ BC_SPEC: Spec = {
     "displacement": Key(component_values, None, "final prescribed displacement [mm], ramped"),
     "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
                     "ramped; with it, displacement is the rigid translation"),
+    "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
+                         "nodes follow a pin-jointed square frame { side, crosshead, hinge }"),
+}
+
+FRAME_SPEC: Spec = {
+    "side": Key(positive, REQUIRED, "frame side L [mm]; the arms start along x and y from the "
+                "hinge"),
+    "crosshead": Key(positive, REQUIRED, "final crosshead displacement d [mm] along the "
+                     "diagonal (1, 1) from the hinge, ramped (constant speed d / duration)"),
+    "hinge": Key(vector(), [0.0, 0.0], "the fixed corner of the frame [mm]"),
 }
 
 ROTATION_SPEC: Spec = {
@@ -277,6 +287,10 @@ STEPS_SPEC: Spec = {
     "count": Key(integer(1), 1, "number of equal load steps"),
     "max_cutbacks": Key(integer(0), 6, "how often a failed step may be halved in a row"),
     "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
+    "predictor": Key(choice("none", "rigid_rotation"), "none",
+                     "initial guess of a step: the last converged state (none), or that state "
+                     "turned rigidly by the step's rotation of the rotating clamps (they must "
+                     "share centre, axis and angle)"),
 }
 
 SOLVER_SPEC: Spec = {
@@ -296,9 +310,10 @@ SOLVER_SPEC: Spec = {
 
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
-    "type": Key(choice("displacement", "reaction", "field_max", "field_min"), REQUIRED,
-                "displacement (at, component), reaction (tag|where, component), "
-                "field_max/field_min (field)"),
+    "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force"),
+                REQUIRED, "displacement (at, component), reaction (tag|where, component), "
+                "field_max/field_min (field), frame_force (the crosshead force of the "
+                "picture_frame bc, by virtual work)"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS), None, "displacement/reaction component"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
@@ -487,6 +502,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     scene["element"]["technology"] = element_technology(scene)
     scene["bc"] = [loads.validate_bc(f"bc[{i}]", t, dim)
                    for i, t in enumerate(_array_of_tables("bc", scene["bc"]))]
+    loads.validate_predictor(scene)
     scene["load"] = [loads.validate_load(f"load[{i}]", t, dim)
                      for i, t in enumerate(_array_of_tables("load", scene["load"]))]
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
@@ -529,7 +545,8 @@ def describe_schema() -> str:
         table(name, spec)
     for law, cls in LAWS.items():
         table(f"[material] law = \"{law}\"", cls.PARAMS)
-    for name, spec in [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC), ("[load]", LOAD_SPEC),
+    for name, spec in [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC),
+                       ("bc.picture_frame", FRAME_SPEC), ("[load]", LOAD_SPEC),
                        ("steps", STEPS_SPEC), ("solver", SOLVER_SPEC), ("[probe]", PROBE_SPEC),
                        ("output", OUTPUT_SPEC)]:
         table(name, spec)

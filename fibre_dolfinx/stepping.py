@@ -29,6 +29,7 @@ def run_load_path(problem, solver, count: int, max_cutbacks: int,
         if target > 1.0 - LAMBDA_TOL:
             target = 1.0
         problem.set_load_factor(target)
+        problem.predict()
         t0 = time.perf_counter()
         record = {"step": len([s for s in steps if s["converged"]]) + 1,
                   "load_factor": target, "increment": target - lam}

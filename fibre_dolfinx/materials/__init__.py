@@ -9,6 +9,7 @@ from .base import MaterialLaw
 from .elastic_fibre import ElasticFibre
 from .elastoplastic_fibre import ElastoplasticFibre
 from .mooney_rivlin import MooneyRivlin
+from .viscous_cross import ViscousCross
 
 LAWS: dict[str, type[MaterialLaw]] = {
     "elastic_fibre": ElasticFibre,
@@ -17,6 +18,7 @@ LAWS: dict[str, type[MaterialLaw]] = {
     "elastic_orthotropic": ElasticOrthotropic,
     "elastic_anisotropic": ElasticAnisotropic,
     "mooney_rivlin": MooneyRivlin,
+    "viscous_cross": ViscousCross,
 }
 
 
