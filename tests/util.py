@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 from mpi4py import MPI
 
 from fibre_dolfinx.runner import run
@@ -55,3 +56,48 @@ def cli(args: list[str], ranks: int = 1, timeout: float = 600.0, **env: str):
         result = subprocess.CompletedProcess(proc.args, proc.returncode, proc.stdout,
                                              proc.stderr)
     return COMM.bcast(result, root=0)
+
+
+def make_problem(raw: dict):
+    """A MechanicsProblem from a raw scene dict (mesh, kinematics, material, ...), no solver."""
+    from fibre_dolfinx.mesh import build_mesh
+    from fibre_dolfinx.problem import MechanicsProblem
+
+    scene = load_scene(DEMOS / "scene.toml", None, raw=copy.deepcopy(raw))
+    return MechanicsProblem(scene, build_mesh(scene, COMM))
+
+
+def set_displacement(problem, function) -> None:
+    """u = function(x) with x of shape (3, n), returning (dim, n)."""
+    problem.u.interpolate(function)
+    problem.u.x.scatter_forward()
+
+
+def set_affine(problem, F) -> None:
+    """The homogeneous deformation x = F·X (u = (F − I)·X), F of the displacement's size."""
+    F = np.asarray(F, dtype=float)
+    dim = F.shape[0]
+    set_displacement(problem, lambda x: (F - np.eye(dim)) @ x[:dim])
+
+
+def stress_probe(problem, index: int = 0):
+    """A callable giving the Cauchy stress σ_i of fraction `index` at the first quadrature
+    point of the first cell (for homogeneous states any cell will do), the same on every rank;
+    the expression is compiled once. Calls problem.before_assembly() first (state laws)."""
+    from fibre_dolfinx import _compat
+
+    law = problem.laws[index][1]
+    degree = problem.measure(law).metadata()["quadrature_degree"]
+    expr = law.cauchy(problem.kin)
+    compiled = _compat.expression(expr, problem.quadrature_points(degree))
+    dim = expr.ufl_shape[0]
+    owner = problem.num_owned_cells > 0
+    owners = COMM.allreduce(int(owner), op=MPI.SUM)
+
+    def evaluate() -> np.ndarray:
+        problem.before_assembly()
+        values = np.zeros(dim * dim)
+        if owner:
+            values = compiled.eval(np.array([0], dtype=np.int32))[0, : dim * dim]
+        return (COMM.allreduce(values, op=MPI.SUM) / owners).reshape(dim, dim)
+    return evaluate
