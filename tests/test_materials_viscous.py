@@ -1,0 +1,52 @@
+"""Section 4.3.1: the Cross-model matrix in a trellis-frame pure-shear test (table 4.1), against
+the analytic pure-shear response of the mixture derived in demos/trellis_frame_cross.py."""
+
+import importlib.util
+import math
+
+import numpy as np
+from util import DEMOS
+
+
+def load_demo(name: str):
+    spec = importlib.util.spec_from_file_location(name, DEMOS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_trellis_frame_cross(shared_tmp):
+    """At 1000 and 100 mm/s (10 steps each, the demo's --short run):
+    * the crosshead force equals the analytic response of the time-discrete law (backward
+      Euler on Ė = Fᵀ·D·F) on the homogeneous pure shear to 1e-10 relative (the FE solution is
+      homogeneous and converged to 1e-12), so it is as smooth as that curve and rises
+      monotonically with the shear angle;
+    * it approaches the continuous analytic response F(γ) at first order in Δt: within 2 % at
+      this step size (the demo's 30 steps: 0.6 %);
+    * it is rate dependent as the Cross law predicts: F(1000)/F(100) at equal shear angles
+      matches the continuous ratio 10·η(γ̇_1000)/η(γ̇_100) to 1e-3 (the O(Δt) errors cancel),
+      well away from the Newtonian 10 and the power-law 10^(1−n) = 6.3;
+    * the fibres carry no strain (1e-13: round-off), the frame moving them as a pin-jointed net;
+    * Newton needs at most 3 iterations per step (the state is homogeneous)."""
+    demo = load_demo("trellis_frame_cross")
+    summary = demo.main(shared_tmp / "trellis", short=True)
+    raw = demo.read_toml(demo.SCENE)
+    mixture = demo.Mixture(raw)
+    fast, slow = summary["results"]["1000 mm/s"], summary["results"]["100 mm/s"]
+    for rows in (fast, slow):
+        force = np.array([r["force_N"] for r in rows])
+        exact = np.array([r["analytic_discrete_N"] for r in rows])
+        continuous = np.array([r["analytic_continuous_N"] for r in rows])
+        assert np.allclose(force, exact, rtol=1e-10, atol=0.0)
+        assert np.all(np.diff(force) > 0.0)
+        assert np.all(np.abs(force / continuous - 1.0) < 0.02)
+        assert max(r["fibre_strain"] for r in rows) < 1e-13
+        assert max(r["iterations"] for r in rows) <= 3
+        gamma = [r["shear_angle_deg"] for r in rows]
+        assert np.allclose(gamma, [r["analytic_shear_angle_deg"] for r in rows], atol=1e-9)
+    assert abs(fast[-1]["shear_angle_deg"] - 60.0) < 1e-9
+    for a, b in zip(fast, slow, strict=True):
+        cross = mixture.continuous_force(a["crosshead_mm"], 1000.0) / \
+            mixture.continuous_force(a["crosshead_mm"], 100.0)
+        assert abs(a["force_N"] / b["force_N"] / cross - 1.0) < 1e-3
+        assert 7.0 < cross < 9.5 and not math.isclose(cross, 10.0, rel_tol=0.05)
