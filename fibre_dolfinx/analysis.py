@@ -84,3 +84,37 @@ def smallest_element_angle(problem) -> float:
         if len(cosine):
             smallest = min(smallest, float(np.degrees(np.arccos(np.clip(cosine, -1, 1))).min()))
     return problem.comm.allreduce(smallest, op=MPI.MIN)
+
+
+def compare_with_thesis(rows: list[tuple], thesis_u: list[float],
+                        thesis_n: list[float | None], columns: list[str],
+                        reference: str = "thesis") -> str:
+    """Side-by-side text table: iteration, our value(s), the reference (thesis) value, the
+    difference, our power n and the thesis' (rows: (iteration, value, [more values...], n))."""
+    head = f"{'it':>3} " + " ".join(f"{c:>19}" for c in columns) + \
+        f" {reference:>19} {'diff':>9} {'n':>5} {'n thesis':>8}"
+    lines = [head]
+    for k, row in enumerate(rows):
+        values, n = row[1:-1], row[-1]
+        ref = thesis_u[k] if k < len(thesis_u) else None
+        ref_n = thesis_n[k] if k < len(thesis_n) else None
+        lines.append(f"{row[0]:3d} " + " ".join(f"{v:19.15f}" for v in values)
+                     + (f" {ref:19.15f} {values[0] - ref:9.1e}" if ref is not None
+                        else f" {'':19} {'':9}")
+                     + f" {'-' if n is None else format(n, '.2f'):>5}"
+                     + f" {'-' if ref_n is None else format(ref_n, '.2f'):>8}")
+    return "\n".join(lines)
+
+
+def nodal_field(u: fem.Function) -> tuple[np.ndarray, np.ndarray]:
+    """(coordinates (n, 3), values (n, bs)) of all nodes of u, gathered on every rank and
+    sorted by position: comparable between runs whose meshes are partitioned differently."""
+    V = u.function_space
+    bs, n_owned = V.dofmap.index_map_bs, V.dofmap.index_map.size_local
+    X = V.tabulate_dof_coordinates()[:n_owned]
+    values = u.x.array[: n_owned * bs].reshape(-1, bs)
+    parts = V.mesh.comm.allgather((X, values))
+    X = np.concatenate([p[0] for p in parts])
+    values = np.concatenate([p[1] for p in parts])
+    order = np.lexsort(np.round(X, 10).T[::-1])
+    return X[order], values[order]

@@ -4,7 +4,9 @@ Fields keep their data for every element technology: a displacement whose dofs a
 vertices goes to XDMF (HDF5, parallel-safe); a higher-order one to VTK (.pvd, Lagrange cells),
 because 0.5.2's XDMF silently keeps only vertex values (cookbook r09). Fibre and thickness fields
 are cell values at the cell midpoint (DG0) in ``fields.xdmf``: for one-point rules (LTR, SRI
-fibres) and constant assumed strains (CMF) this is exactly what the element uses.
+fibres) and constant assumed strains (CMF) this is exactly what the element uses. Fields of
+state held at quadrature points (plasticity) exist only there: they are averaged over their
+fraction's rule (the same as the midpoint value for one-point rules).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class FieldOutput:
         self.files["displacement"] = str(path)
 
         t0 = time.perf_counter()
-        fields = {name: expr for name, (expr, _) in problem.fields().items()}
+        fields = problem.fields()
         self.functions: list[fem.Function] = []
         if not fields:                           # e.g. a rubber solid: displacement only
             self.jit_s = 0.0
@@ -48,13 +50,22 @@ class FieldOutput:
         dim = problem.V.num_sub_spaces
         self.scalar_space = _compat.scalar_space(msh, "DG", 0)
         self.vector_space = _compat.vector_space(msh, "DG", 0, dim)
-        parts = []
-        for name, expr in fields.items():
+        groups: dict = {}                        # rule (None: midpoint) → (functions, parts)
+        for name, (expr, degree) in fields.items():
             space = self.scalar_space if expr.ufl_shape == () else self.vector_space
-            self.functions.append(fem.Function(space, name=name))
+            function = fem.Function(space, name=name)
+            self.functions.append(function)
+            rule = degree if has_quadrature_state(expr) else None
+            functions, parts = groups.setdefault(rule, ([], []))
+            functions.append(function)
             parts += [expr] if expr.ufl_shape == () else [expr[i] for i in range(dim)]
-        self.expression = _compat.expression(
-            ufl.as_vector(parts), _compat.interpolation_points(self.scalar_space), jit_options)
+        self.groups = []          # (functions, compiled expression, points, values per point)
+        for rule, (functions, parts) in groups.items():
+            points = _compat.interpolation_points(self.scalar_space) if rule is None else \
+                problem.quadrature_points(rule)
+            self.groups.append((functions, _compat.expression(ufl.as_vector(parts), points,
+                                                              jit_options),
+                                len(points), len(parts)))
         self.jit_s = time.perf_counter() - t0
         tdim = msh.topology.dim
         imap = msh.topology.index_map(tdim)
@@ -67,18 +78,20 @@ class FieldOutput:
         self.files["fields"] = str(path)
 
     def update_fields(self) -> None:
-        """Evaluate all cell fields at the cell midpoints (one compiled expression)."""
-        values = self.expression.eval(self.cells)
-        column = 0
-        for f in self.functions:
-            if f.function_space is self.scalar_space:
-                f.x.array[self.scalar_dofs] = values[:, column]
-                column += 1
-            else:
-                bs = self.vector_space.dofmap.index_map_bs
-                for i in range(bs):
-                    f.x.array[self.vector_dofs * bs + i] = values[:, column + i]
-                column += bs
+        """Evaluate the cell fields: at the midpoint, or averaged over a state's rule."""
+        for functions, expression, npoints, ncolumns in self.groups:
+            values = expression.eval(self.cells)
+            values = values.reshape(len(self.cells), npoints, ncolumns).mean(axis=1)
+            column = 0
+            for f in functions:
+                if f.function_space is self.scalar_space:
+                    f.x.array[self.scalar_dofs] = values[:, column]
+                    column += 1
+                else:
+                    bs = self.vector_space.dofmap.index_map_bs
+                    for i in range(bs):
+                        f.x.array[self.vector_dofs * bs + i] = values[:, column + i]
+                    column += bs
 
     def cell_values(self, name: str) -> np.ndarray | None:
         for f in self.functions:
@@ -97,6 +110,12 @@ class FieldOutput:
         self.displacement.close()
         if self.functions:
             self.cell_file.close()
+
+
+def has_quadrature_state(expr) -> bool:
+    """Whether an expression holds a function of a quadrature space (known at its points only)."""
+    return any(c.ufl_element().family() == "Quadrature"
+               for c in ufl.algorithms.extract_coefficients(expr))
 
 
 def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:

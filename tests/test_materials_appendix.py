@@ -77,6 +77,17 @@ def test_table_d2(tangent, shared_tmp):
     assert round(2.0 * plastic, 2) >= 0.99                  # ℓ*²/ℓ0² − 1: the thesis "0.99"
 
 
+def test_d3_hardening_formula(shared_tmp):
+    """Nadai's law entered as formulas in the plastic strain (any UFL-expressible hardening
+    law with its derivative) gives the same Newton iterates with the D.26 tangent."""
+    formula = ('material.0.hardening={ type = "expression", sigma_y = "30 + 100*(5e-5 + ep)**0.6"'
+               ', derivative = "60*(5e-5 + ep)**(-0.4)" }')
+    summary = run_raw(demo_raw("appendix_d3_elastoplastic.toml"), shared_tmp / "formula",
+                      [formula, "solver.tangent=thesis"])
+    u = np.array([value for _, value, _ in iterates(summary, "u_top")])
+    assert np.allclose(u[:7], MODEL_D3_U, rtol=0.0, atol=1e-13), u
+
+
 def test_d3_consistent_tangent_and_membrane(shared_tmp):
     """At the converged, yielding state of D.3 the thesis' D.26 (with D.25's denominator as
     D.22-D.23 give it) equals ufl.derivative of the implicit-function residual; and the same

@@ -16,10 +16,9 @@ What the thesis states and what our reconstruction (demos/bias_extension_*.toml)
 import math
 
 import numpy as np
-from mpi4py import MPI
 from util import COMM, demo_raw
 
-from fibre_dolfinx.analysis import smallest_element_angle
+from fibre_dolfinx.analysis import nodal_field, smallest_element_angle
 from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -93,12 +92,10 @@ def test_plastic_stitches_and_rigid_rotation(shared_tmp):
     assert 0.38 < plastic < 0.46 and abs(plastic - plain_steps[-1]["probes"][
         "max_plastic_strain"]) < 1e-10
 
-    V, V_plain = rotated.problem.V, plain.problem.V
-    X = V.tabulate_dof_coordinates()[:, :2]
-    assert np.array_equal(X, V_plain.tabulate_dof_coordinates()[:, :2])
+    X, u = nodal_field(rotated.problem.u)
+    X_plain, u_plain = nodal_field(plain.problem.u)
+    assert np.array_equal(X, X_plain)
     Q = rotation_matrix([0.0, 0.0, 1.0], math.radians(90.0), 2)
     centre = np.array([35.0, 0.0])
-    x_plain = X + plain.problem.u.x.array.reshape(-1, 2)
-    expected = (x_plain - centre) @ Q.T + centre - X
-    error = np.abs(rotated.problem.u.x.array.reshape(-1, 2) - expected).max()
-    assert COMM.allreduce(error, op=MPI.MAX) < 1e-9
+    expected = (X[:, :2] + u_plain - centre) @ Q.T + centre - X[:, :2]
+    assert np.abs(u - expected).max() < 1e-9

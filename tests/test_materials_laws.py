@@ -19,6 +19,7 @@ from util import make_problem, set_affine, set_displacement, stress_probe
 from fibre_dolfinx.analysis import tangent_agreement
 from fibre_dolfinx.errors import SceneError
 from fibre_dolfinx.loads import rotation_matrix
+from fibre_dolfinx.materials.mooney_rivlin import from_c10_c01, to_c10_c01
 from fibre_dolfinx.scene import load_scene
 
 TRIANGLE = {"nodes": [[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]], "cells": [[0, 1, 2]]}
@@ -158,7 +159,8 @@ def test_mooney_rivlin_incompressible_membrane_and_plane_stress():
     """Constant-volume plane stress and a tilted membrane in uniaxial tension: the closed form
     of incompressible rubber, σ_yy = 0 (the lateral contraction λ^-1/2 equals the thickness
     ratio), also after a rigid rotation of the stretched membrane (objectivity); zero stress
-    for a rigid rotation; small strains give σ = 2μ(ε + tr ε I), μ = 2(C10 + C01)."""
+    for a rigid rotation; small strains give σ = 2μ(ε + tr ε I), μ = 2(C10 + C01); the g1, g2
+    form of eq. F.1 from the conversion gives the same stress as the C10, C01 form."""
     stretch, C10, C01 = 1.7, MR_C["C10"], MR_C["C01"]
     uniaxial = np.diag([stretch, stretch ** -0.5])
     expected = uniaxial_mooney_rivlin(stretch, C10, C01)
@@ -175,8 +177,11 @@ def test_mooney_rivlin_incompressible_membrane_and_plane_stress():
     linear = 2.0 * 2.0 * (C10 + C01) * (eps + np.trace(eps) * np.eye(2))
     assert np.allclose(sigma() / strain_size, linear, rtol=0.0, atol=1e-5 * np.abs(linear).max())
 
-    membrane = make_problem(scene("membrane", [MR_C], mesh=FLAT_TILTED))
-    sigma = stress_probe(membrane)
+    g1, g2 = from_c10_c01(C10, C01)                  # eq. 2.50 ↔ eq. F.1
+    assert (g1, g2) == (2 * C10, -2 * C01) and to_c10_c01(g1, g2) == (C10, C01)
+    membrane = make_problem(scene("membrane", [MR_C, {"law": "mooney_rivlin", "g1": g1,
+                                                      "g2": g2}], mesh=FLAT_TILTED))
+    sigma, sigma_g = stress_probe(membrane, 0), stress_probe(membrane, 1)
     embedded = np.eye(3)
     embedded[:2, :2] = uniaxial
     turn = rotation(35.0, 3)
@@ -184,6 +189,7 @@ def test_mooney_rivlin_incompressible_membrane_and_plane_stress():
     along = turn @ Q_TILT[:, 0]
     assert np.allclose(sigma(), expected * np.outer(along, along), rtol=0.0,
                        atol=1e-13 * expected)
+    assert np.allclose(sigma_g(), sigma(), rtol=0.0, atol=1e-15)
     set_affine(membrane, turn)
     assert np.abs(sigma()).max() < 1e-14
 

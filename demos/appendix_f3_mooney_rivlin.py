@@ -1,0 +1,89 @@
+# %% [markdown]
+# # Appendix F.3: a Mooney–Rivlin cube compressed to half its height (table F.1)
+#
+# Rubber after eq. F.1, σ = g0/J (J − 1) I + g1/J (B − I) + g2/J (B⁻¹ − I), with g0 = 1.0,
+# g1 = 0.0315, g2 = −0.0415 MPa; the thesis' tangent is F.6 + F.8 + F.10.
+#
+# Scene: `appendix_f3_mooney_rivlin.toml`. The figure is lost; an independent numpy model of
+# 10-node tetrahedra found the setup that reproduces all 8 iterates of table F.1 to 15 digits:
+# the six tetrahedra form the cone from vertex (1,0,0) over the three cube faces that do not
+# contain it (the only one of the 72 conforming 6-tet triangulations, up to x/y mirroring),
+# the bottom face clamped, the top face clamped laterally and moved down by 0.5 mm in one step,
+# "node 1" the mid-node (0.5, 0, 0.5). The thesis integrated with the 4-point rule at 7-digit
+# abscissae (0.5854102, 0.1381966); dolfinx's rule is exact, which moves iteration 1 by 1e-11
+# and the converged value by 3e-10 (the model shows both).
+#
+# "The convergence behaviour does not depend on the initial size of the cube": the law depends
+# on F only, so a 10 mm cube compressed by 5 mm has the same Newton iterates ×10 and the same
+# error norms — shown below.
+
+# %%
+from __future__ import annotations
+
+import argparse
+import copy
+from pathlib import Path
+
+from mpi4py import MPI
+
+from fibre_dolfinx.analysis import compare_with_thesis, thesis_table
+from fibre_dolfinx.output import write_json
+from fibre_dolfinx.runner import run
+from fibre_dolfinx.scene import load_scene, read_toml
+
+HERE = Path(__file__).resolve().parent
+SCENE = HERE / "appendix_f3_mooney_rivlin.toml"
+COMM = MPI.COMM_WORLD
+TABLE_F1_U = [-0.260686309183553, -0.244368257447417, -0.255314031414305, -0.253851874881629,
+              -0.253774065876776, -0.253774005340125, -0.253774005340036, -0.253774005340036]
+TABLE_F1_N = [None, 1.06, 2.18, 1.80, 2.07, 1.88, 1.32, 1.00]
+
+
+def say(text: str) -> None:
+    if COMM.rank == 0:
+        print(text, flush=True)
+
+
+def scaled(raw: dict, size: float) -> dict:
+    """The same test on a cube of `size` mm, compressed by size/2."""
+    raw = copy.deepcopy(raw)
+    raw["mesh"]["nodes"] = [[size * c for c in node] for node in raw["mesh"]["nodes"]]
+    raw["bc"][1].update(where=f"isclose(z, {size!r})", displacement={"z": -0.5 * size})
+    raw["probe"][0]["at"] = [0.5 * size, 0.0, 0.5 * size]
+    return raw
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """short: nothing to shorten (six elements)."""
+    raw = read_toml(SCENE)
+    results = {}
+    for tangent in ("ufl", "thesis"):
+        summary = run(load_scene(SCENE, [f"solver.tangent={tangent}"], raw=raw),
+                      out / tangent, quiet=True, comm=COMM)
+        results[tangent] = thesis_table(summary["steps"][0]["iterations"], "u_node1")
+    joined = [(i, u, v, n) for (i, u, n), (_, v, _) in zip(results["ufl"], results["thesis"],
+                                                            strict=False)][:8]
+    say("\nTable F.1: vertical displacement of node 1 [mm]")
+    say(compare_with_thesis(joined, TABLE_F1_U, TABLE_F1_N, ["u (ufl)", "u (F.6-F.10)"]))
+
+    say("\nCube size: eps_d per iteration")
+    norms = {}
+    for size in (1.0, 10.0):
+        summary = run(load_scene(SCENE, None, raw=scaled(raw, size)), out / f"size_{size:g}",
+                      quiet=True, comm=COMM)
+        norms[size] = [r["eps_d"] for r in summary["steps"][0]["iterations"][1:]]
+    say(f"{'it':>3} {'1 mm cube':>12} {'10 mm cube':>12}")
+    for k, (a, b) in enumerate(zip(norms[1.0], norms[10.0], strict=False), start=1):
+        say(f"{k:3d} {a:12.4e} {b:12.4e}")
+    results["eps_d_by_size"] = {f"{k:g} mm": v for k, v in norms.items()}
+    write_json(out / "appendix_f3.json", results, COMM)
+    return results
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="Appendix F.3 (table F.1)")
+    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_f3_mooney_rivlin")
+    parser.add_argument("--short", action="store_true", help="the same (six elements)")
+    args = parser.parse_args()
+    main(args.out, args.short)
