@@ -104,6 +104,7 @@ class ElastoplasticFibre(ElasticFibre):
                              f"the elasto-plastic fibre ({path}) needs ρ = ρ0: plane_stress, "
                              "membrane, or density_change = \"neglected\"")
         self.state: dict = {}
+        self._local = None          # the return mapping's compiled expression (first update)
 
     # -- state at the quadrature points --------------------------------------------------------
     def bind(self, u: fem.Function, quadrature_degree: int) -> None:
@@ -124,9 +125,8 @@ class ElastoplasticFibre(ElasticFibre):
         }
         self.state["committed"].x.array[:] = 1.0          # virgin fibre: ℓ* = ℓ0
         self.state["current"].x.array[:] = 1.0
-        self._local = None                                 # compiled at the first update
 
-    def stress_free_length_sq(self, kin: Kinematics, fibre: FibreKinematics):
+    def stress_free_length_sq(self, fibre: FibreKinematics):
         """s_u = s − χ g/(∂g/∂s): ℓ*² with its exact dependence on u (see module doc)."""
         s, chi = self.state["current"], self.state["yielding"]
         s_var = ufl.variable(s)
@@ -138,7 +138,7 @@ class ElastoplasticFibre(ElasticFibre):
             raise NotImplementedError("assumed fibre strains (multi-field elements) are not "
                                       "implemented for elasto-plastic fibres")
         fibre = self.kinematics(kin)
-        s = self.stress_free_length_sq(kin, fibre)
+        s = self.stress_free_length_sq(fibre)
         tau = fibre_stress(self.E, fibre.ell ** 2, s) / fibre.ell0 ** 2 \
             * ufl.outer(fibre.a0, fibre.a0)                                      # D.8
         return cauchy_stress(fibre.R, tau)                                       # D.9
