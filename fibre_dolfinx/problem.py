@@ -20,7 +20,7 @@ from dolfinx import fem
 
 from . import _compat
 from .elements import resolve
-from .kinematics import Kinematics, kinematics
+from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
 from .loads import PointLoads, Pressures, Supports
 from .materials import create_laws
 from .mesh import MeshData
@@ -48,6 +48,8 @@ class MechanicsProblem:
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
         self.laws = create_laws(scene)
+        for _, law in self.laws:
+            law.bind(self.u, self.measure(law).metadata()["quadrature_degree"])
         self.neglected_density = (kin_spec["density_change"] == "neglected"
                                   and self.kind in ("plane_strain", "solid"))
 
@@ -77,11 +79,7 @@ class MechanicsProblem:
         w, dv = ufl.TestFunction(self.V), ufl.TrialFunction(self.V)
         load_stiffness = self.pressures and self.scene["solver"]["load_stiffness"]
         if tangent == "ufl":
-            implicit = {}
-            for _, law in self.stiff:
-                implicit.update(law.coefficient_derivatives(self.kin))
-            form = ufl.derivative(self.residuals[0], self.u, dv,
-                                  coefficient_derivatives=implicit or None)
+            form = ufl.derivative(self.residuals[0], self.u, dv)
             if load_stiffness:
                 form -= ufl.derivative(self.external[0], self.u, dv)
             return form
@@ -113,6 +111,18 @@ class MechanicsProblem:
         for _, law in self.laws:
             law.set_time(lam * duration, (lam - self.committed_load_factor) * duration)
 
+    def predict(self) -> None:
+        """Initial guess of the step to the current load factor (steps.predictor): the last
+        converged configuration turned rigidly with the rotating clamps, so that Newton's first
+        iteration does not linearise a finite rotation (which would stretch stiff fibres)."""
+        if self.scene["steps"]["predictor"] != "rigid_rotation":
+            return
+        motion = self.supports.rigid_rotation(self.committed_load_factor, self.load_factor)
+        bs = self.V.dofmap.index_map_bs
+        X = self.V.tabulate_dof_coordinates()[:, :bs]
+        x = X + self._committed[0].reshape(-1, bs)
+        self.u.x.array[:] = (motion(x) - X).ravel()
+
     def before_assembly(self) -> None:
         """Local updates of the laws (return mappings) at the new iterate."""
         for _, law in self.laws:
@@ -134,7 +144,9 @@ class MechanicsProblem:
     # -- output fields ---------------------------------------------------------------------------
     def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
         """Named output fields → (UFL expression, quadrature degree of the fraction)."""
-        out = {"thickness": (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)}
+        out = {}
+        if self.kind in VARYING_THICKNESS:     # elsewhere a constant, which has no mesh
+            out["thickness"] = (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)
         directions = []
         for _, law in self.laws:
             degree = self.measure(law).metadata()["quadrature_degree"]
