@@ -25,13 +25,12 @@
 
 # %%
 import argparse
-import json
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import assemble_matrix, node_block, thesis_table
-from fibre_dolfinx.output import pyplot
+from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 
@@ -141,18 +140,20 @@ def plot(c1: dict, c4: dict, out: Path) -> None:
 
 
 # %%
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="results/appendix_c")
-    args = parser.parse_args()
-    out = Path(args.out)
+def main(out: Path, short: bool = False) -> dict:
+    """Tables C.1 and C.26 with plots; one element, so `short` changes nothing."""
     c1 = table_c1(out)
     c4 = plane_strain(out)
     plot(c1, c4, out)
-    if COMM.rank == 0:
-        (out / "appendix_c.json").write_text(json.dumps({"table_c1": c1, "c4": c4}, indent=1))
+    results = {"table_c1": c1, "c4": c4}
+    write_json(out / "appendix_c.json", results, COMM)
     say(f"\nwrote {out / 'appendix_c.json'} and {out / 'appendix_c_convergence.png'}")
+    return results
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description="Appendix C.3 and C.4 (table C.1, eq. C.26)")
+    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_c")
+    parser.add_argument("--short", action="store_true", help="the same (one element)")
+    args = parser.parse_args()
+    main(args.out, args.short)

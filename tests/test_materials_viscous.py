@@ -1,18 +1,10 @@
 """Section 4.3.1: the Cross-model matrix in a trellis-frame pure-shear test (table 4.1), against
 the analytic pure-shear response of the mixture derived in demos/trellis_frame_cross.py."""
 
-import importlib.util
 import math
 
 import numpy as np
-from util import DEMOS
-
-
-def load_demo(name: str):
-    spec = importlib.util.spec_from_file_location(name, DEMOS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from util import load_demo
 
 
 def test_trellis_frame_cross(shared_tmp):

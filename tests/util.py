@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import importlib.util
 import os
 import shlex
 import subprocess
@@ -18,6 +19,14 @@ from fibre_dolfinx.scene import load_scene, read_toml
 REPO = Path(__file__).resolve().parents[1]
 DEMOS = REPO / "demos"
 COMM = MPI.COMM_WORLD
+
+
+def load_demo(name: str):
+    """A literate demo script (demos/NAME.py) as a module: main(out, short) runs it."""
+    spec = importlib.util.spec_from_file_location(f"demo_{name}", DEMOS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def demo_raw(name: str) -> dict:
