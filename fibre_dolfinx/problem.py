@@ -64,6 +64,7 @@ class MechanicsProblem:
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0
         self._committed = [u.x.array.copy() for u in self.unknowns]
+        self._previous = None          # (load factor, state) before the last committed one
         tdim = msh.topology.dim
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
 
@@ -115,7 +116,16 @@ class MechanicsProblem:
         """Initial guess of the step to the current load factor (steps.predictor): the last
         converged configuration turned rigidly with the rotating clamps, so that Newton's first
         iteration does not linearise a finite rotation (which would stretch stiff fibres)."""
-        if self.scene["steps"]["predictor"] != "rigid_rotation":
+        predictor = self.scene["steps"]["predictor"]
+        if predictor == "extrapolate":
+            if self._previous is None:
+                return
+            (lam_p, previous), lam_c = self._previous, self.committed_load_factor
+            ratio = (self.load_factor - lam_c) / (lam_c - lam_p)
+            for u, now, before in zip(self.unknowns, self._committed, previous, strict=True):
+                u.x.array[:] = now + ratio * (now - before)
+            return
+        if predictor != "rigid_rotation":
             return
         motion = self.supports.rigid_rotation(self.committed_load_factor, self.load_factor)
         bs = self.V.dofmap.index_map_bs
@@ -130,6 +140,7 @@ class MechanicsProblem:
 
     def commit(self) -> None:
         """The current state is converged: keep it (and the laws' state) for cut-backs."""
+        self._previous = (self.committed_load_factor, self._committed)
         self._committed = [u.x.array.copy() for u in self.unknowns]
         self.committed_load_factor = self.load_factor
         for _, law in self.laws:

@@ -299,10 +299,11 @@ STEPS_SPEC: Spec = {
     "max_cutbacks": Key(integer(0), 6, "a failed step is halved, down to 1/2**max_cutbacks of "
                         "the nominal step; failing there ends the run"),
     "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
-    "predictor": Key(choice("none", "rigid_rotation"), "none",
-                     "initial guess of a step: the last converged state (none), or that state "
+    "predictor": Key(choice("none", "rigid_rotation", "extrapolate"), "none",
+                     "initial guess of a step: the last converged state (none), that state "
                      "turned rigidly by the step's rotation of the rotating clamps (they must "
-                     "share centre, axis and angle)"),
+                     "share centre, axis and angle), or the secant extrapolation of the last "
+                     "two converged states (extrapolate)"),
 }
 
 SOLVER_SPEC: Spec = {

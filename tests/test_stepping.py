@@ -57,3 +57,21 @@ def test_cli_gives_up_with_status_3_on_every_rank(shared_tmp):
     assert status == {0: 3, 1: 3}, status
     assert len(errors[0]) == 1 and errors[0][0].startswith("fibre-dolfinx: gave up at load")
     assert json.loads((out / "summary.json").read_text())["status"] == "failed"
+
+
+def test_extrapolating_predictor_saves_iterations(shared_tmp):
+    """Starting each step from the secant extrapolation of the last two converged states
+    (steps.predictor = "extrapolate") reaches the same state in fewer Newton iterations on the
+    default bias extension (measured: 41 → 36 iterations in 8 steps)."""
+    from util import run_raw
+
+    from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+
+    quiet = ["output.fields=false", "output.plots=false"]
+    runs = {p: run_raw(read_toml(DEFAULT_SCENE), shared_tmp / p, quiet + [f"steps.predictor={p}"])
+            for p in ("none", "extrapolate")}
+    its = {p: sum(len(s["iterations"]) - 1 for s in r["steps"]) for p, r in runs.items()}
+    assert its["extrapolate"] < its["none"], its
+    for name, value in runs["none"]["steps"][-1]["probes"].items():
+        other = runs["extrapolate"]["steps"][-1]["probes"][name]
+        assert abs(other - value) <= 1e-8 * max(1.0, abs(value)), name     # solver tolerance
