@@ -7,11 +7,11 @@ import h5py
 import pytest
 from mpi4py import MPI
 from scipy.optimize import brentq
-from util import COMM, cli_per_rank, demo_raw
+from util import COMM, cli_per_rank, demo_raw, run_raw
 
 from fibre_dolfinx.errors import StepFailure
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
 
 LIMIT = 1.0 / (3.0 * math.sqrt(3.0))       # the SVK nominal-stress minimum, E = 1 MPa
 FORCE = 0.25                              # N on a unit cross-section: beyond the limit
@@ -63,10 +63,6 @@ def test_extrapolating_predictor_saves_iterations(shared_tmp):
     """Starting each step from the secant extrapolation of the last two converged states
     (steps.predictor = "extrapolate") reaches the same state in fewer Newton iterations on the
     default bias extension (measured: 41 → 36 iterations in 8 steps)."""
-    from util import run_raw
-
-    from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
-
     quiet = ["output.fields=false", "output.plots=false"]
     runs = {p: run_raw(read_toml(DEFAULT_SCENE), shared_tmp / p, quiet + [f"steps.predictor={p}"])
             for p in ("none", "extrapolate")}
