@@ -19,6 +19,7 @@ import ufl
 from dolfinx import fem
 
 from . import _compat
+from .dynamics import Inertia
 from .elements import resolve
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
 from .loads import PointLoads, Pressures, Supports
@@ -55,6 +56,10 @@ class MechanicsProblem:
 
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]   # ν = 0: a tracer
         self.pressures = Pressures(scene["load"], self.kin, mesh_data)
+        # the consistent mass needs a rule exact for products of shape functions (2p)
+        self.inertia = (Inertia(scene["dynamics"], self.V, self.u, self.kin,
+                                self.technology.measure(msh, "bulk", 2 * self.technology.degree))
+                        if scene["dynamics"] else None)
         self.residuals = [self.internal_virtual_work()]
         self.external = [self.pressures.work(ufl.TestFunction(self.V)) if self.pressures
                          else None]
@@ -69,10 +74,12 @@ class MechanicsProblem:
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
 
     def internal_virtual_work(self) -> ufl.Form:
-        """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i  (eq. B.1, 2.47)."""
-        grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
-        return sum(nu * ufl.inner(law.cauchy(self.kin), grad_w) * self.kin.dV()
+        """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i (eq. B.1, 2.47), and the inertia."""
+        w = ufl.TestFunction(self.V)
+        grad_w = self.kin.grad_x(w)
+        work = sum(nu * ufl.inner(law.cauchy(self.kin), grad_w) * self.kin.dV()
                    * self.measure(law) for nu, law in self.stiff)
+        return work + self.inertia.work(w) if self.inertia else work
 
     def tangent_form(self, tangent: str) -> ufl.Form:
         """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc);
@@ -86,6 +93,8 @@ class MechanicsProblem:
             return form
         grad_w, grad_v = self.kin.grad_x(w), self.kin.grad_x(dv)
         form = -self.pressures.thesis_tangent(w, dv) if load_stiffness else 0
+        if self.inertia:
+            form += self.inertia.tangent(w, dv)
         for nu, law in self.stiff:
             sigma = law.cauchy(self.kin)
             k = law.tangent(self.kin, grad_w, grad_v) + ufl.inner(grad_w, grad_v * sigma)
@@ -109,8 +118,11 @@ class MechanicsProblem:
         self.point_loads.set_load_factor(lam)
         self.pressures.set_load_factor(lam)
         duration = self.scene["steps"]["duration"]
+        dt = (lam - self.committed_load_factor) * duration
         for _, law in self.laws:
-            law.set_time(lam * duration, (lam - self.committed_load_factor) * duration)
+            law.set_time(lam * duration, dt)
+        if self.inertia:
+            self.inertia.set_time_step(dt)
 
     def predict(self) -> None:
         """Initial guess of the step to the current load factor (steps.predictor): the last
@@ -142,6 +154,8 @@ class MechanicsProblem:
         """The current state is converged: keep it (and the laws' state) for cut-backs."""
         self._previous = (self.committed_load_factor, self._committed)
         self._committed = [u.x.array.copy() for u in self.unknowns]
+        if self.inertia:
+            self.inertia.commit()
         self.committed_load_factor = self.load_factor
         for _, law in self.laws:
             law.commit()

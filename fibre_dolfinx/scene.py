@@ -337,6 +337,11 @@ PROBE_SPEC: Spec = {
                  "fibre_stress_2, shear_angle, thickness"),
 }
 
+DYNAMICS_SPEC: Spec = {
+    "density": Key(positive, REQUIRED, "mass density [kg/m^3]; time t = load factor x "
+                   "steps.duration, integrated by backward Euler (fibre_dolfinx.dynamics)"),
+}
+
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
     "plots": Key(boolean, True, "write PNG plots"),
@@ -358,6 +363,8 @@ SCENE_SPEC: Spec = {
     "solver": Key(lambda p, v: validate_table(p, v, SOLVER_SPEC),
                   {k: e.default for k, e in SOLVER_SPEC.items()}, ""),
     "probe": Key(lambda p, v: v, [], "array of probes [[probe]]"),
+    "dynamics": Key(lambda p, v: validate_table(p, v, DYNAMICS_SPEC), None,
+                    "inertia (optional): [dynamics] density = ..."),
     "output": Key(lambda p, v: validate_table(p, v, OUTPUT_SPEC),
                   {k: e.default for k, e in OUTPUT_SPEC.items()}, ""),
 }
@@ -565,7 +572,7 @@ def describe_schema() -> str:
     specs = [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC), ("bc.picture_frame", FRAME_SPEC)]
     specs += [(f'[load] type = "{name}"', spec) for name, spec in LOAD_SPECS.items()]
     specs += [("steps", STEPS_SPEC), ("solver", SOLVER_SPEC), ("[probe]", PROBE_SPEC),
-              ("output", OUTPUT_SPEC)]
+              ("dynamics", DYNAMICS_SPEC), ("output", OUTPUT_SPEC)]
     for name, spec in specs:
         table(name, spec)
     lines.append("element types: " + ", ".join(TECHNOLOGIES))
