@@ -57,6 +57,11 @@ def geometry_dofmap(msh: dmesh.Mesh) -> np.ndarray:
     return msh.geometry.dofmap.array.reshape(n, msh.geometry.cmap.create_dof_layout().num_dofs)
 
 
+def ufl_domain(expr):
+    """The mesh (ufl domain) of an expression (newer UFL: ufl.domain.extract_unique_domain)."""
+    return expr.ufl_domain()
+
+
 # -- forms and JIT ---------------------------------------------------------------------------
 
 

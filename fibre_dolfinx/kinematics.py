@@ -117,12 +117,26 @@ def unit_vector(direction) -> np.ndarray:
     return a0 / np.linalg.norm(a0)
 
 
-def tangent_direction(kin: Kinematics, a0: np.ndarray):
-    """a0 itself in 2D and 3D solids; on a membrane its unit projection on the tangent plane."""
+def tangent_direction(kin: Kinematics, a0):
+    """a0 itself in 2D and 3D solids; on a membrane its unit projection on the tangent plane.
+    a0 is a constant (numpy) vector or a UFL field."""
     if kin.kind != "membrane":
         return a0
-    t = kin.I * ufl.as_vector([float(c) for c in a0])
+    a0 = ufl.as_vector([float(c) for c in a0]) if isinstance(a0, np.ndarray) else a0
+    t = kin.I * a0
     return t / ufl.sqrt(ufl.dot(t, t))
+
+
+def helical_direction(mesh, axis, angle_deg: float, origin) -> ufl.core.expr.Expr:
+    """Fibres wound at `angle_deg` to `axis` (through `origin`) on a surface of revolution, as
+    the braid of a McKibben actuator: a0 = cos α k + sin α (k × r̂), r̂ the unit radial vector."""
+    k = unit_vector(axis)
+    X = ufl.SpatialCoordinate(mesh) - ufl.as_vector([float(c) for c in origin])
+    k_ufl = ufl.as_vector([float(c) for c in k])
+    radial = X - ufl.dot(X, k_ufl) * k_ufl
+    hoop = ufl.cross(k_ufl, radial / ufl.sqrt(ufl.dot(radial, radial)))
+    alpha = np.radians(angle_deg)
+    return float(np.cos(alpha)) * k_ufl + float(np.sin(alpha)) * hoop
 
 
 def fibre_kinematics(kin: Kinematics, a0) -> FibreKinematics:

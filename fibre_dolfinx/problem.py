@@ -181,11 +181,16 @@ class MechanicsProblem:
                 directions.append((law, degree))
         if len(directions) >= 2:
             (law1, degree), (law2, _) = directions[:2]
-            a1 = out[f"fibre_direction_{law1.family}"][0]
-            a2 = out[f"fibre_direction_{law2.family}"][0]
-            cosine = ufl.max_value(-1.0, ufl.min_value(1.0, ufl.dot(a1, a2)))
-            angle = ufl.acos(cosine) * 180.0 / math.pi
-            initial = math.degrees(math.acos(np.clip(np.dot(law1.a0, law2.a0), -1.0, 1.0)))
+            def enclosed(a, b):
+                a, b = (ufl.as_vector([float(c) for c in v]) if isinstance(v, np.ndarray)
+                        else v for v in (a, b))
+                cosine = ufl.max_value(-1.0, ufl.min_value(1.0, ufl.dot(a, b)))
+                return ufl.acos(cosine) * 180.0 / math.pi
+
+            angle = enclosed(out[f"fibre_direction_{law1.family}"][0],
+                             out[f"fibre_direction_{law2.family}"][0])
+            initial = enclosed(law1.reference_direction(self.kin),
+                               law2.reference_direction(self.kin))
             out["fibre_angle"] = (angle, degree)
             out["shear_angle"] = (angle - initial, degree)   # fig. 4.16: θ − θ0
         return out

@@ -50,3 +50,24 @@ def test_sphere_inflation_converges_to_the_analytic_stretch(shared_tmp):
     coarse, fine = radius_error(8, shared_tmp / "n8"), radius_error(16, shared_tmp / "n16")
     assert -0.008 < coarse < 0.0 and -0.0025 < fine < 0.0
     assert math.log(coarse / fine, 2) > 1.5
+
+
+def test_helical_fibres_on_a_tube(shared_tmp):
+    """A braid at ±17.69° to the axis (the McKibben actuator of section 2.6.2) encloses twice
+    that angle. On the 20-sided tube of flat triangles the helix is evaluated at the centroid,
+    whose hoop direction is turned by a sixth of the 18° facet angle against the facet: the
+    projection shortens the hoop part by cos 3°, 2 atan(tan 17.69° cos 3°) = 35.334° instead of
+    35.38° on the smooth cylinder."""
+    raw = {"mesh": {"geometry": "cylinder",
+                    "params": {"radius": 8.7, "length": 20.0, "n_around": 20, "n_along": 4}},
+           "kinematics": {"kind": "membrane", "thickness": 2.4},
+           "material": [{"law": "elastic_fibre", "volume_fraction": 0.5, "modulus": 1.0,
+                         "helix": {"axis": [0.0, 0.0, 1.0], "angle": a}} for a in (17.69, -17.69)],
+           "bc": [{"where": "z > -1", "fix": ["x", "y", "z"]}],
+           "output": {"fields": False, "plots": False},
+           "probe": [{"name": n, "type": t, "field": "fibre_angle"}
+                     for n, t in (("max", "field_max"), ("min", "field_min"))]}
+    probes = run_raw(raw, shared_tmp)["steps"][-1]["probes"]
+    facet = 2 * math.degrees(math.atan(math.tan(math.radians(17.69)) * math.cos(math.pi / 60)))
+    assert abs(probes["max"] - probes["min"]) < 1e-10            # the same everywhere
+    assert abs(probes["max"] - facet) < 1e-10

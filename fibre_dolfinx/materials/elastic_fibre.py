@@ -11,15 +11,17 @@ import math
 import numpy as np
 import ufl
 
+from .. import _compat
 from ..errors import SceneError
 from ..kinematics import (
     FibreKinematics,
     Kinematics,
     fibre_kinematics,
+    helical_direction,
     tangent_direction,
     unit_vector,
 )
-from ..scene import REQUIRED, Key, number, positive, vector
+from ..scene import REQUIRED, Key, free_table, number, positive, validate_table, vector
 from .base import MaterialLaw
 
 
@@ -43,11 +45,24 @@ def fibre_tangent(E: float, fibre: FibreKinematics, rho_ratio, grad_w, grad_v):
             * ufl.dot(a, ufl.sym(grad_v) * a))
 
 
-def initial_direction(path: str, params: dict, dim: int) -> np.ndarray:
-    """a0 from `angle` [deg, in the xy-plane] or `direction`, as a unit vector of length dim."""
-    if (params["angle"] is None) == (params["direction"] is None):
-        raise SceneError(path, {k: params[k] for k in ("angle", "direction")},
-                         "give exactly one of angle, direction")
+HELIX_SPEC = {
+    "axis": Key(vector(length=(3,), nonzero=True), REQUIRED, "axis of the surface"),
+    "angle": Key(number, REQUIRED, "fibre angle to the axis [deg] (+ and - for a braid)"),
+    "origin": Key(vector(length=(3,)), [0.0, 0.0, 0.0], "a point on the axis [mm]"),
+}
+
+
+def initial_direction(path: str, params: dict, dim: int) -> np.ndarray | dict:
+    """a0 from `angle` [deg, in the xy-plane] or `direction`, as a unit vector of length dim;
+    or a validated `helix` table (a direction field, see kinematics.helical_direction)."""
+    given = [k for k in ("angle", "direction", "helix") if params.get(k) is not None]
+    if len(given) != 1:
+        raise SceneError(path, {k: params.get(k) for k in ("angle", "direction", "helix")},
+                         "give exactly one of angle, direction, helix")
+    if given == ["helix"]:
+        if dim != 3:
+            raise SceneError(f"{path}.helix", params["helix"], "a helix needs a 3D kinematics")
+        return validate_table(f"{path}.helix", params["helix"], HELIX_SPEC)
     if params["direction"] is not None:
         d = list(params["direction"])
         if len(d) > dim:
@@ -66,6 +81,8 @@ class ElasticFibre(MaterialLaw):
         "angle": Key(number, None, "initial direction, angle to the x-axis [deg]"),
         "direction": Key(vector(nonzero=True), None, "initial direction vector (instead of "
                          "angle); on a membrane, projected on the tangent plane"),
+        "helix": Key(free_table, None, "a direction field instead: { axis, angle [deg], "
+                     "origin } winds the fibres at `angle` to the axis (a McKibben braid)"),
     }
     kind = "fibre"
     thesis_equations = "C.2, C.3, C.20"
@@ -76,8 +93,16 @@ class ElasticFibre(MaterialLaw):
         self.a0 = initial_direction(path, params, scene["dim"])
         self.family = 0          # set by the problem: 1, 2, ... in order of the fibre fractions
 
+    def reference_direction(self, kin: Kinematics):
+        """a0 as seen by the kinematics: constant, or the helix field; tangent on a membrane."""
+        a0 = self.a0
+        if isinstance(a0, dict):
+            a0 = helical_direction(_compat.ufl_domain(kin.H), a0["axis"], a0["angle"],
+                                   a0["origin"])
+        return tangent_direction(kin, a0)
+
     def kinematics(self, kin: Kinematics) -> FibreKinematics:
-        return fibre_kinematics(kin, tangent_direction(kin, self.a0))
+        return fibre_kinematics(kin, self.reference_direction(kin))
 
     def cauchy(self, kin: Kinematics, strain=None):
         fibre = self.kinematics(kin)
