@@ -54,10 +54,10 @@ def test_sphere_inflation_converges_to_the_analytic_stretch(shared_tmp):
 
 def test_helical_fibres_on_a_tube(shared_tmp):
     """A braid at ±17.69° to the axis (the McKibben actuator of section 2.6.2) encloses twice
-    that angle. On the 20-sided tube of flat triangles the helix is evaluated at the centroid,
-    whose hoop direction is turned by a sixth of the 18° facet angle against the facet: the
-    projection shortens the hoop part by cos 3°, 2 atan(tan 17.69° cos 3°) = 35.334° instead of
-    35.38° on the smooth cylinder."""
+    that angle. On the 20-sided tube of flat triangles the helix is evaluated at the centroid
+    (2 p_i + p_j)/3 of each facet, whose radial direction is turned by δ = 3.02° against the
+    facet normal (mid-angle 9°, centroid at atan(sin 18°/(2 + cos 18°)) = 5.98°): the projection
+    shortens the hoop part by cos δ, 2 atan(tan 17.69° cos δ) = 35.334° instead of 35.38°."""
     raw = {"mesh": {"geometry": "cylinder",
                     "params": {"radius": 8.7, "length": 20.0, "n_around": 20, "n_along": 4}},
            "kinematics": {"kind": "membrane", "thickness": 2.4},
@@ -68,6 +68,8 @@ def test_helical_fibres_on_a_tube(shared_tmp):
            "probe": [{"name": n, "type": t, "field": "fibre_angle"}
                      for n, t in (("max", "field_max"), ("min", "field_min"))]}
     probes = run_raw(raw, shared_tmp)["steps"][-1]["probes"]
-    facet = 2 * math.degrees(math.atan(math.tan(math.radians(17.69)) * math.cos(math.pi / 60)))
+    step = math.pi / 10
+    delta = step / 2 - math.atan(math.sin(step) / (2 + math.cos(step)))
+    facet = 2 * math.degrees(math.atan(math.tan(math.radians(17.69)) * math.cos(delta)))
     assert abs(probes["max"] - probes["min"]) < 1e-10            # the same everywhere
     assert abs(probes["max"] - facet) < 1e-10
