@@ -65,6 +65,53 @@ def form(expr, jit_options: dict | None = None):
     return fem.form(expr, jit_params=jit_options or {})
 
 
+def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
+    """The integrals of a form grouped into one form per quadrature rule (measure metadata).
+
+    FFCx 0.5 generates ONE kernel for all dx integrals of a form and keeps the values it computes
+    outside the quadrature loops in a scope shared by all rules. A one-point rule makes every
+    value loop-independent, so another rule of the same kernel silently reuses e.g. grad u at the
+    centroid (selective reduced integration: residual and Jacobian both wrong, found by a finite-
+    difference check). Compiling one form per rule gives each rule its own kernel."""
+    groups: dict[tuple, list] = {}
+    for integral in expr.integrals():
+        groups.setdefault(tuple(sorted(integral.metadata().items())), []).append(integral)
+    return [ufl.Form(integrals) for integrals in groups.values()]
+
+
+def forms_by_rule(expr, jit_options: dict | None = None) -> list:
+    """Compiled forms, one per quadrature rule, whose sum is `expr` (see split_by_quadrature)."""
+    return [form(part, jit_options) for part in split_by_quadrature(expr)]
+
+
+def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> list[list[list]]:
+    """A block array of bilinear forms as a list of block arrays, one per quadrature rule,
+    each holding its rule's part of every block (None where a block has no such integrals)."""
+    parts: dict[tuple, dict] = {}
+    for i, row in enumerate(blocks):
+        for j, block in enumerate(row):
+            if block is None:
+                continue
+            for part in split_by_quadrature(block):
+                key = tuple(sorted(part.integrals()[0].metadata().items()))
+                parts.setdefault(key, {})[i, j] = form(part, jit_options)
+    shape = (len(blocks), len(blocks[0]))
+    arrays = [[[rule.get((i, j)) for j in range(shape[1])] for i in range(shape[0])]
+              for rule in parts.values()]
+    for array in arrays:      # dolfinx's block assembly needs every row and column reached
+        if any(all(a is None for a in row) for row in array) or any(
+                all(row[j] is None for row in array) for j in range(shape[1])):
+            raise NotImplementedError("a quadrature rule that misses a whole block row/column")
+    return arrays
+
+
+def block_pattern(parts: list[list[list]]) -> list[list]:
+    """For the sparsity of a block matrix: per block the first rule's form that has one."""
+    rows, cols = len(parts[0]), len(parts[0][0])
+    return [[next((p[i][j] for p in parts if p[i][j] is not None), None) for j in range(cols)]
+            for i in range(rows)]
+
+
 def expression(expr, points: np.ndarray, jit_options: dict | None = None) -> fem.Expression:
     return fem.Expression(expr, points, jit_params=jit_options or {})
 
@@ -118,11 +165,17 @@ def set_bc(b, bcs: list, x0=None, scale: float = 1.0) -> None:
 
 
 def assemble_matrix_into(A: PETSc.Mat, a, bcs: list) -> None:
+    """Add a form's matrix into A (diagonal of constrained rows set to 1). The flush at the end
+    lets another form add into A next: dolfinx ends with inserted diagonal values, and PETSc
+    silently drops added values that follow inserted ones without a flush in between."""
     fem.petsc.assemble_matrix(A, a, bcs=bcs)
+    A.assemble(PETSc.Mat.AssemblyType.FLUSH)
 
 
 def assemble_matrix_block_into(A: PETSc.Mat, a: list, bcs: list) -> None:
+    """The block version of assemble_matrix_into (with the same flush)."""
     fem.petsc.assemble_matrix_block(A, a, bcs=bcs)
+    A.assemble(PETSc.Mat.AssemblyType.FLUSH)
 
 
 def block_maps(spaces: list) -> list:

@@ -14,9 +14,10 @@ from .loads import nearest_node, node_marker
 def assemble_matrix(problem, tangent: str) -> PETSc.Mat:
     """The displacement-block Jacobian of the problem's current state, without any boundary
     conditions, for tangent "ufl", "thesis" or "symmetric"."""
-    form = _compat.form(problem.tangent_form(tangent), problem.jit_options)
-    A = _compat.create_matrix(form)
-    _compat.assemble_matrix_into(A, form, [])
+    forms = _compat.forms_by_rule(problem.tangent_form(tangent), problem.jit_options)
+    A = _compat.create_matrix(forms[0])
+    for form in forms:
+        _compat.assemble_matrix_into(A, form, [])
     A.assemble()
     return A
 

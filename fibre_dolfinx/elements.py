@@ -2,8 +2,21 @@
 
 A technology fixes the cell, the Lagrange degree of the displacement and the quadrature rule of
 full integration (the thesis: one point for the linear triangle, three for the quadratic one,
-2x2 Gauss for the bilinear quadrilateral). Quadrature degrees are always set through measure
-metadata: FFCx 0.5 ignores form-level quadrature options (cookbook r04).
+2x2 Gauss for the bilinear quadrilateral), and one of the remedies against intra-ply shear
+locking of chapter 3:
+
+  full   every fraction fully integrated (LTR, QTR, QUAD, SQTR; locking-free only if aligned)
+  _SRI   selective reduced integration (section 3.2.2): only the fibre fractions at one point,
+         the bulk fully integrated (complete reduced integration would hourglass)
+  _CMF   multi-field (section 3.2.3): per fibre family a constant (DG0) assumed fibre strain,
+         tied to the displacement by the weighted constraint of eq. 3.3/3.5
+  SQTR   the semi-quadratic triangle (section 3.3.3): vector P2 whose mid-edge nodes move only
+         normal to their edge (in the element plane) relative to the edge's mean corner motion,
+         built by a prolongation of vector P2 (:mod:`fibre_dolfinx.semi_quadratic`)
+
+Quadrature degrees are always set through measure metadata: FFCx 0.5 ignores form-level
+quadrature options (cookbook r04). Degree 1 is the one-point rule on triangles (centroid) and on
+quadrilaterals (centre).
 """
 
 from __future__ import annotations
@@ -14,6 +27,8 @@ import ufl
 
 from .errors import SceneError
 
+PLANE_AND_MEMBRANE = ("plane_stress", "plane_strain", "membrane")
+
 
 @dataclass(frozen=True)
 class Technology:
@@ -23,6 +38,9 @@ class Technology:
     quadrature: int     # degree of the full-integration rule
     description: str
     fibre_quadrature: int | None = None   # SRI: degree of the fibre fractions' rule
+    assumed_fibre_strain: bool = False    # CMF: a DG0 fibre-strain unknown per fibre family
+    semi_quadratic: bool = False          # SQTR: mid-edge nodes move normal to the edge only
+    kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
 
     def measure(self, mesh, kind: str, degree: int | None = None, state: bool = False):
         """dx for a fraction of the given kind ("fibre" or "bulk"); `state`: the form holds
@@ -35,23 +53,50 @@ class Technology:
         return ufl.dx(domain=mesh, metadata=metadata)
 
 
+def _family(name: str, cell: str, degree: int, quadrature: int, description: str,
+            semi_quadratic: bool = False) -> list[Technology]:
+    """The fully integrated element and its _SRI and _CMF variants."""
+    return [
+        Technology(name, cell, degree, quadrature, f"{description}, full integration",
+                   semi_quadratic=semi_quadratic),
+        Technology(f"{name}_SRI", cell, degree, quadrature,
+                   f"{description}, fibre fractions at one point (SRI)", fibre_quadrature=1,
+                   semi_quadratic=semi_quadratic),
+        Technology(f"{name}_CMF", cell, degree, quadrature,
+                   f"{description}, constant assumed fibre strain per family (CMF)",
+                   assumed_fibre_strain=True, semi_quadratic=semi_quadratic),
+    ]
+
+
 TECHNOLOGIES: dict[str, Technology] = {t.name: t for t in (
     Technology("LTR", "triangle", 1, 1, "linear (simplex) triangle, one point"),
-    Technology("QTR", "triangle", 2, 2, "quadratic triangle, three points"),
-    Technology("QUAD", "quadrilateral", 1, 2, "bilinear quadrilateral, 2x2 Gauss"),
-    Technology("TET4", "tetrahedron", 1, 1, "linear tetrahedron, one point"),
-    Technology("TET10", "tetrahedron", 2, 2, "quadratic 10-node tetrahedron, four points"),
-    Technology("HEX8", "hexahedron", 1, 2, "trilinear hexahedron, 2x2x2 Gauss"),
+    *_family("QTR", "triangle", 2, 2, "quadratic triangle, three points"),
+    *_family("QUAD", "quadrilateral", 1, 2, "bilinear quadrilateral, 2x2 Gauss"),
+    *_family("SQTR", "triangle", 2, 2, "semi-quadratic triangle (P2 with normal-only mid-edge "
+             "motion), three points", semi_quadratic=True),
+    Technology("TET4", "tetrahedron", 1, 1, "linear tetrahedron, one point", kinds=("solid",)),
+    Technology("TET10", "tetrahedron", 2, 2, "quadratic 10-node tetrahedron, four points",
+               kinds=("solid",)),
+    Technology("HEX8", "hexahedron", 1, 2, "trilinear hexahedron, 2x2x2 Gauss",
+               kinds=("solid",)),
 )}
 AUTO = {"triangle": "LTR", "quadrilateral": "QUAD", "tetrahedron": "TET4", "hexahedron": "HEX8"}
 
 
 def element_technology(scene: dict) -> str:
-    """Check element.type; resolved against the cell type once the mesh is known."""
+    """Check element.type against the kinematics (and the cell type, once it is known)."""
     name = scene["element"]["type"]
     if name != "auto" and name not in TECHNOLOGIES:
         raise SceneError("element.type", name, f"unknown element (known: auto, "
                          f"{', '.join(TECHNOLOGIES)})")
+    kind = scene["kinematics"]["kind"]
+    if name != "auto" and kind not in TECHNOLOGIES[name].kinds:
+        raise SceneError("element.type", name, f"not available for {kind} kinematics (only "
+                         f"{', '.join(TECHNOLOGIES[name].kinds)})")
+    if name != "auto" and TECHNOLOGIES[name].assumed_fibre_strain \
+            and scene["solver"]["tangent"] != "ufl":
+        raise SceneError("solver.tangent", scene["solver"]["tangent"],
+                         f"{name} takes its Jacobian from UFL (tangent = \"ufl\")")
     cell = scene["mesh"].get("cell_type")
     if cell is not None:
         resolve(name, cell)

@@ -7,23 +7,34 @@ with the quadrature of each fraction chosen by the element technology.
 Jacobian: ufl.derivative of the residual (tangent "ufl"), or the thesis' hand-derived tangent
 (tangent "thesis"): Σ_i ν_i ∫ [K_i^material + ∇w·v∇ : σ_i (+ w∇ : σ_i tr D)] dV, the last term
 when the density change is neglected (eq. C.26).
+
+Multi-field elements (_CMF, section 3.2.3) add one unknown per stiff fibre family f: a constant
+(DG0) assumed fibre strain ε̄_f. The fibre stress is the law's at ε̄_f (σ_f = R·τ(ε̄_f)·Rᵀ) and
+the constraint of eq. 3.3, weighted with q as in eq. 3.5, is ∫_V q (ε_f(u) − ε̄_f) dV = 0 with
+the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (docs_cmf.md).
+The blocks are [u, ε̄_1, ε̄_2, ...]; the Jacobian (non-symmetric, as eq. 3.6) is ufl.derivative
+of every residual with respect to every unknown, empty blocks left out.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import basix
 import numpy as np
 import ufl
 from dolfinx import fem
+from ufl.algorithms import expand_derivatives
 
 from . import _compat
 from .elements import resolve
-from .kinematics import Kinematics, kinematics
+from .errors import SceneError
+from .kinematics import Kinematics, fibre_kinematics, kinematics, tangent_direction
 from .loads import PointLoads, Supports
 from .materials import create_laws
 from .mesh import MeshData
+from .semi_quadratic import SemiQuadratic
 
 BASIX_CELL = {"triangle": basix.CellType.triangle, "quadrilateral": basix.CellType.quadrilateral,
               "tetrahedron": basix.CellType.tetrahedron,
@@ -44,7 +55,8 @@ class MechanicsProblem:
         self.quadrature = scene["element"]["quadrature_degree"] or self.technology.quadrature
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
-        self.unknowns = [self.u]
+        # SQTR: the solver works on the reduced unknowns of the semi-quadratic space, u = T·q
+        self.prolongation = SemiQuadratic(self.V) if self.technology.semi_quadratic else None
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
         self.laws = create_laws(scene)
@@ -52,9 +64,13 @@ class MechanicsProblem:
                                   and self.kind in ("plane_strain", "solid"))
 
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]   # ν = 0: a tracer
-        self.residuals = [self.internal_virtual_work()]
-        self.jacobian = [[self.tangent_form(scene["solver"]["tangent"])]]
-        self.external = [None]
+        self.assumed_strain = self._assumed_fibre_strains()
+        self.unknowns = [self.u, *self.assumed_strain.values()]
+        self.residuals = [self.internal_virtual_work(), *self.fibre_strain_constraints()]
+        tangent = scene["solver"]["tangent"]
+        self.jacobian = (self.multi_field_jacobian() if self.assumed_strain
+                         else [[self.tangent_form(tangent)]])
+        self.external = [None] * len(self.residuals)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
         self.point_loads = PointLoads(scene["load"], self.V)
@@ -63,11 +79,57 @@ class MechanicsProblem:
         tdim = msh.topology.dim
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
 
+    def _assumed_fibre_strains(self) -> dict:
+        """CMF: {fibre law: DG0 assumed-strain Function} for the stiff fibre families only."""
+        if not self.technology.assumed_fibre_strain:
+            return {}
+        fibres = [law for _, law in self.stiff if law.kind == "fibre"]
+        for law in fibres:
+            if "strain" not in inspect.signature(law.cauchy).parameters:
+                raise SceneError(f"{law.path}.law", law.params["law"], f"{self.technology.name}"
+                                 " needs a fibre law that accepts an assumed strain")
+        W = _compat.scalar_space(self.mesh, "DG", 0)
+        return {law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}")
+                for law in fibres}
+
+    def cauchy(self, law) -> ufl.core.expr.Expr:
+        """σ_i of a fraction: at the assumed fibre strain for a CMF fibre family."""
+        if law in self.assumed_strain:
+            return law.cauchy(self.kin, strain=self.assumed_strain[law])
+        return law.cauchy(self.kin)
+
+    def fibre_strain(self, law) -> ufl.core.expr.Expr:
+        """ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of a fibre family, from the displacement (eq. 2.30)."""
+        return fibre_kinematics(self.kin, tangent_direction(self.kin, law.a0)).strain
+
     def internal_virtual_work(self) -> ufl.Form:
         """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i  (eq. B.1, 2.47)."""
         grad_w = self.kin.grad_x(ufl.TestFunction(self.V))
-        return sum(nu * ufl.inner(law.cauchy(self.kin), grad_w) * self.kin.dV()
+        return sum(nu * ufl.inner(self.cauchy(law), grad_w) * self.kin.dV()
                    * self.measure(law) for nu, law in self.stiff)
+
+    def fibre_strain_constraints(self) -> list[ufl.Form]:
+        """∫_V q (ε_f(u) − ε̄_f) dV per CMF family (eq. 3.3 weighted as in eq. 3.5), fully
+        integrated: for P2 and Q1 the rule integrates ε_f of a homogeneous strain exactly."""
+        dx = self.technology.measure(self.mesh, "bulk", self.quadrature)
+        return [ufl.TestFunction(e.function_space) * (self.fibre_strain(law) - e)
+                * self.kin.dV() * dx for law, e in self.assumed_strain.items()]
+
+    def multi_field_jacobian(self) -> list[list]:
+        """d residual_i / d unknown_j from UFL, None where the block vanishes."""
+        implicit = {}
+        for _, law in self.stiff:
+            implicit.update(law.coefficient_derivatives(self.kin))
+        rows = []
+        for residual in self.residuals:
+            row = []
+            for unknown in self.unknowns:
+                block = ufl.derivative(residual, unknown,
+                                       ufl.TrialFunction(unknown.function_space),
+                                       coefficient_derivatives=implicit or None)
+                row.append(None if expand_derivatives(block).empty() else block)
+            rows.append(row)
+        return rows
 
     def tangent_form(self, tangent: str) -> ufl.Form:
         """The Jacobian of the displacement block: ufl, thesis or symmetric (see module doc)."""
@@ -135,6 +197,10 @@ class MechanicsProblem:
                 out[name] = (expr, degree)
             if law.kind == "fibre":
                 directions.append((law, degree))
+            if law in self.assumed_strain:       # CMF: the element's strain and its stress
+                k, a_hat = law.family, out[f"fibre_direction_{law.family}"][0]
+                out[f"fibre_strain_{k}"] = (self.assumed_strain[law], degree)
+                out[f"fibre_stress_{k}"] = (ufl.dot(a_hat, self.cauchy(law) * a_hat), degree)
         if len(directions) >= 2:
             (law1, degree), (law2, _) = directions[:2]
             a1 = out[f"fibre_direction_{law1.family}"][0]

@@ -32,7 +32,7 @@ def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None) -> 
         roundoff_stop=spec["roundoff_stop"], line_search=spec["line_search"],
         linear_solver=spec["linear_solver"], options={**spec["petsc_options"], **options},
         on_iteration=on_iteration, before_assembly=problem.before_assembly,
-        jit_options=problem.jit_options)
+        jit_options=problem.jit_options, prolongation=problem.prolongation)
 
 
 class Simulation:
@@ -82,8 +82,7 @@ class Simulation:
             "title": scene["title"], "status": "running", "message": "",
             "kinematics": problem.kind, "element": problem.technology.name,
             "mesh": self.mesh_data.summary(),
-            "dofs": sum(u.function_space.dofmap.index_map.size_global
-                        * u.function_space.dofmap.index_map_bs for u in problem.unknowns),
+            "dofs": solver.x.getSize(),           # the unknowns Newton solves for
             "ranks": comm.size, "steps": [], "timing": {}, "outputs": {},
             "versions": {"fibre_dolfinx": __version__, "dolfinx": _compat.DOLFINX_VERSION,
                          "python": platform.python_version()},

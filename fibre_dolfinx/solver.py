@@ -8,6 +8,11 @@ iteration ε_u, ε_d = ||Δu|| / ||u|| (eq. 2.48) and the convergence power n = 
 (eq. C.23). A step converges when ε_u ≤ eps_u and ε_d ≤ eps_d for every unknown, or, with
 roundoff_stop, when ε_d has stagnated at round-off level; anything else raises NonConvergence.
 PETSc options live under a per-solver prefix and are removed again by close().
+
+With a `prolongation` (the semi-quadratic triangle), block 0 is solved on reduced unknowns q
+with u = T·q: Newton on Pᵀ·R and Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...). The supports
+become rows q_k − g_k of the reduced system (rows of the Jacobian replaced by identity rows, no
+lifting needed); reactions are the work-consistent nodal forces Lᵀ·Tᵀ·R on the full space.
 """
 
 from __future__ import annotations
@@ -48,7 +53,7 @@ class SNESSolver:
                  linear_solver: str = "mumps", options: dict | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
-                 jit_options: dict | None = None):
+                 jit_options: dict | None = None, prolongation=None):
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
@@ -57,33 +62,62 @@ class SNESSolver:
         self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
 
         t0 = time.perf_counter()
-        self.F = [_compat.form(f, jit_options) for f in residuals]
+        # one compiled form per quadrature rule and block (FFCx 0.5: _compat.split_by_quadrature)
+        self.F = [_compat.forms_by_rule(f, jit_options) for f in residuals]
         external = external or [None] * len(residuals)
-        self.ext = [None if e is None else _compat.form(-e, jit_options) for e in external]
-        self.J = [[None if a is None else _compat.form(a, jit_options) for a in row]
-                  for row in jacobian]
+        self.ext = [[] if e is None else _compat.forms_by_rule(-e, jit_options) for e in external]
+        self.J = _compat.block_forms_by_rule(jacobian, jit_options)
         self.timing["jit_s"] = time.perf_counter() - t0
 
         spaces = [u.function_space for u in unknowns]
         self.maps = _compat.block_maps(spaces)
-        self.sizes = [im.size_local * bs for im, bs in self.maps]
+        full_sizes = [im.size_local * bs for im, bs in self.maps]
         self.local_sizes = [(im.size_local + im.num_ghosts) * bs for im, bs in self.maps]
-        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
         self.bcs = bcs
         self.bcs_by_block = [[bc for bc in bcs if _compat.bc_in_space(bc, V)] for V in spaces]
+        self.prolongation = prolongation
+        self.sizes = list(full_sizes)          # owned sizes of the blocks Newton works on
         self.free = []
-        for size, block_bcs in zip(self.sizes, self.bcs_by_block, strict=True):
-            mask = np.ones(size, dtype=bool)
-            for bc in block_bcs:
-                mask[_compat.bc_owned_dofs(bc, size)] = False
-            self.free.append(mask)
+        if prolongation is not None:
+            if any(self.bcs_by_block[1:]):
+                raise ValueError("with a prolongation, supports act on block 0 only")
+            self.reduced_bcs = prolongation.dirichlet(self.bcs_by_block[0])
+            self.sizes[0] = prolongation.size
+            mask = np.ones(self.sizes[0], dtype=bool)
+            mask[self.reduced_bcs.rows] = False
+            self.free = [mask] + [np.ones(n, dtype=bool) for n in self.sizes[1:]]
+        else:
+            for size, block_bcs in zip(self.sizes, self.bcs_by_block, strict=True):
+                mask = np.ones(size, dtype=bool)
+                for bc in block_bcs:
+                    mask[_compat.bc_owned_dofs(bc, size)] = False
+                self.free.append(mask)
+        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+        self.full_offsets = np.concatenate([[0], np.cumsum(full_sizes)]).astype(int)
 
-        self.b = _compat.create_vector_block(self.F)
-        self.lifted = self.b.duplicate()
-        self.x = self.b.duplicate()
-        self.x_prev = self.b.duplicate()
-        self.A = _compat.create_matrix_block(self.J)
-        self.internal = np.zeros(self.sizes[0])
+        self.b_full = _compat.create_vector_block([forms[0] for forms in self.F])
+        self.lifted = self.b_full.duplicate()
+        if prolongation is None:
+            self.b, self.x = self.b_full, self.b_full.duplicate()
+            self.A = _compat.create_matrix_block(_compat.block_pattern(self.J))
+        else:
+            self.P = _block_diagonal(prolongation.T, full_sizes, self.sizes, self.comm)
+            self.R = _block_diagonal(prolongation.L, self.sizes, full_sizes, self.comm)
+            self.A_full = _compat.create_matrix_block(_compat.block_pattern(self.J))
+            for rule in self.J:             # entries (even zero) fix the structure for PtAP
+                _compat.assemble_matrix_block_into(self.A_full, rule, [])
+            self.A_full.assemble()
+            self.A = self.A_full.ptap(self.P)
+            self.A.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
+            self.x = self.P.createVecRight()        # reduced unknowns
+            self.b = self.x.duplicate()
+            self.x_full = self.b_full.duplicate()
+            self.reduced_internal = self.x.duplicate()
+            self.internal_vector = self.x_full.duplicate()
+            first = self.x.getOwnershipRange()[0]
+            self.bc_rows = (first + self.reduced_bcs.rows).astype(PETSc.IntType)
+        self.x_prev = self.x.duplicate()
+        self.internal = np.zeros(full_sizes[0])   # nodal forces of the displacement (reactions)
         self.history: list[dict] = []
 
         self.prefix = f"fibre{next(_instances)}_"
@@ -106,6 +140,9 @@ class SNESSolver:
 
     # -- vectors ↔ functions ------------------------------------------------------------------
     def _to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
+        if self.prolongation is not None:
+            self.P.mult(x, self.x_full)            # u = T·q
+            x = self.x_full
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         local = _compat.get_local_vectors(x, self.maps)
         for array, u in zip(local, self.unknowns, strict=True):
@@ -113,13 +150,17 @@ class SNESSolver:
         return local
 
     def _from_functions(self, x: PETSc.Vec) -> None:
-        _compat.scatter_local_vectors(x, [u.x.array for u in self.unknowns], self.maps)
-        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        full = x if self.prolongation is None else self.x_full
+        _compat.scatter_local_vectors(full, [u.x.array for u in self.unknowns], self.maps)
+        full.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        if self.prolongation is not None:
+            self.R.mult(full, x)                   # q = L·u
 
-    def _blocks(self, vec: PETSc.Vec) -> list[np.ndarray]:
+    def _blocks(self, vec: PETSc.Vec, offsets: np.ndarray | None = None) -> list[np.ndarray]:
         """Owned entries of each block (views)."""
         array = vec.array
-        return [array[a:b] for a, b in itertools.pairwise(self.offsets)]
+        offsets = self.offsets if offsets is None else offsets
+        return [array[a:b] for a, b in itertools.pairwise(offsets)]
 
     def _block_norm(self, owned: np.ndarray, mask: np.ndarray | None = None) -> float:
         values = owned if mask is None else owned[mask]
@@ -131,33 +172,62 @@ class SNESSolver:
         x_local = self._to_functions(x)
         if self.before_assembly is not None:
             self.before_assembly()
+        reduced = self.prolongation is not None
+        full = self.b_full if reduced else b        # residual of the full spaces
         local = [np.zeros(n) for n in self.local_sizes]
-        for array, form in zip(local, self.F, strict=True):
-            _compat.assemble_vector_array(array, form)
-        _compat.scatter_local_vectors(b, local, self.maps)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        self.internal[:] = self._blocks(b)[0]
+        for array, forms in zip(local, self.F, strict=True):
+            for form in forms:
+                _compat.assemble_vector_array(array, form)
+        _compat.scatter_local_vectors(full, local, self.maps)
+        full.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        if reduced:
+            self._work_consistent_forces(full)
+        else:
+            self.internal[:] = self._blocks(full)[0]
         local = [np.zeros(n) for n in self.local_sizes]
         for i, (array, ext) in enumerate(zip(local, self.ext, strict=True)):
-            if ext is not None:
-                _compat.assemble_vector_array(array, ext)
-            _compat.apply_lifting(array, self.J[i], self.bcs_by_block, x_local, -1.0)
+            for form in ext:
+                _compat.assemble_vector_array(array, form)
+            for rule in self.J if not reduced else []:
+                _compat.apply_lifting(array, rule[i], self.bcs_by_block, x_local, -1.0)
         _compat.scatter_local_vectors(self.lifted, local, self.maps)
         self.lifted.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b.axpy(1.0, self.lifted)
-        blocks = self._blocks(b)
+        full.axpy(1.0, self.lifted)
         if self.nodal_loads is not None:
-            self.nodal_loads(blocks[0])
-        for owned, block_bcs, x0 in zip(blocks, self.bcs_by_block, x_local, strict=True):
-            _compat.set_bc(owned, block_bcs, x0, -1.0)
+            self.nodal_loads(self._blocks(full, self.full_offsets)[0])
+        if reduced:
+            self.P.multTranspose(full, b)          # Pᵀ·R; supports: rows q_k − g_k
+            owned = self._blocks(b)[0]
+            rows = self.reduced_bcs.rows
+            owned[rows] = self._blocks(x)[0][rows] - self.reduced_bcs.targets(x_local[0])
+        else:
+            for owned, block_bcs, x0 in zip(self._blocks(b), self.bcs_by_block, x_local,
+                                            strict=True):
+                _compat.set_bc(owned, block_bcs, x0, -1.0)
         self.timing["assemble_s"] += time.perf_counter() - t0
+
+    def _work_consistent_forces(self, full: PETSc.Vec) -> None:
+        """Internal forces on the reduced unknowns (Tᵀ·R, for ε_u) and on the full nodes
+        (Lᵀ·Tᵀ·R, for reactions) from the assembled internal forces R of every block."""
+        self.P.multTranspose(full, self.reduced_internal)
+        self.R.multTranspose(self.reduced_internal, self.internal_vector)
+        self.internal[:] = self._blocks(self.internal_vector, self.full_offsets)[0]
 
     def _jacobian(self, snes, x, A, P) -> None:
         t0 = time.perf_counter()
         self._to_functions(x)
-        A.zeroEntries()
-        _compat.assemble_matrix_block_into(A, self.J, self.bcs)
-        A.assemble()
+        if self.prolongation is None:
+            A.zeroEntries()
+            for rule in self.J:
+                _compat.assemble_matrix_block_into(A, rule, self.bcs)
+            A.assemble()
+        else:
+            self.A_full.zeroEntries()
+            for rule in self.J:
+                _compat.assemble_matrix_block_into(self.A_full, rule, [])
+            self.A_full.assemble()
+            self.A_full.ptap(self.P, result=A)     # Pᵀ·K·P
+            A.zeroRows(self.bc_rows, diag=1.0)
         self.timing["assemble_s"] += time.perf_counter() - t0
 
     def _monitor(self, snes, it: int, fnorm: float) -> None:
@@ -165,7 +235,8 @@ class SNESSolver:
         x = snes.getSolution()
         residual = self._blocks(snes.getFunction()[0])
         unbalance = self._block_norm(residual[0], self.free[0])
-        reaction = self._block_norm(self.internal)
+        reaction = self._block_norm(self.internal if self.prolongation is None
+                                    else self._blocks(self.reduced_internal)[0])
         eps_u = unbalance / reaction if reaction > 0.0 else (0.0 if unbalance == 0.0 else math.inf)
         eps_d = []
         if it > 0:
@@ -236,5 +307,34 @@ class SNESSolver:
         db = PETSc.Options()
         for key in self.options:
             db.delValue(self.prefix + key)
-        for obj in (self.snes, self.A, self.b, self.lifted, self.x, self.x_prev):
+        objects = [self.snes, self.A, self.b_full, self.lifted, self.x, self.x_prev]
+        if self.prolongation is not None:
+            objects += [self.b, self.P, self.R, self.A_full, self.x_full, self.reduced_internal,
+                        self.internal_vector]
+        for obj in objects:
             obj.destroy()
+
+
+def _block_diagonal(M: PETSc.Mat, row_sizes: list[int], col_sizes: list[int],
+                    comm) -> PETSc.Mat:
+    """diag(M, I, I, ...) in dolfinx's monolithic block layout (on each rank the owned rows of
+    block 0, then of block 1, ...). M maps block 0; row_sizes/col_sizes: this rank's owned
+    sizes of every block (equal for the identity blocks)."""
+    indptr, cols, vals = M.getValuesCSR()
+    # columns of M are numbered block-0-only; find each one's owner and shift to the layout
+    col_ranges = np.asarray(M.getOwnershipRangesColumn())
+    col_starts = np.asarray(comm.allgather(comm.exscan(sum(col_sizes)) or 0))
+    owner = np.searchsorted(col_ranges, cols, side="right") - 1
+    cols = col_starts[owner] + cols - col_ranges[owner]
+    first_col = col_starts[comm.rank]
+    extra = sum(row_sizes[1:])
+    identity_cols = first_col + col_sizes[0] + np.arange(extra)
+    indptr = np.concatenate([indptr, indptr[-1] + 1 + np.arange(extra)])
+    cols = np.concatenate([cols, identity_cols])
+    vals = np.concatenate([vals, np.ones(extra)])
+    csr = (indptr.astype(PETSc.IntType), cols.astype(PETSc.IntType),
+           vals.astype(PETSc.ScalarType))
+    P = PETSc.Mat().createAIJ(((sum(row_sizes), None), (sum(col_sizes), None)), csr=csr,
+                              comm=comm)
+    P.assemble()
+    return P

@@ -1,0 +1,213 @@
+"""The semi-quadratic triangle (SQTR, section 3.3.3) as a prolongation of vector P2.
+
+The thesis' element has linear corner displacements and, per edge, one extra in-plane
+displacement α_e of the mid-edge node normal to the edge, measured from the mean motion of the
+edge's corners (fig. 3.7b); out of the element plane it is linear. basix/dolfinx 0.5 cannot
+give this space as a conforming element (cookbook r08: it needs a per-cell basis transformation),
+so it is the image of a prolongation T of reduced unknowns q = (corner displacements, α_e):
+
+    u_corner = q_corner,        u_mid(e) = ½ (q_i + q_j) + α_e n_e          (T, full ← reduced)
+
+with n_e the unit in-plane normal of edge e = (i, j) in the reference configuration. The solver
+works on q with Tᵀ·K·T (PETSc PtAP) and Tᵀ·R (:class:`fibre_dolfinx.solver.SNESSolver`); the
+displacement Function stays the full P2 field, so forms, outputs and probes are unchanged.
+The left inverse L (reduced ← full, L·T = I),
+
+    q_corner = u_corner,        α_e = n_e · (u_mid − ½ (u_i + u_j)),
+
+gives q of a displacement in the space and the work-consistent nodal forces Lᵀ·Tᵀ·R on the full
+P2 nodes (reactions): for every virtual displacement δu = T·δq, (LᵀTᵀR)·δu = R·δu.
+
+Normals. In the plane, n_e ⊥ (x_j − x_i). On a membrane the edge may be shared by two cells at
+an angle: n_e is the unit vector perpendicular to the edge in the bisecting plane of the two
+cells, n_e = t_e × N̄ / |t_e × N̄| with N̄ the sum of the two (consistently oriented) reference
+cell normals; at a boundary edge the one cell's normal. The mid-edge node then has no motion out
+of that mean plane relative to its corners: the element is linear out of plane. Both normals
+are of the reference configuration (a total-Lagrangian prolongation: T is constant).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import fem
+from dolfinx import la as dla
+from dolfinx import mesh as dmesh
+from petsc4py import PETSc
+
+from . import _compat
+from .errors import SceneError
+
+EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))   # basix P2 triangle: local dof 3 + e sits on edge e
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1)[:, None]
+
+
+class SemiQuadratic:
+    """Prolongation T (full P2 ← reduced SQTR unknowns) and its left inverse L for vector P2 on
+    triangles, in the plane (bs = 2) or on a membrane in 3D (bs = 3)."""
+
+    def __init__(self, V: fem.FunctionSpace):
+        msh = V.mesh
+        self.V, self.comm = V, msh.comm
+        bs = self.bs = V.dofmap.index_map_bs
+        imap = V.dofmap.index_map
+        n_owned, n_local = imap.size_local, imap.size_local + imap.num_ghosts
+        cells = _compat.dofmap_array(V)                          # (cells, 6) P2 node blocks
+        x = V.tabulate_dof_coordinates()[:, :bs]
+
+        corner = np.zeros(n_local, dtype=bool)
+        corner[cells[:, :3].ravel()] = True
+        ends = np.full((n_local, 2), -1, dtype=np.int64)         # corner blocks of each edge
+        for e, (a, b) in enumerate(EDGE_VERTICES):
+            ends[cells[:, 3 + e]] = np.column_stack([cells[:, a], cells[:, b]])
+        self.corner, self.ends = corner, ends
+        mid = np.flatnonzero(~corner)
+        tangent = x[ends[mid, 1]] - x[ends[mid, 0]]
+        normal = np.zeros((n_local, bs))
+        if bs == 2:
+            normal[mid] = _unit(np.column_stack([-tangent[:, 1], tangent[:, 0]]))
+        else:
+            normal[mid] = _unit(np.cross(tangent, self._mean_cell_normals(cells, x, mid)))
+        self.normal = normal
+
+        # reduced numbering: bs unknowns per corner node, one (α) per mid-edge node
+        counts = np.where(corner, bs, 1)
+        local_start = np.concatenate([[0], np.cumsum(counts[:n_owned])[:-1]]).astype(np.int64)
+        self.size = int(counts[:n_owned].sum())                  # owned reduced unknowns
+        offset = self.comm.exscan(self.size) or 0
+        start = dla.vector(imap, 1)
+        start.array[:n_owned] = offset + local_start
+        start.scatter_forward()                                  # ghosts: the owner's numbers
+        self.local_start = local_start
+        self.start = np.rint(start.array).astype(np.int64)       # global, owned + ghost nodes
+        self.full_global = imap.local_to_global(np.arange(n_local, dtype=np.int32)).astype(
+            np.int64)
+        self.n_owned = n_owned
+        self.T = self._prolongation()
+        self.L = self._restriction()
+
+    def _mean_cell_normals(self, cells: np.ndarray, x: np.ndarray, mid: np.ndarray):
+        """Sum of the consistently oriented unit normals of the local cells at each edge."""
+        corners = x[cells[:, :3]]
+        cell_normal = _unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+        reference = np.zeros((len(x), 3))
+        for e in range(3):
+            reference[cells[:, 3 + e]] = cell_normal
+        total, count = np.zeros((len(x), 3)), np.zeros(len(x), dtype=int)
+        for e in range(3):
+            m = cells[:, 3 + e]
+            sign = np.sign(np.einsum("ij,ij->i", cell_normal, reference[m]))
+            np.add.at(total, m, sign[:, None] * cell_normal)
+            np.add.at(count, m, 1)
+        # an owned interior edge must see both of its cells (shared-facet ghosting does that)
+        msh = self.V.mesh
+        msh.topology.create_connectivity(1, 2)
+        boundary = fem.locate_dofs_topological(self.V, 1, dmesh.exterior_facet_indices(
+            msh.topology))
+        interior = np.ones(len(x), dtype=bool)
+        interior[boundary] = False
+        owned_mid = mid[mid < self.V.dofmap.index_map.size_local]
+        missing = owned_mid[interior[owned_mid] & (count[owned_mid] < 2)]
+        if len(missing):
+            raise RuntimeError(f"SQTR: {len(missing)} interior edges see one cell only")
+        return total[mid]
+
+    # -- matrices ------------------------------------------------------------------------------
+    def _prolongation(self) -> PETSc.Mat:
+        """T: rows = owned full dofs (V's unrolled numbering), columns = reduced unknowns."""
+        bs, indptr, cols, vals = self.bs, [0], [], []
+        for b in range(self.n_owned):
+            for c in range(bs):
+                if self.corner[b]:
+                    cols += [self.start[b] + c]
+                    vals += [1.0]
+                else:
+                    i, j = self.ends[b]
+                    cols += [self.start[i] + c, self.start[j] + c, self.start[b]]
+                    vals += [0.5, 0.5, self.normal[b, c]]
+                indptr.append(len(cols))
+        return self._matrix((self.n_owned * bs, self.size), indptr, cols, vals)
+
+    def _restriction(self) -> PETSc.Mat:
+        """L: rows = owned reduced unknowns, columns = full dofs; L·T = I."""
+        bs, g, indptr, cols, vals = self.bs, self.full_global, [0], [], []
+        for b in range(self.n_owned):
+            if self.corner[b]:
+                for c in range(bs):
+                    cols.append(g[b] * bs + c)
+                    vals.append(1.0)
+                    indptr.append(len(cols))
+                continue
+            i, j = self.ends[b]
+            for c in range(bs):
+                cols += [g[b] * bs + c, g[i] * bs + c, g[j] * bs + c]
+                n = self.normal[b, c]
+                vals += [n, -0.5 * n, -0.5 * n]
+            indptr.append(len(cols))
+        return self._matrix((self.size, self.n_owned * bs), indptr, cols, vals)
+
+    def _matrix(self, local_shape, indptr, cols, vals) -> PETSc.Mat:
+        csr = (np.asarray(indptr, dtype=PETSc.IntType), np.asarray(cols, dtype=PETSc.IntType),
+               np.asarray(vals, dtype=PETSc.ScalarType))
+        M = PETSc.Mat().createAIJ(((local_shape[0], None), (local_shape[1], None)), csr=csr,
+                                  comm=self.comm)
+        M.assemble()
+        return M
+
+    # -- supports ------------------------------------------------------------------------------
+    def dirichlet(self, bcs: list) -> ReducedDirichlet:
+        return ReducedDirichlet(self, bcs)
+
+
+class ReducedDirichlet:
+    """The scene's supports (Dirichlet conditions on full P2 dofs) on the reduced unknowns.
+
+    A constrained corner component is its own reduced unknown. The α_e of an edge whose mid-edge
+    node has constrained components is fixed by the component c most nearly along n_e:
+    α_e = (g_mid,c − ½(u_i,c + u_j,c)) / n_e,c with the corners at their target values, so the
+    mid-edge node reaches g in that component; the other constrained components follow from the
+    corners (a straight edge moved by a linear or rigid motion has α_e = 0)."""
+
+    def __init__(self, space: SemiQuadratic, bcs: list):
+        self.space, self.bcs = space, bcs
+        bs, n_owned = space.bs, space.n_owned
+        constrained = np.zeros(len(space.corner) * bs, dtype=bool)
+        for bc in bcs:
+            constrained[bc.dof_indices()[0]] = True
+        constrained = constrained.reshape(-1, bs)
+        corner_rows, corner_dofs, mid_rows, mid = [], [], [], []
+        for b in range(n_owned):
+            components = np.flatnonzero(constrained[b])
+            if len(components) == 0:
+                continue
+            if space.corner[b]:
+                corner_rows += [space.local_start[b] + c for c in components]
+                corner_dofs += [b * bs + c for c in components]
+                continue
+            n = space.normal[b]
+            c = components[np.argmax(np.abs(n[components]))]
+            i, j = space.ends[b]
+            if abs(n[c]) < 1e-8 and not (constrained[i, components].all()
+                                         and constrained[j, components].all()):
+                raise SceneError("bc", space.V.tabulate_dof_coordinates()[b].tolist(),
+                                 "SQTR: a support on a mid-edge node needs its edge's corners "
+                                 "supported in the same components")
+            if abs(n[c]) >= 1e-8:
+                mid_rows.append(space.local_start[b])
+                mid.append((b * bs + c, i * bs + c, j * bs + c, n[c]))
+        # local reduced indices: the constrained corner components, then the fixed α_e
+        self.rows = np.asarray(corner_rows + mid_rows, dtype=np.int32)
+        self.corner_dofs = np.asarray(corner_dofs, dtype=np.int64)
+        mid = np.asarray(mid, dtype=float).reshape(-1, 4)
+        self.mid_dofs = mid[:, :3].astype(np.int64)
+        self.mid_normal = mid[:, 3]
+
+    def targets(self, u_local: np.ndarray) -> np.ndarray:
+        """Target values of self.rows for the current displacement (owned + ghost array)."""
+        target = u_local.copy()
+        _compat.set_bc(target, self.bcs)                        # g at every constrained dof
+        m, i, j = self.mid_dofs.T
+        alpha = (target[m] - 0.5 * (target[i] + target[j])) / self.mid_normal
+        return np.concatenate([target[self.corner_dofs], alpha])
