@@ -12,6 +12,10 @@ class SceneError(ValueError):
         self.field, self.value, self.message = field, value, message
         super().__init__(f"{field} = {value!r}: {message}")
 
+    def __reduce__(self):
+        """Pickle with all three fields (errors found on rank 0 are broadcast to the others)."""
+        return (type(self), (self.field, self.value, self.message))
+
 
 class NonConvergence(RuntimeError):
     """One Newton solve failed; the stepping logic turns this into a cut-back."""

@@ -18,12 +18,15 @@ The left inverse L (reduced ← full, L·T = I),
 gives q of a displacement in the space and the work-consistent nodal forces Lᵀ·Tᵀ·R on the full
 P2 nodes (reactions): for every virtual displacement δu = T·δq, (LᵀTᵀR)·δu = R·δu.
 
-Normals. In the plane, n_e ⊥ (x_j − x_i). On a membrane the edge may be shared by two cells at
-an angle: n_e is the unit vector perpendicular to the edge in the bisecting plane of the two
-cells, n_e = t_e × N̄ / |t_e × N̄| with N̄ the sum of the two (consistently oriented) reference
-cell normals; at a boundary edge the one cell's normal. The mid-edge node then has no motion out
-of that mean plane relative to its corners: the element is linear out of plane. Both normals
-are of the reference configuration (a total-Lagrangian prolongation: T is constant).
+Normals. Let o_c be the unit outward normal of edge e in the plane of cell c (perpendicular to
+the edge, pointing away from c's third vertex). n_e = (o_1 − o_2)/|o_1 − o_2| for the two cells
+at an interior edge, o_1 at a boundary edge. In the plane o_2 = −o_1 and n_e is the edge
+normal. On a membrane, where two cells meet at an angle, n_e is perpendicular to the edge and
+lies in the plane that bisects the two cells: the mid-edge node moves, relative to its corners,
+neither along the edge nor out of that mean plane, so the element stays linear out of plane.
+Cell orientations do not enter. n_e belongs to the reference configuration (a total-Lagrangian
+prolongation: T is constant), exact for the small rotations of chapter 3's studies; under large
+element rotations the admitted mid-edge motion keeps its reference direction.
 """
 
 from __future__ import annotations
@@ -64,13 +67,8 @@ class SemiQuadratic:
             ends[cells[:, 3 + e]] = np.column_stack([cells[:, a], cells[:, b]])
         self.corner, self.ends = corner, ends
         mid = np.flatnonzero(~corner)
-        tangent = x[ends[mid, 1]] - x[ends[mid, 0]]
-        normal = np.zeros((n_local, bs))
-        if bs == 2:
-            normal[mid] = _unit(np.column_stack([-tangent[:, 1], tangent[:, 0]]))
-        else:
-            normal[mid] = _unit(np.cross(tangent, self._mean_cell_normals(cells, x, mid)))
-        self.normal = normal
+        self.normal = np.zeros((n_local, bs))
+        self.normal[mid] = self._edge_normals(cells, x, mid)
 
         # reduced numbering: bs unknowns per corner node, one (α) per mid-edge node
         counts = np.where(corner, bs, 1)
@@ -88,18 +86,23 @@ class SemiQuadratic:
         self.T = self._prolongation()
         self.L = self._restriction()
 
-    def _mean_cell_normals(self, cells: np.ndarray, x: np.ndarray, mid: np.ndarray):
-        """Sum of the consistently oriented unit normals of the local cells at each edge."""
-        corners = x[cells[:, :3]]
-        cell_normal = _unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
-        reference = np.zeros((len(x), 3))
+    def _edge_normals(self, cells: np.ndarray, x: np.ndarray, mid: np.ndarray) -> np.ndarray:
+        """n_e ∝ o_1 − o_2 per mid-edge node: o_c is the unit outward normal of edge e in the
+        plane of cell c (perpendicular to the edge, away from the opposite vertex). In the plane
+        o_2 = −o_1, so n_e is the edge normal; at a fold it bisects the two cells. No cell
+        orientation enters (the vertex order of dolfinx cells is not a surface orientation)."""
+        total = np.zeros_like(x)
+        count = np.zeros(len(x), dtype=int)
+        first = np.full(len(x), len(cells))
         for e in range(3):
-            reference[cells[:, 3 + e]] = cell_normal
-        total, count = np.zeros((len(x), 3)), np.zeros(len(x), dtype=int)
-        for e in range(3):
+            np.minimum.at(first, cells[:, 3 + e], np.arange(len(cells)))
+        for e, (a, b) in enumerate(EDGE_VERTICES):
             m = cells[:, 3 + e]
-            sign = np.sign(np.einsum("ij,ij->i", cell_normal, reference[m]))
-            np.add.at(total, m, sign[:, None] * cell_normal)
+            t = _unit(x[cells[:, b]] - x[cells[:, a]])
+            away = x[m] - x[cells[:, e]]                     # vertex e is opposite edge e
+            outward = _unit(away - np.einsum("ij,ij->i", away, t)[:, None] * t)
+            sign = np.where(first[m] == np.arange(len(cells)), 1.0, -1.0)
+            np.add.at(total, m, sign[:, None] * outward)
             np.add.at(count, m, 1)
         # an owned interior edge must see both of its cells (shared-facet ghosting does that)
         msh = self.V.mesh
@@ -108,11 +111,10 @@ class SemiQuadratic:
             msh.topology))
         interior = np.ones(len(x), dtype=bool)
         interior[boundary] = False
-        owned_mid = mid[mid < self.V.dofmap.index_map.size_local]
-        missing = owned_mid[interior[owned_mid] & (count[owned_mid] < 2)]
-        if len(missing):
-            raise RuntimeError(f"SQTR: {len(missing)} interior edges see one cell only")
-        return total[mid]
+        owned = mid[mid < self.V.dofmap.index_map.size_local]
+        if np.any(interior[owned] & (count[owned] < 2)):
+            raise RuntimeError("SQTR: an interior edge sees one cell only on its owner rank")
+        return _unit(total[mid])
 
     # -- matrices ------------------------------------------------------------------------------
     def _prolongation(self) -> PETSc.Mat:

@@ -9,7 +9,9 @@ pattern:
                 +-45 deg fibres);
   quad          structured nx x ny quadrilaterals;
   unstructured  gmsh Frontal-Delaunay triangles (or blossom-recombined quadrilaterals with
-                cell = "quadrilateral") of target size `size`.
+                cell = "quadrilateral") of target size `size`, or with about `elements` cells
+                (the size is adjusted until the count is within 10 %, else the closest of 8
+                sizes is kept: coarse meshes come in steps).
 """
 
 import numpy as np
@@ -26,7 +28,9 @@ PARAMS = {
     "pattern": Key(choice("right", "left", "crossed", "quad", "unstructured"), "right", ""),
     "cell": Key(choice("triangle", "quadrilateral"), "triangle", "unstructured cell type"),
     "size": Key(positive, None, "target element size [mm] (unstructured)"),
+    "elements": Key(integer(1), None, "target number of cells (unstructured, instead of size)"),
 }
+COUNT_TOLERANCE, SIZE_TRIALS = 0.1, 8
 EDGES = {"bottom": 1, "right": 2, "top": 3, "left": 4}
 
 
@@ -73,8 +77,9 @@ def build(gmsh, params: dict, gdim: int) -> None:
         points, cells, groups = structured(params)
         add_discrete_mesh(gmsh.model, points, cells, cell_type(params, ""), groups)
         return
-    if params["size"] is None:
-        raise SceneError("mesh.params.size", None, "the unstructured pattern needs a size")
+    if (params["size"] is None) == (params["elements"] is None):
+        raise SceneError("mesh.params", {k: params[k] for k in ("size", "elements")},
+                         "the unstructured pattern needs exactly one of size, elements")
     W, H = params["width"], params["height"]
     surface = gmsh.model.occ.addRectangle(0.0, 0.0, 0.0, W, H)
     gmsh.model.occ.synchronize()
@@ -86,10 +91,27 @@ def build(gmsh, params: dict, gdim: int) -> None:
                 else "left" if np.isclose(cx, 0.0) else "right")
         gmsh.model.addPhysicalGroup(1, [curve], EDGES[name])
         gmsh.model.setPhysicalName(1, EDGES[name], name)
-    gmsh.option.setNumber("Mesh.CharacteristicLengthMax", params["size"])
-    gmsh.option.setNumber("Mesh.CharacteristicLengthMin", params["size"])
     gmsh.option.setNumber("Mesh.Algorithm", 6)     # 8 segfaults in gmsh 4.8.4 (cookbook r01)
-    if params["cell"] == "quadrilateral":
+    quad = params["cell"] == "quadrilateral"
+    if quad:
         gmsh.option.setNumber("Mesh.RecombineAll", 1)
         gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
+    target = params["elements"]
+    # a near-equilateral triangle of side s has area (√3/4) s², a recombined quad two of them
+    size = params["size"] or np.sqrt(W * H / ((2.0 if quad else 1.0) * np.sqrt(3) / 4 * target))
+    best = None                                   # (|count − target|, size)
+    for _ in range(SIZE_TRIALS):
+        count = _generate(gmsh, surface, size)
+        if target is None or abs(count - target) <= COUNT_TOLERANCE * target:
+            return
+        best = min(best or (abs(count - target), size), (abs(count - target), size))
+        size *= np.sqrt(count / target) * (1.0 + 0.05 * np.sign(count - target))
+        gmsh.model.mesh.clear()
+    _generate(gmsh, surface, best[1])             # coarse meshes come in steps: the closest
+
+
+def _generate(gmsh, surface: int, size: float) -> int:
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMax", size)
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMin", size)
     gmsh.model.mesh.generate(2)
+    return sum(len(tags) for tags in gmsh.model.mesh.getElements(2, surface)[1])

@@ -1,0 +1,172 @@
+"""Intra-ply shear locking diagnostics of chapter 3: constraint counting and the pin-jointed net.
+
+Constraint counting (section 3.3.1, fig. 3.5). A mesh of n x n cells is suppressed at two sides;
+n_u counts its free displacement unknowns (after the SQTR prolongation: the unknowns Newton
+solves for) and n_i its inextensibility constraints: per stiff fibre family one per fibre
+quadrature point of every cell, or, for the multi-field elements, one per assumed-strain
+unknown. Both grow like a·n² + b·n + c on structured meshes, so the ratio r = n_u / n_i of an
+infinite mesh is the ratio of the n² coefficients, taken exactly from second differences at
+n = k, 2k, 3k. The counts come from the element's own function spaces and quadrature rules.
+
+Pin-jointed bias extension (fig. 3.1). With inextensible fibres at ±45° the specimen deforms
+as a trellis: the regions I at the clamps stay undeformed, the central region II shears
+purely. II is the square of side D/√2 between the tips of the two regions I, its diagonal
+along the specimen is D = H − W. Its sides are fibre segments, which keep their length; with
+θ the current angle between the fibres that diagonal becomes 2 (D/√2) cos(θ/2), and since the
+regions I translate rigidly the elongation d is all taken up by II:
+
+    D + d = √2 D cos(θ/2)  ⇒  θ = 2 acos((D + d) / (√2 D)),  shear angle γ = 90° − θ.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import basix
+import numpy as np
+from mpi4py import MPI
+
+from . import _compat
+from .errors import StepFailure
+from .mesh import build_mesh
+from .problem import BASIX_CELL, MechanicsProblem
+from .runner import Simulation
+from .scene import load_scene
+
+# the meshes of table 3.1 / fig. 3.4 (pattern, nx, ny) on the 50 x 100 mm specimen
+TABLE_MESHES = {
+    "A": ("crossed", 1, 2),    # aligned: 8 triangles, two edges of each along ±45°
+    "B": ("right", 2, 4),      # unaligned: 16 triangles (one diagonal per 25 mm square)
+    "Q": ("quad", 2, 4),       # 8 quadrilaterals (necessarily unaligned)
+}
+
+
+def pin_jointed_shear_angle(width: float, height: float, elongation: float) -> float:
+    """Shear angle γ [deg] of the central region of a pin-jointed ±45° net (H ≥ 2W)."""
+    D = height - width
+    theta = 2.0 * math.acos((D + elongation) / (math.sqrt(2.0) * D))
+    return 90.0 - math.degrees(theta)
+
+
+def _counting_scene(element: str, n: int) -> dict:
+    pattern = "quad" if element.startswith("QUAD") else "right"
+    raw = {
+        "mesh": {"geometry": "rectangle", "params": {"width": 1.0, "height": 1.0, "nx": n,
+                                                     "ny": n, "pattern": pattern}},
+        "kinematics": {"kind": "plane_stress"},
+        "element": {"type": element},
+        "material": [
+            {"law": "elastic_isotropic", "volume_fraction": 0.5, "modulus": 1.0},
+            {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 1.0, "angle": 45.0},
+            {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 1.0, "angle": -45.0}],
+        "bc": [{"tag": "left", "fix": ["x", "y"]}, {"tag": "bottom", "fix": ["x", "y"]}],
+    }
+    return load_scene(None, raw=raw)
+
+
+def constraint_counts(element: str, n: int, comm: MPI.Comm = MPI.COMM_WORLD) -> tuple[int, int]:
+    """(n_u, n_i) of the n x n unit square suppressed at its left and bottom sides."""
+    scene = _counting_scene(element, n)
+    problem = MechanicsProblem(scene, build_mesh(scene, comm))
+    if problem.prolongation is not None:
+        reduced = problem.prolongation.dirichlet(problem.bcs)
+        free = problem.prolongation.size - len(reduced.rows)
+    else:
+        size = problem.V.dofmap.index_map.size_local * problem.V.dofmap.index_map_bs
+        fixed = set()
+        for bc in problem.bcs:
+            fixed.update(_compat.bc_owned_dofs(bc, size).tolist())
+        free = size - len(fixed)
+    constraints = 0
+    for _, law in problem.stiff:
+        if law.kind != "fibre":
+            continue
+        if law in problem.assumed_strain:
+            constraints += problem.assumed_strain[law].function_space.dofmap.index_map.size_local
+        else:
+            degree = problem.measure(law).metadata()["quadrature_degree"]
+            points, _ = basix.make_quadrature(BASIX_CELL[problem.mesh_data.cell_type], degree)
+            constraints += problem.num_owned_cells * len(points)
+    return comm.allreduce(free, op=MPI.SUM), comm.allreduce(constraints, op=MPI.SUM)
+
+
+def constraint_ratio(element: str, k: int = 2, comm: MPI.Comm = MPI.COMM_WORLD) -> float:
+    """r = n_u / n_i of an infinite mesh (eq. 3.13), from counts at n = k, 2k, 3k."""
+    counts = [constraint_counts(element, m * k, comm) for m in (1, 2, 3)]
+    second = [counts[2][i] - 2 * counts[1][i] + counts[0][i] for i in (0, 1)]
+    return second[0] / second[1]
+
+
+# -- the bias-extension studies --------------------------------------------------------------
+
+def mesh_overrides(pattern: str, nx: int, ny: int) -> list[str]:
+    return [f'mesh.params.pattern="{pattern}"', f"mesh.params.nx={nx}", f"mesh.params.ny={ny}"]
+
+
+def table_mesh(element: str, aligned: bool) -> tuple[str, int, int]:
+    """The coarse mesh of fig. 3.4 for an element: quads on Q, triangles on A or B."""
+    if element.startswith("QUAD"):
+        return TABLE_MESHES["Q"]
+    return TABLE_MESHES["A" if aligned else "B"]
+
+
+def refined(mesh: tuple[str, int, int], factor: int) -> tuple[str, int, int]:
+    pattern, nx, ny = mesh
+    return pattern, nx * factor, ny * factor
+
+
+def bias_extension(raw: dict, element: str, mesh: tuple[str, int, int], elongation: float,
+                   overrides: list[str] | None = None, out: Path | None = None,
+                   comm: MPI.Comm = MPI.COMM_WORLD, keep: bool = False) -> dict:
+    """Run the bias-extension scene `raw` (demos/locking_bias_extension.toml) with an element,
+    a mesh (pattern, nx, ny) and the top clamp displaced by `elongation` [mm]. Returns the
+    summary of the run plus "force" (the probe force_N of the last converged step),
+    "converged" (False when the load path failed) and, with keep, the Simulation."""
+    scene = load_scene(None, [f"element.type={element}", *mesh_overrides(*mesh),
+                              f"bc.1.displacement.y={elongation}", *(overrides or [])],
+                       raw=copy.deepcopy(raw))
+    simulation = Simulation(scene, comm)
+    out = out or Path("/tmp/fibre_dolfinx_locking") / element
+    try:
+        summary = simulation.run(out, quiet=True)
+        converged = True
+    except StepFailure:
+        summary, converged = simulation.summary, False
+    steps = [s for s in summary["steps"] if s["converged"]]
+    result = dict(summary, converged=converged,
+                  force=steps[-1]["probes"]["force_N"] if steps else float("nan"))
+    if keep:
+        result["simulation"] = simulation
+    return result
+
+
+def richardson(values: list[float]) -> tuple[float, float]:
+    """Limit and observed order p of three values on meshes refined by 2 each time."""
+    f1, f2, f3 = values[-3:]
+    ratio = (f3 - f2) / (f2 - f1)
+    return f3 + (f3 - f2) * ratio / (1.0 - ratio), -math.log2(ratio)
+
+
+def central_shear_angle(problem, width: float, height: float) -> float:
+    """Mean shear angle [deg] over the fibre quadrature points of the cells whose reference
+    midpoint lies in the central region II of the pin-jointed net (|x − W/2| + |y − H/2| <
+    W/2)."""
+    expression = problem.field_expression("shear_angle")
+    cells = np.arange(problem.num_owned_cells, dtype=np.int32)
+    midpoints = _cell_midpoints(problem)
+    inside = (np.abs(midpoints[:, 0] - width / 2) + np.abs(midpoints[:, 1] - height / 2)
+              < width / 2)
+    values = expression.eval(cells[inside]).reshape(int(inside.sum()), -1).mean(axis=1) \
+        if inside.any() else np.zeros(0)
+    total = problem.comm.allreduce(float(values.sum()), op=MPI.SUM)
+    count = problem.comm.allreduce(len(values), op=MPI.SUM)
+    return total / count
+
+
+def _cell_midpoints(problem) -> np.ndarray:
+    x = problem.mesh.geometry.x
+    corners = _compat.geometry_dofmap(problem.mesh)[: problem.num_owned_cells]
+    vertices = {"triangle": 3, "quadrilateral": 4}[problem.mesh_data.cell_type]
+    return x[corners[:, :vertices]].mean(axis=1)
