@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from pathlib import Path
 
 import basix
@@ -101,7 +102,12 @@ def constraint_ratio(element: str, k: int = 2, comm: MPI.Comm = MPI.COMM_WORLD) 
 
 # -- the bias-extension studies --------------------------------------------------------------
 
-def mesh_overrides(pattern: str, nx: int, ny: int) -> list[str]:
+def mesh_overrides(pattern: str, nx: int | str, ny: int) -> list[str]:
+    """Scene overrides of a structured mesh (pattern, nx, ny), or of a gmsh unstructured one
+    given as ("unstructured", cell type, target number of cells)."""
+    if pattern == "unstructured":
+        return ['mesh.params.pattern="unstructured"', f'mesh.params.cell="{nx}"',
+                f"mesh.params.elements={ny}"]
     return [f'mesh.params.pattern="{pattern}"', f"mesh.params.nx={nx}", f"mesh.params.ny={ny}"]
 
 
@@ -121,13 +127,16 @@ def bias_extension(raw: dict, element: str, mesh: tuple[str, int, int], elongati
                    overrides: list[str] | None = None, out: Path | None = None,
                    comm: MPI.Comm = MPI.COMM_WORLD, keep: bool = False) -> dict:
     """Run the bias-extension scene `raw` (demos/locking_bias_extension.toml) with an element,
-    a mesh (pattern, nx, ny) and the top clamp displaced by `elongation` [mm]. Returns the
+    a mesh (see mesh_overrides) and the top clamp displaced by `elongation` [mm]. Returns the
     summary of the run plus "force" (the probe force_N of the last converged step),
-    "converged" (False when the load path failed) and, with keep, the Simulation."""
+    "converged" (False when the load path failed), "setup_s" (meshing and forms, before JIT)
+    and, with keep, the Simulation."""
     scene = load_scene(None, [f"element.type={element}", *mesh_overrides(*mesh),
                               f"bc.1.displacement.y={elongation}", *(overrides or [])],
                        raw=copy.deepcopy(raw))
+    t0 = time.perf_counter()
     simulation = Simulation(scene, comm)
+    setup = time.perf_counter() - t0
     out = out or Path("/tmp/fibre_dolfinx_locking") / element
     try:
         summary = simulation.run(out, quiet=True)
@@ -135,11 +144,22 @@ def bias_extension(raw: dict, element: str, mesh: tuple[str, int, int], elongati
     except StepFailure:
         summary, converged = simulation.summary, False
     steps = [s for s in summary["steps"] if s["converged"]]
-    result = dict(summary, converged=converged,
+    result = dict(summary, converged=converged, setup_s=setup,
                   force=steps[-1]["probes"]["force_N"] if steps else float("nan"))
     if keep:
         result["simulation"] = simulation
     return result
+
+
+def reference_force(raw: dict, levels: tuple[int, ...] = (16, 32, 64), elongation: float = 1.0,
+                    out: Path | None = None, comm: MPI.Comm = MPI.COMM_WORLD) -> dict:
+    """The converged tensile force F_∞: Richardson extrapolation of the aligned quadratic
+    triangles (QTR on crossed n x 2n meshes, refined by 2). The aligned mesh does not lock and
+    P2 converges monotonically here (observed order ≈ 1, set by the clamp corners)."""
+    forces = [bias_extension(raw, "QTR", ("crossed", n, 2 * n), elongation, out=out,
+                             comm=comm)["force"] for n in levels]
+    limit, order = richardson(forces)
+    return {"levels": list(levels), "forces": forces, "limit": limit, "order": order}
 
 
 def richardson(values: list[float]) -> tuple[float, float]:

@@ -119,40 +119,39 @@ class SemiQuadratic:
     # -- matrices ------------------------------------------------------------------------------
     def _prolongation(self) -> PETSc.Mat:
         """T: rows = owned full dofs (V's unrolled numbering), columns = reduced unknowns."""
-        bs, indptr, cols, vals = self.bs, [0], [], []
-        for b in range(self.n_owned):
-            for c in range(bs):
-                if self.corner[b]:
-                    cols += [self.start[b] + c]
-                    vals += [1.0]
-                else:
-                    i, j = self.ends[b]
-                    cols += [self.start[i] + c, self.start[j] + c, self.start[b]]
-                    vals += [0.5, 0.5, self.normal[b, c]]
-                indptr.append(len(cols))
-        return self._matrix((self.n_owned * bs, self.size), indptr, cols, vals)
+        bs, start = self.bs, self.start
+        blocks = np.arange(self.n_owned)
+        corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
+        i, j = self.ends[mid].T
+        rows, cols, vals = [], [], []
+        for c in range(bs):
+            rows += [corner * bs + c] + [mid * bs + c] * 3
+            cols += [start[corner] + c, start[i] + c, start[j] + c, start[mid]]
+            vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5),
+                     self.normal[mid, c]]
+        return self._matrix((self.n_owned * bs, self.size), rows, cols, vals)
 
     def _restriction(self) -> PETSc.Mat:
         """L: rows = owned reduced unknowns, columns = full dofs; L·T = I."""
-        bs, g, indptr, cols, vals = self.bs, self.full_global, [0], [], []
-        for b in range(self.n_owned):
-            if self.corner[b]:
-                for c in range(bs):
-                    cols.append(g[b] * bs + c)
-                    vals.append(1.0)
-                    indptr.append(len(cols))
-                continue
-            i, j = self.ends[b]
-            for c in range(bs):
-                cols += [g[b] * bs + c, g[i] * bs + c, g[j] * bs + c]
-                n = self.normal[b, c]
-                vals += [n, -0.5 * n, -0.5 * n]
-            indptr.append(len(cols))
-        return self._matrix((self.size, self.n_owned * bs), indptr, cols, vals)
+        bs, g, first = self.bs, self.full_global, self.local_start
+        blocks = np.arange(self.n_owned)
+        corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
+        i, j = self.ends[mid].T
+        rows, cols, vals = [], [], []
+        for c in range(bs):
+            n = self.normal[mid, c]
+            rows += [first[corner] + c] + [first[mid]] * 3
+            cols += [g[corner] * bs + c, g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
+            vals += [np.ones(len(corner)), n, -0.5 * n, -0.5 * n]
+        return self._matrix((self.size, self.n_owned * bs), rows, cols, vals)
 
-    def _matrix(self, local_shape, indptr, cols, vals) -> PETSc.Mat:
-        csr = (np.asarray(indptr, dtype=PETSc.IntType), np.asarray(cols, dtype=PETSc.IntType),
-               np.asarray(vals, dtype=PETSc.ScalarType))
+    def _matrix(self, local_shape, rows: list, cols: list, vals: list) -> PETSc.Mat:
+        """An AIJ matrix from (local row, global column, value) triplets of owned rows."""
+        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+        order = np.lexsort((cols, rows))
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local_shape[0]))])
+        csr = (indptr.astype(PETSc.IntType), cols[order].astype(PETSc.IntType),
+               vals[order].astype(PETSc.ScalarType))
         M = PETSc.Mat().createAIJ(((local_shape[0], None), (local_shape[1], None)), csr=csr,
                                   comm=self.comm)
         M.assemble()
@@ -179,32 +178,29 @@ class ReducedDirichlet:
         for bc in bcs:
             constrained[bc.dof_indices()[0]] = True
         constrained = constrained.reshape(-1, bs)
-        corner_rows, corner_dofs, mid_rows, mid = [], [], [], []
-        for b in range(n_owned):
-            components = np.flatnonzero(constrained[b])
-            if len(components) == 0:
-                continue
-            if space.corner[b]:
-                corner_rows += [space.local_start[b] + c for c in components]
-                corner_dofs += [b * bs + c for c in components]
-                continue
-            n = space.normal[b]
-            c = components[np.argmax(np.abs(n[components]))]
-            i, j = space.ends[b]
-            if abs(n[c]) < 1e-8 and not (constrained[i, components].all()
-                                         and constrained[j, components].all()):
-                raise SceneError("bc", space.V.tabulate_dof_coordinates()[b].tolist(),
-                                 "SQTR: a support on a mid-edge node needs its edge's corners "
-                                 "supported in the same components")
-            if abs(n[c]) >= 1e-8:
-                mid_rows.append(space.local_start[b])
-                mid.append((b * bs + c, i * bs + c, j * bs + c, n[c]))
+        owned = constrained[:n_owned]
+        blocks, components = np.nonzero(owned & space.corner[:n_owned, None])
+        corner_rows = space.local_start[blocks] + components
+        self.corner_dofs = (blocks * bs + components).astype(np.int64)
+        # mid-edge nodes with constraints: fix α_e by the constrained component most along n_e
+        mid = np.flatnonzero(owned.any(axis=1) & ~space.corner[:n_owned])
+        along = np.where(owned[mid], np.abs(space.normal[mid]), -1.0)
+        c = np.argmax(along, axis=1)
+        normal = space.normal[mid, c]
+        i, j = space.ends[mid].T
+        free_alpha = np.abs(normal) < 1e-8      # constrained only across n_e: from the corners
+        covered = (constrained[i] | ~owned[mid]).all(axis=1) & (
+            constrained[j] | ~owned[mid]).all(axis=1)
+        if np.any(free_alpha & ~covered):
+            where = space.V.tabulate_dof_coordinates()[mid[free_alpha & ~covered][0]]
+            raise SceneError("bc", where.tolist(), "SQTR: a support on a mid-edge node needs "
+                             "its edge's corners supported in the same components")
+        keep = ~free_alpha
+        mid, c, normal, i, j = mid[keep], c[keep], normal[keep], i[keep], j[keep]
         # local reduced indices: the constrained corner components, then the fixed α_e
-        self.rows = np.asarray(corner_rows + mid_rows, dtype=np.int32)
-        self.corner_dofs = np.asarray(corner_dofs, dtype=np.int64)
-        mid = np.asarray(mid, dtype=float).reshape(-1, 4)
-        self.mid_dofs = mid[:, :3].astype(np.int64)
-        self.mid_normal = mid[:, 3]
+        self.rows = np.concatenate([corner_rows, space.local_start[mid]]).astype(np.int32)
+        self.mid_dofs = np.column_stack([mid * bs + c, i * bs + c, j * bs + c]).astype(np.int64)
+        self.mid_normal = normal
 
     def targets(self, u_local: np.ndarray) -> np.ndarray:
         """Target values of self.rows for the current displacement (owned + ghost array)."""
