@@ -55,11 +55,11 @@ def converges(element: str, aligned: bool, step: float) -> tuple[bool, int]:
 
 def largest_step(element: str, aligned: bool) -> dict:
     history, good, bad, step = [], 0.0, None, 1.0
-    while bad is None and step <= CAP:
+    while bad is None and good < CAP:
         ok, its = converges(element, aligned, step)
         history.append((step, ok, its))
         if ok:
-            good, step = step, 2.0 * step
+            good, step = step, min(2.0 * step, CAP)
         else:
             bad = step
     while bad is not None and bad - good > tolerance * bad:

@@ -179,6 +179,8 @@ class MechanicsProblem:
         self.committed_load_factor = self.load_factor
         for _, law in self.laws:
             law.commit()
+        if self.prolongation is not None:     # SQTR: mid-edge normals of the new configuration
+            self.prolongation.update(self.u)
 
     def restore(self) -> None:
         for u, saved in zip(self.unknowns, self._committed, strict=True):

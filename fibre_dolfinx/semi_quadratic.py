@@ -8,10 +8,10 @@ so it is the image of a prolongation T of reduced unknowns q = (corner displacem
 
     u_corner = q_corner,        u_mid(e) = ½ (q_i + q_j) + α_e n_e          (T, full ← reduced)
 
-with n_e the unit in-plane normal of edge e = (i, j) in the reference configuration. The solver
-works on q with Tᵀ·K·T (PETSc PtAP) and Tᵀ·R (:class:`fibre_dolfinx.solver.SNESSolver`); the
-displacement Function stays the full P2 field, so forms, outputs and probes are unchanged.
-The left inverse L (reduced ← full, L·T = I),
+with n_e the unit in-plane normal of edge e = (i, j). The solver works on q with Tᵀ·K·T
+(PETSc PtAP) and Tᵀ·R (:class:`fibre_dolfinx.solver.SNESSolver`); the displacement Function
+stays the full P2 field, so forms, outputs and probes are unchanged. The left inverse L
+(reduced ← full, L·T = I),
 
     q_corner = u_corner,        α_e = n_e · (u_mid − ½ (u_i + u_j)),
 
@@ -24,9 +24,14 @@ at an interior edge, o_1 at a boundary edge. In the plane o_2 = −o_1 and n_e i
 normal. On a membrane, where two cells meet at an angle, n_e is perpendicular to the edge and
 lies in the plane that bisects the two cells: the mid-edge node moves, relative to its corners,
 neither along the edge nor out of that mean plane, so the element stays linear out of plane.
-Cell orientations do not enter. n_e belongs to the reference configuration (a total-Lagrangian
-prolongation: T is constant), exact for the small rotations of chapter 3's studies; under large
-element rotations the admitted mid-edge motion keeps its reference direction.
+Cell orientations do not enter.
+
+Large rotations. Like the thesis' element, whose mid-edge displacement is defined in the
+current element plane, n_e follows the deformation: the problem calls update(u) after every
+converged step, which rebuilds n_e, T and L at the corners' current positions, and the solver
+adds T·Δq to the last converged displacement (u = u_n + T_n·Δq). With a fixed reference n_e a
+rigid rotation by 90° would turn the admitted mid-edge motion tangential and the element would
+lock (tests/test_elements_sqtr.py).
 """
 
 from __future__ import annotations
@@ -65,10 +70,10 @@ class SemiQuadratic:
         ends = np.full((n_local, 2), -1, dtype=np.int64)         # corner blocks of each edge
         for e, (a, b) in enumerate(EDGE_VERTICES):
             ends[cells[:, 3 + e]] = np.column_stack([cells[:, a], cells[:, b]])
-        self.corner, self.ends = corner, ends
-        mid = np.flatnonzero(~corner)
+        self.corner, self.ends, self.cells, self.reference = corner, ends, cells, x
+        self.mid, self.n_owned = np.flatnonzero(~corner), n_owned
         self.normal = np.zeros((n_local, bs))
-        self.normal[mid] = self._edge_normals(cells, x, mid)
+        self._check_ghosting()
 
         # reduced numbering: bs unknowns per corner node, one (α) per mid-edge node
         counts = np.where(corner, bs, 1)
@@ -82,39 +87,54 @@ class SemiQuadratic:
         self.start = np.rint(start.array).astype(np.int64)       # global, owned + ghost nodes
         self.full_global = imap.local_to_global(np.arange(n_local, dtype=np.int32)).astype(
             np.int64)
-        self.n_owned = n_owned
-        self.T = self._prolongation()
-        self.L = self._restriction()
+        self.T = self.L = None
+        self.update()
 
-    def _edge_normals(self, cells: np.ndarray, x: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    def update(self, u: fem.Function | None = None) -> None:
+        """n_e, T and L at the configuration X + u (the reference configuration without u)."""
+        x = self.reference if u is None else self.reference + u.x.array.reshape(-1, self.bs)
+        self.normal[self.mid] = self._edge_normals(x)[self.mid]
+        for M in (self.T, self.L):
+            if M is not None:
+                M.destroy()
+        self.T, self.L = self._prolongation(), self._restriction()
+
+    def _edge_normals(self, x: np.ndarray) -> np.ndarray:
         """n_e ∝ o_1 − o_2 per mid-edge node: o_c is the unit outward normal of edge e in the
         plane of cell c (perpendicular to the edge, away from the opposite vertex). In the plane
         o_2 = −o_1, so n_e is the edge normal; at a fold it bisects the two cells. No cell
-        orientation enters (the vertex order of dolfinx cells is not a surface orientation)."""
+        orientation enters (the vertex order of dolfinx cells is not a surface orientation).
+        Only corner positions are used: the edges are the straight lines between corners."""
+        cells = self.cells
         total = np.zeros_like(x)
-        count = np.zeros(len(x), dtype=int)
-        first = np.full(len(x), len(cells))
-        for e in range(3):
-            np.minimum.at(first, cells[:, 3 + e], np.arange(len(cells)))
         for e, (a, b) in enumerate(EDGE_VERTICES):
             m = cells[:, 3 + e]
             t = _unit(x[cells[:, b]] - x[cells[:, a]])
-            away = x[m] - x[cells[:, e]]                     # vertex e is opposite edge e
+            away = 0.5 * (x[cells[:, a]] + x[cells[:, b]]) - x[cells[:, e]]   # e: opposite
             outward = _unit(away - np.einsum("ij,ij->i", away, t)[:, None] * t)
-            sign = np.where(first[m] == np.arange(len(cells)), 1.0, -1.0)
+            sign = np.where(self.first_cell[m] == np.arange(len(cells)), 1.0, -1.0)
             np.add.at(total, m, sign[:, None] * outward)
-            np.add.at(count, m, 1)
-        # an owned interior edge must see both of its cells (shared-facet ghosting does that)
+        total[self.corner] = 1.0                                   # unused; avoids 0/0
+        return _unit(total)
+
+    def _check_ghosting(self) -> None:
+        """Both cells of an owned interior edge are local (shared-facet ghosting), so that
+        every owner sees the whole mean plane of its edges; also numbers each edge's cells."""
+        cells, n_local = self.cells, len(self.corner)
+        count = np.zeros(n_local, dtype=int)
+        self.first_cell = np.full(n_local, len(cells))
+        for e in range(3):
+            np.add.at(count, cells[:, 3 + e], 1)
+            np.minimum.at(self.first_cell, cells[:, 3 + e], np.arange(len(cells)))
         msh = self.V.mesh
         msh.topology.create_connectivity(1, 2)
         boundary = fem.locate_dofs_topological(self.V, 1, dmesh.exterior_facet_indices(
             msh.topology))
-        interior = np.ones(len(x), dtype=bool)
+        interior = np.ones(n_local, dtype=bool)
         interior[boundary] = False
-        owned = mid[mid < self.V.dofmap.index_map.size_local]
+        owned = self.mid[self.mid < self.n_owned]
         if np.any(interior[owned] & (count[owned] < 2)):
             raise RuntimeError("SQTR: an interior edge sees one cell only on its owner rank")
-        return _unit(total[mid])
 
     # -- matrices ------------------------------------------------------------------------------
     def _prolongation(self) -> PETSc.Mat:
@@ -202,10 +222,12 @@ class ReducedDirichlet:
         self.mid_dofs = np.column_stack([mid * bs + c, i * bs + c, j * bs + c]).astype(np.int64)
         self.mid_normal = normal
 
-    def targets(self, u_local: np.ndarray) -> np.ndarray:
-        """Target values of self.rows for the current displacement (owned + ghost array)."""
+    def targets(self, u_local: np.ndarray, base_local: np.ndarray) -> np.ndarray:
+        """Targets of the reduced increments of self.rows: g − u_n at the corners, and α_e of
+        the increment g − u_n at the mid-edge nodes (owned + ghost arrays)."""
         target = u_local.copy()
         _compat.set_bc(target, self.bcs)                        # g at every constrained dof
+        target -= base_local
         m, i, j = self.mid_dofs.T
         alpha = (target[m] - 0.5 * (target[i] + target[j])) / self.mid_normal
         return np.concatenate([target[self.corner_dofs], alpha])

@@ -9,10 +9,12 @@ iteration ε_u, ε_d = ||Δu|| / ||u|| (eq. 2.48) and the convergence power n = 
 roundoff_stop, when ε_d has stagnated at round-off level; anything else raises NonConvergence.
 PETSc options live under a per-solver prefix and are removed again by close().
 
-With a `prolongation` (the semi-quadratic triangle), block 0 is solved on reduced unknowns q
-with u = T·q: Newton on Pᵀ·R and Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...). The supports
-become rows q_k − g_k of the reduced system (rows of the Jacobian replaced by identity rows, no
-lifting needed); reactions are the work-consistent nodal forces Lᵀ·Tᵀ·R on the full space.
+With a `prolongation` (the semi-quadratic triangle), block 0 is solved for reduced increments
+Δq from the displacement u_n at the start of the solve, u = u_n + T·Δq: Newton on Pᵀ·R and
+Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...), with T as the prolongation holds it at solve() (it
+may follow the deformation between steps). The supports become rows Δq_k − Δg_k (Jacobian rows
+replaced by identity rows, no lifting needed); reactions are the work-consistent nodal forces
+Lᵀ·Tᵀ·R on the full space; ε_d of block 0 is ||T·δq|| / ||u|| in the full space.
 """
 
 from __future__ import annotations
@@ -81,11 +83,8 @@ class SNESSolver:
         if prolongation is not None:
             if any(self.bcs_by_block[1:]):
                 raise ValueError("with a prolongation, supports act on block 0 only")
-            self.reduced_bcs = prolongation.dirichlet(self.bcs_by_block[0])
             self.sizes[0] = prolongation.size
-            mask = np.ones(self.sizes[0], dtype=bool)
-            mask[self.reduced_bcs.rows] = False
-            self.free = [mask] + [np.ones(n, dtype=bool) for n in self.sizes[1:]]
+            self.free = [None] + [np.ones(n, dtype=bool) for n in self.sizes[1:]]  # see solve
         else:
             for size, block_bcs in zip(self.sizes, self.bcs_by_block, strict=True):
                 mask = np.ones(size, dtype=bool)
@@ -101,6 +100,7 @@ class SNESSolver:
             self.b, self.x = self.b_full, self.b_full.duplicate()
             self.A = _compat.create_matrix_block(_compat.block_pattern(self.J))
         else:
+            self.full_sizes = full_sizes
             self.P = _block_diagonal(prolongation.T, full_sizes, self.sizes, self.comm)
             self.R = _block_diagonal(prolongation.L, self.sizes, full_sizes, self.comm)
             self.A_full = _compat.create_matrix_block(_compat.block_pattern(self.J))
@@ -112,10 +112,10 @@ class SNESSolver:
             self.x = self.P.createVecRight()        # reduced unknowns
             self.b = self.x.duplicate()
             self.x_full = self.b_full.duplicate()
+            self.base = self.x_full.duplicate()      # u_n in block 0, zero in the others
+            self.work = [self.x_full.duplicate(), self.x_full.duplicate()]
             self.reduced_internal = self.x.duplicate()
             self.internal_vector = self.x_full.duplicate()
-            first = self.x.getOwnershipRange()[0]
-            self.bc_rows = (first + self.reduced_bcs.rows).astype(PETSc.IntType)
         self.x_prev = self.x.duplicate()
         self.internal = np.zeros(full_sizes[0])   # nodal forces of the displacement (reactions)
         self.history: list[dict] = []
@@ -141,7 +141,8 @@ class SNESSolver:
     # -- vectors ↔ functions ------------------------------------------------------------------
     def _to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
         if self.prolongation is not None:
-            self.P.mult(x, self.x_full)            # u = T·q
+            self.P.mult(x, self.x_full)            # u = u_n + T·Δq
+            self.x_full.axpy(1.0, self.base)
             x = self.x_full
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         local = _compat.get_local_vectors(x, self.maps)
@@ -153,8 +154,24 @@ class SNESSolver:
         full = x if self.prolongation is None else self.x_full
         _compat.scatter_local_vectors(full, [u.x.array for u in self.unknowns], self.maps)
         full.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        if self.prolongation is not None:
-            self.R.mult(full, x)                   # q = L·u
+        if self.prolongation is not None:        # start: u_n in base, Δq = 0, other blocks
+            self.base_local = self.unknowns[0].x.array.copy()
+            _compat.scatter_local_vectors(self.base, [self.base_local] + [
+                np.zeros(n) for n in self.local_sizes[1:]], self.maps)
+            self.R.mult(full, x)
+            self._blocks(x)[0][:] = 0.0
+
+    def _refresh_prolongation(self) -> None:
+        """P, R and the reduced supports from the prolongation's current T and L."""
+        prolongation = self.prolongation
+        _block_diagonal(prolongation.T, self.full_sizes, self.sizes, self.comm, out=self.P)
+        _block_diagonal(prolongation.L, self.sizes, self.full_sizes, self.comm, out=self.R)
+        self.reduced_bcs = prolongation.dirichlet(self.bcs_by_block[0])
+        mask = np.ones(self.sizes[0], dtype=bool)
+        mask[self.reduced_bcs.rows] = False
+        self.free[0] = mask
+        first = self.x.getOwnershipRange()[0]
+        self.bc_rows = (first + self.reduced_bcs.rows).astype(PETSc.IntType)
 
     def _blocks(self, vec: PETSc.Vec, offsets: np.ndarray | None = None) -> list[np.ndarray]:
         """Owned entries of each block (views)."""
@@ -199,7 +216,8 @@ class SNESSolver:
             self.P.multTranspose(full, b)          # Pᵀ·R; supports: rows q_k − g_k
             owned = self._blocks(b)[0]
             rows = self.reduced_bcs.rows
-            owned[rows] = self._blocks(x)[0][rows] - self.reduced_bcs.targets(x_local[0])
+            owned[rows] = self._blocks(x)[0][rows] - self.reduced_bcs.targets(
+                x_local[0], self.base_local)
         else:
             for owned, block_bcs, x0 in zip(self._blocks(b), self.bcs_by_block, x_local,
                                             strict=True):
@@ -241,7 +259,13 @@ class SNESSolver:
         eps_d = []
         if it > 0:
             self.x_prev.aypx(-1.0, x)            # x_prev ← x − x_prev
-            for delta, total in zip(self._blocks(self.x_prev), self._blocks(x), strict=True):
+            deltas, totals = self._blocks(self.x_prev), self._blocks(x)
+            if self.prolongation is not None:    # block 0 in the full space: ||T·δq|| / ||u||
+                self.P.mult(self.x_prev, self.work[0])
+                self.P.mult(x, self.work[1])
+                self.work[1].axpy(1.0, self.base)
+                deltas[0], totals[0] = (self._blocks(w, self.full_offsets)[0] for w in self.work)
+            for delta, total in zip(deltas, totals, strict=True):
                 dn, tn = self._block_norm(delta), self._block_norm(total)
                 eps_d.append(dn / tn if tn > 0.0 else (0.0 if dn == 0.0 else math.inf))
         x.copy(self.x_prev)
@@ -285,6 +309,8 @@ class SNESSolver:
     def solve(self) -> list[dict]:
         """Newton from the current unknowns; returns the per-iteration records."""
         self.history = []
+        if self.prolongation is not None:
+            self._refresh_prolongation()
         self._from_functions(self.x)
         t0 = time.perf_counter()
         assemble_before = self.timing["assemble_s"]
@@ -309,17 +335,18 @@ class SNESSolver:
             db.delValue(self.prefix + key)
         objects = [self.snes, self.A, self.b_full, self.lifted, self.x, self.x_prev]
         if self.prolongation is not None:
-            objects += [self.b, self.P, self.R, self.A_full, self.x_full, self.reduced_internal,
-                        self.internal_vector]
+            objects += [self.b, self.P, self.R, self.A_full, self.x_full, self.base, *self.work,
+                        self.reduced_internal, self.internal_vector]
         for obj in objects:
             obj.destroy()
 
 
-def _block_diagonal(M: PETSc.Mat, row_sizes: list[int], col_sizes: list[int],
-                    comm) -> PETSc.Mat:
+def _block_diagonal(M: PETSc.Mat, row_sizes: list[int], col_sizes: list[int], comm,
+                    out: PETSc.Mat | None = None) -> PETSc.Mat:
     """diag(M, I, I, ...) in dolfinx's monolithic block layout (on each rank the owned rows of
     block 0, then of block 1, ...). M maps block 0; row_sizes/col_sizes: this rank's owned
-    sizes of every block (equal for the identity blocks)."""
+    sizes of every block (equal for the identity blocks). With `out` (built before from an M of
+    the same sparsity) its values are replaced in place, which keeps PtAP's reuse valid."""
     indptr, cols, vals = M.getValuesCSR()
     # columns of M are numbered block-0-only; find each one's owner and shift to the layout
     col_ranges = np.asarray(M.getOwnershipRangesColumn())
@@ -334,6 +361,10 @@ def _block_diagonal(M: PETSc.Mat, row_sizes: list[int], col_sizes: list[int],
     vals = np.concatenate([vals, np.ones(extra)])
     csr = (indptr.astype(PETSc.IntType), cols.astype(PETSc.IntType),
            vals.astype(PETSc.ScalarType))
+    if out is not None:
+        out.setValuesCSR(*csr)
+        out.assemble()
+        return out
     P = PETSc.Mat().createAIJ(((sum(row_sizes), None), (sum(col_sizes), None)), csr=csr,
                               comm=comm)
     P.assemble()

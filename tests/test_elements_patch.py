@@ -90,6 +90,14 @@ def test_patch(element, kind):
         7.0 * x[0] + 3.0 * x[1] + np.arange(dim)[:, None]))
     for law, strain in problem.assumed_strain.items():
         strain.interpolate(lambda x, e=fibre_strain[law]: e + 0.003 * np.cos(5.0 * x[0] - x[1]))
+    if problem.prolongation is not None:      # SQTR solves for increments in its space: T·L·δ
+        sq, n = problem.prolongation, problem.V.dofmap.index_map.size_local * dim
+        delta, reduced = sq.T.createVecLeft(), sq.T.createVecRight()
+        delta.array[:] = problem.u.x.array[:n] - exact.x.array[:n]
+        sq.L.mult(delta, reduced)
+        sq.T.mult(reduced, delta)
+        problem.u.x.array[:n] = exact.x.array[:n] + delta.array
+        problem.u.x.scatter_forward()
     solver = SNESSolver(problem.residuals, problem.unknowns, problem.jacobian,
                         [boundary_condition(problem, gradient)], eps_u=1e-12, eps_d=1e-12,
                         prolongation=problem.prolongation)

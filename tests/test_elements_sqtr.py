@@ -4,15 +4,19 @@ Per element: linear corner displacements plus, per edge, one mid-edge displaceme
 the edge (in the element plane), relative to the mean of the edge's corners; linear out of
 plane. Built as the image of a prolongation T of vector P2 (fibre_dolfinx.semi_quadratic)."""
 
+import math
+
 import numpy as np
 import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
-from util import COMM
+from util import COMM, demo_raw
 
 from fibre_dolfinx.analysis import assemble_matrix
+from fibre_dolfinx.locking import TABLE_MESHES, mesh_overrides
 from fibre_dolfinx.mesh import build_mesh
 from fibre_dolfinx.problem import MechanicsProblem
+from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.semi_quadratic import EDGE_VERTICES
 
@@ -164,3 +168,28 @@ def test_membrane_normals_at_a_fold():
     # cells (z = 1 − x and z = x − 1)
     assert all(abs(abs(sq.normal[b][0]) - 1.0) < 1e-12 for b in fold)
     assert COMM.allreduce(len(fold), op=MPI.SUM) >= n     # owned once each (n fold edges)
+
+
+def test_objective_under_rigid_rotation(shared_tmp):
+    """The bias extension of table 3.1 with both clamps also turning the specimen rigidly by
+    90° (in 6 steps): the admitted mid-edge motion follows the rotation (n_e is rebuilt after
+    every step), so SQTR_SRI's normalised force stays within 1 % of the unrotated one
+    (0.944): it does not lock. With the reference normals kept it would be 4.7 (locking: the
+    admitted motion turns tangential). The aligned LTR of the normalisation is objective."""
+    def force(element, mesh, angle):
+        raw = demo_raw("locking_bias_extension.toml")
+        turn = {"angle": angle, "center": [25.0, 0.0]}
+        a = math.radians(angle)
+        raw["bc"] = [{"tag": "bottom", "rotation": turn},
+                     {"tag": "top", "rotation": turn,
+                      "displacement": {"x": -math.sin(a), "y": math.cos(a)}}]
+        raw["probe"] = [{"name": f"f{c}", "type": "reaction", "tag": "top", "component": c}
+                        for c in ("x", "y")]
+        scene = load_scene(None, [f"element.type={element}", *mesh_overrides(*mesh),
+                                  "steps.count=6"], raw=raw)
+        probes = Simulation(scene, COMM).run(shared_tmp, quiet=True)["steps"][-1]["probes"]
+        return -math.sin(a) * probes["fx"] + math.cos(a) * probes["fy"]   # along the axis
+
+    ratio = {angle: force("SQTR_SRI", TABLE_MESHES["B"], angle)
+             / force("LTR", TABLE_MESHES["A"], angle) for angle in (0.0, 90.0)}
+    assert abs(ratio[90.0] / ratio[0.0] - 1.0) < 0.01, ratio
