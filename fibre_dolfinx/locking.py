@@ -10,10 +10,11 @@ n = k, 2k, 3k. The counts come from the element's own function spaces and quadra
 
 Pin-jointed bias extension (fig. 3.1). With inextensible fibres at ±45° the specimen deforms
 as a trellis: the regions I at the clamps stay undeformed, the central region II shears
-purely. II is the square of side D/√2 between the tips of the two regions I, its diagonal
-along the specimen is D = H − W. Its sides are fibre segments, which keep their length; with
-θ the current angle between the fibres that diagonal becomes 2 (D/√2) cos(θ/2), and since the
-regions I translate rigidly the elongation d is all taken up by II:
+purely. Along the specimen axis II spans D = H − W, between the tips of the two regions I
+(for H = 2W, as in table 3.1, II is the square of side D/√2 with that axis as diagonal). Its
+sides are fibre segments, which keep their length; with θ the current angle between the
+fibres its axial extent becomes 2 (D/√2) cos(θ/2). The specimen's centre line crosses only I
+(W/2 at each end, undeformed) and II, so the elongation d is II's change of extent:
 
     D + d = √2 D cos(θ/2)  ⇒  θ = 2 acos((D + d) / (√2 D)),  shear angle γ = 90° − θ.
 """

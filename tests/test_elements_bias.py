@@ -196,3 +196,19 @@ def test_scene_errors(override, field):
     with pytest.raises(SceneError) as error:
         Simulation(load_scene(None, override, raw=RAW), COMM)
     assert error.value.field == field
+
+
+@pytest.mark.parametrize("cell, target", [("triangle", 200), ("quadrilateral", 500)])
+def test_blank_at_element_count(cell, target):
+    """The gmsh blank of a given element count: within 10 % of the target (meshes/rectangle.py
+    adjusts the size), with all four clamp/edge tags."""
+    from fibre_dolfinx.mesh import build_mesh
+
+    element = "QUAD" if cell == "quadrilateral" else "LTR"
+    scene = load_scene(None, ['mesh.params.pattern="unstructured"', f'mesh.params.cell="{cell}"',
+                              f"mesh.params.elements={target}", f"element.type={element}"],
+                       raw=RAW)
+    data = build_mesh(scene, COMM)
+    assert data.cell_type == cell
+    assert abs(data.summary()["cells"] - target) <= 0.1 * target
+    assert set(data.names) >= {"bottom", "top", "left", "right"}

@@ -193,3 +193,18 @@ def test_objective_under_rigid_rotation(shared_tmp):
     ratio = {angle: force("SQTR_SRI", TABLE_MESHES["B"], angle)
              / force("LTR", TABLE_MESHES["A"], angle) for angle in (0.0, 90.0)}
     assert abs(ratio[90.0] / ratio[0.0] - 1.0) < 0.01, ratio
+
+
+@pytest.mark.parametrize("element", ["SQTR_SRI", "QTR_SRI"])
+def test_reactions_balance(element, shared_tmp):
+    """The clamp reactions of the bias extension are in equilibrium, top + bottom = 0 to
+    1e-9 of the force: for SQTR they are the work-consistent nodal forces Lᵀ·Tᵀ·R (the raw
+    P2 forces R are not: mid-edge nodes carry constraint forces along their edges); QTR, the
+    unconstrained space, for comparison."""
+    raw = demo_raw("locking_bias_extension.toml")
+    raw["probe"].append({"name": "bottom_N", "type": "reaction", "tag": "bottom",
+                         "component": "y"})
+    scene = load_scene(None, [f"element.type={element}",
+                              *mesh_overrides(*TABLE_MESHES["B"])], raw=raw)
+    probes = Simulation(scene, COMM).run(shared_tmp, quiet=True)["steps"][-1]["probes"]
+    assert abs(probes["force_N"] + probes["bottom_N"]) < 1e-9 * probes["force_N"], probes
