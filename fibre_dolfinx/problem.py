@@ -55,7 +55,7 @@ class MechanicsProblem:
         self.quadrature = scene["element"]["quadrature_degree"] or self.technology.quadrature
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
-        # SQTR: the solver works on the reduced unknowns of the semi-quadratic space, u = T·q
+        # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
         self.prolongation = SemiQuadratic(self.V) if self.technology.semi_quadratic else None
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
