@@ -7,8 +7,10 @@ import math
 import pytest
 from util import DEMOS, load_demo
 
-# demos whose main() a topic test already runs with its own asserts
-RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py"}
+# demos that a topic test already runs with its own asserts
+RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
+                 **{f"locking_{name}": "test_elements_demos.py" for name in
+                    ("fig34", "refinement", "large_elongation", "step_size", "speed_error")}}
 
 
 def check_appendix_c(results):

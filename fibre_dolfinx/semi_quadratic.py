@@ -1,0 +1,233 @@
+"""The semi-quadratic triangle (SQTR, section 3.3.3) as a prolongation of vector P2.
+
+The thesis' element has linear corner displacements and, per edge, one extra in-plane
+displacement α_e of the mid-edge node normal to the edge, measured from the mean motion of the
+edge's corners (fig. 3.7b); out of the element plane it is linear. basix/dolfinx 0.5 cannot
+give this space as a conforming element (cookbook r08: it needs a per-cell basis transformation),
+so it is the image of a prolongation T of reduced unknowns q = (corner displacements, α_e):
+
+    u_corner = q_corner,        u_mid(e) = ½ (q_i + q_j) + α_e n_e          (T, full ← reduced)
+
+with n_e the unit in-plane normal of edge e = (i, j). The solver works on q with Tᵀ·K·T
+(PETSc PtAP) and Tᵀ·R (:class:`fibre_dolfinx.solver.SNESSolver`); the displacement Function
+stays the full P2 field, so forms, outputs and probes are unchanged. The left inverse L
+(reduced ← full, L·T = I),
+
+    q_corner = u_corner,        α_e = n_e · (u_mid − ½ (u_i + u_j)),
+
+gives q of a displacement in the space and the work-consistent nodal forces Lᵀ·Tᵀ·R on the full
+P2 nodes (reactions): for every virtual displacement δu = T·δq, (LᵀTᵀR)·δu = R·δu.
+
+Normals. Let o_c be the unit outward normal of edge e in the plane of cell c (perpendicular to
+the edge, pointing away from c's third vertex). n_e = (o_1 − o_2)/|o_1 − o_2| for the two cells
+at an interior edge, o_1 at a boundary edge. In the plane o_2 = −o_1 and n_e is the edge
+normal. On a membrane, where two cells meet at an angle, n_e is perpendicular to the edge and
+lies in the plane that bisects the two cells: the mid-edge node moves, relative to its corners,
+neither along the edge nor out of that mean plane, so the element stays linear out of plane.
+Cell orientations do not enter.
+
+Large rotations. Like the thesis' element, whose mid-edge displacement is defined in the
+current element plane, n_e follows the deformation: the problem calls update(u) after every
+converged step, which rebuilds n_e, T and L at the corners' current positions, and the solver
+adds T·Δq to the last converged displacement (u = u_n + T_n·Δq). With a fixed reference n_e a
+rigid rotation by 90° would turn the admitted mid-edge motion tangential and the element would
+lock (tests/test_elements_sqtr.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import fem
+from dolfinx import la as dla
+from dolfinx import mesh as dmesh
+from petsc4py import PETSc
+
+from . import _compat
+from .errors import SceneError
+
+EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))   # basix P2 triangle: local dof 3 + e sits on edge e
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1)[:, None]
+
+
+class SemiQuadratic:
+    """Prolongation T (full P2 ← reduced SQTR unknowns) and its left inverse L for vector P2 on
+    triangles, in the plane (bs = 2) or on a membrane in 3D (bs = 3)."""
+
+    def __init__(self, V: fem.FunctionSpace):
+        msh = V.mesh
+        self.V, self.comm = V, msh.comm
+        bs = self.bs = V.dofmap.index_map_bs
+        imap = V.dofmap.index_map
+        n_owned, n_local = imap.size_local, imap.size_local + imap.num_ghosts
+        cells = _compat.dofmap_array(V)                          # (cells, 6) P2 node blocks
+        x = V.tabulate_dof_coordinates()[:, :bs]
+
+        corner = np.zeros(n_local, dtype=bool)
+        corner[cells[:, :3].ravel()] = True
+        ends = np.full((n_local, 2), -1, dtype=np.int64)         # corner blocks of each edge
+        for e, (a, b) in enumerate(EDGE_VERTICES):
+            ends[cells[:, 3 + e]] = np.column_stack([cells[:, a], cells[:, b]])
+        self.corner, self.ends, self.cells, self.reference = corner, ends, cells, x
+        self.mid, self.n_owned = np.flatnonzero(~corner), n_owned
+        self.normal = np.zeros((n_local, bs))
+        self._check_ghosting()
+
+        # reduced numbering: bs unknowns per corner node, one (α) per mid-edge node
+        counts = np.where(corner, bs, 1)
+        local_start = np.concatenate([[0], np.cumsum(counts[:n_owned])[:-1]]).astype(np.int64)
+        self.size = int(counts[:n_owned].sum())                  # owned reduced unknowns
+        offset = self.comm.exscan(self.size) or 0
+        start = dla.vector(imap, 1)
+        start.array[:n_owned] = offset + local_start
+        start.scatter_forward()                                  # ghosts: the owner's numbers
+        self.local_start = local_start
+        self.start = np.rint(start.array).astype(np.int64)       # global, owned + ghost nodes
+        self.full_global = imap.local_to_global(np.arange(n_local, dtype=np.int32)).astype(
+            np.int64)
+        self.T = self.L = None
+        self.update()
+
+    def update(self, u: fem.Function | None = None) -> None:
+        """n_e, T and L at the configuration X + u (the reference configuration without u)."""
+        x = self.reference if u is None else self.reference + u.x.array.reshape(-1, self.bs)
+        self.normal[self.mid] = self._edge_normals(x)[self.mid]
+        for M in (self.T, self.L):
+            if M is not None:
+                M.destroy()
+        self.T, self.L = self._prolongation(), self._restriction()
+
+    def _edge_normals(self, x: np.ndarray) -> np.ndarray:
+        """n_e ∝ o_1 − o_2 per mid-edge node: o_c is the unit outward normal of edge e in the
+        plane of cell c (perpendicular to the edge, away from the opposite vertex). In the plane
+        o_2 = −o_1, so n_e is the edge normal; at a fold it bisects the two cells. No cell
+        orientation enters (the vertex order of dolfinx cells is not a surface orientation).
+        Only corner positions are used: the edges are the straight lines between corners."""
+        cells = self.cells
+        total = np.zeros_like(x)
+        for e, (a, b) in enumerate(EDGE_VERTICES):
+            m = cells[:, 3 + e]
+            t = _unit(x[cells[:, b]] - x[cells[:, a]])
+            away = 0.5 * (x[cells[:, a]] + x[cells[:, b]]) - x[cells[:, e]]   # e: opposite
+            outward = _unit(away - np.einsum("ij,ij->i", away, t)[:, None] * t)
+            sign = np.where(self.first_cell[m] == np.arange(len(cells)), 1.0, -1.0)
+            np.add.at(total, m, sign[:, None] * outward)
+        total[self.corner] = 1.0                                   # unused; avoids 0/0
+        return _unit(total)
+
+    def _check_ghosting(self) -> None:
+        """Both cells of an owned interior edge are local (shared-facet ghosting), so that
+        every owner sees the whole mean plane of its edges; also numbers each edge's cells."""
+        cells, n_local = self.cells, len(self.corner)
+        count = np.zeros(n_local, dtype=int)
+        self.first_cell = np.full(n_local, len(cells))
+        for e in range(3):
+            np.add.at(count, cells[:, 3 + e], 1)
+            np.minimum.at(self.first_cell, cells[:, 3 + e], np.arange(len(cells)))
+        msh = self.V.mesh
+        msh.topology.create_connectivity(1, 2)
+        boundary = fem.locate_dofs_topological(self.V, 1, dmesh.exterior_facet_indices(
+            msh.topology))
+        interior = np.ones(n_local, dtype=bool)
+        interior[boundary] = False
+        owned = self.mid[self.mid < self.n_owned]
+        if np.any(interior[owned] & (count[owned] < 2)):
+            raise RuntimeError("SQTR: an interior edge sees one cell only on its owner rank")
+
+    # -- matrices ------------------------------------------------------------------------------
+    def _prolongation(self) -> PETSc.Mat:
+        """T: rows = owned full dofs (V's unrolled numbering), columns = reduced unknowns."""
+        bs, start = self.bs, self.start
+        blocks = np.arange(self.n_owned)
+        corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
+        i, j = self.ends[mid].T
+        rows, cols, vals = [], [], []
+        for c in range(bs):
+            rows += [corner * bs + c] + [mid * bs + c] * 3
+            cols += [start[corner] + c, start[i] + c, start[j] + c, start[mid]]
+            vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5),
+                     self.normal[mid, c]]
+        return self._matrix((self.n_owned * bs, self.size), rows, cols, vals)
+
+    def _restriction(self) -> PETSc.Mat:
+        """L: rows = owned reduced unknowns, columns = full dofs; L·T = I."""
+        bs, g, first = self.bs, self.full_global, self.local_start
+        blocks = np.arange(self.n_owned)
+        corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
+        i, j = self.ends[mid].T
+        rows, cols, vals = [], [], []
+        for c in range(bs):
+            n = self.normal[mid, c]
+            rows += [first[corner] + c] + [first[mid]] * 3
+            cols += [g[corner] * bs + c, g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
+            vals += [np.ones(len(corner)), n, -0.5 * n, -0.5 * n]
+        return self._matrix((self.size, self.n_owned * bs), rows, cols, vals)
+
+    def _matrix(self, local_shape, rows: list, cols: list, vals: list) -> PETSc.Mat:
+        """An AIJ matrix from (local row, global column, value) triplets of owned rows."""
+        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+        order = np.lexsort((cols, rows))
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local_shape[0]))])
+        csr = (indptr.astype(PETSc.IntType), cols[order].astype(PETSc.IntType),
+               vals[order].astype(PETSc.ScalarType))
+        M = PETSc.Mat().createAIJ(((local_shape[0], None), (local_shape[1], None)), csr=csr,
+                                  comm=self.comm)
+        M.assemble()
+        return M
+
+    # -- supports ------------------------------------------------------------------------------
+    def dirichlet(self, bcs: list) -> ReducedDirichlet:
+        return ReducedDirichlet(self, bcs)
+
+
+class ReducedDirichlet:
+    """The scene's supports (Dirichlet conditions on full P2 dofs) on the reduced unknowns.
+
+    A constrained corner component is its own reduced unknown. The α_e of an edge whose mid-edge
+    node has constrained components is fixed by the component c most nearly along n_e:
+    α_e = (g_mid,c − ½(u_i,c + u_j,c)) / n_e,c with the corners at their target values, so the
+    mid-edge node reaches g in that component; the other constrained components follow from the
+    corners (a straight edge moved by a linear or rigid motion has α_e = 0)."""
+
+    def __init__(self, space: SemiQuadratic, bcs: list):
+        self.space, self.bcs = space, bcs
+        bs, n_owned = space.bs, space.n_owned
+        constrained = np.zeros(len(space.corner) * bs, dtype=bool)
+        for bc in bcs:
+            constrained[bc.dof_indices()[0]] = True
+        constrained = constrained.reshape(-1, bs)
+        owned = constrained[:n_owned]
+        blocks, components = np.nonzero(owned & space.corner[:n_owned, None])
+        corner_rows = space.local_start[blocks] + components
+        self.corner_dofs = (blocks * bs + components).astype(np.int64)
+        # mid-edge nodes with constraints: fix α_e by the constrained component most along n_e
+        mid = np.flatnonzero(owned.any(axis=1) & ~space.corner[:n_owned])
+        along = np.where(owned[mid], np.abs(space.normal[mid]), -1.0)
+        c = np.argmax(along, axis=1)
+        normal = space.normal[mid, c]
+        i, j = space.ends[mid].T
+        free_alpha = np.abs(normal) < 1e-8      # constrained only across n_e: from the corners
+        covered = (constrained[i] | ~owned[mid]).all(axis=1) & (
+            constrained[j] | ~owned[mid]).all(axis=1)
+        if np.any(free_alpha & ~covered):
+            where = space.V.tabulate_dof_coordinates()[mid[free_alpha & ~covered][0]]
+            raise SceneError("bc", where.tolist(), "SQTR: a support on a mid-edge node needs "
+                             "its edge's corners supported in the same components")
+        keep = ~free_alpha
+        mid, c, normal, i, j = mid[keep], c[keep], normal[keep], i[keep], j[keep]
+        # local reduced indices: the constrained corner components, then the fixed α_e
+        self.rows = np.concatenate([corner_rows, space.local_start[mid]]).astype(np.int32)
+        self.mid_dofs = np.column_stack([mid * bs + c, i * bs + c, j * bs + c]).astype(np.int64)
+        self.mid_normal = normal
+
+    def targets(self, u_local: np.ndarray, base_local: np.ndarray) -> np.ndarray:
+        """Targets of the reduced increments of self.rows: g − u_n at the corners, and α_e of
+        the increment g − u_n at the mid-edge nodes (owned + ghost arrays)."""
+        target = u_local.copy()
+        _compat.set_bc(target, self.bcs)                        # g at every constrained dof
+        target -= base_local
+        m, i, j = self.mid_dofs.T
+        alpha = (target[m] - 0.5 * (target[i] + target[j])) / self.mid_normal
+        return np.concatenate([target[self.corner_dofs], alpha])
