@@ -66,7 +66,7 @@ class Probes:
 
     def __init__(self, specs: list[dict], problem):
         self.problem, self.comm = problem, problem.comm
-        self.internal_force = None        # owned internal forces of the displacement block
+        self.reaction_force = None   # owned nodal forces, internal minus external, of block 0
         V = problem.V
         n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self._evaluators = {}
@@ -97,14 +97,14 @@ class Probes:
 
     def _reaction(self, owned: np.ndarray):
         def evaluate() -> float:
-            force = self.internal_force
+            force = self.reaction_force
             return self.comm.allreduce(float(force[owned].sum()), op=MPI.SUM)
         return evaluate
 
     def _frame_force(self, velocity, owned: np.ndarray):
         """Crosshead force F = Σ_i R_i·∂u_i/∂d (virtual work of the clamping forces) [N]."""
         def evaluate() -> float:
-            power = float(np.dot(self.internal_force[owned], velocity.x.array[owned]))
+            power = float(np.dot(self.reaction_force[owned], velocity.x.array[owned]))
             return self.comm.allreduce(power, op=MPI.SUM)
         return evaluate
 

@@ -78,7 +78,7 @@ class Simulation:
                           f"{'-' if power is None else format(power, '.2f')}")
 
         solver = self.solver = make_solver(problem, petsc_options or {}, on_iteration)
-        probes.internal_force = solver.internal
+        probes.reaction_force = solver.reaction
         writer = FieldOutput(problem, out_dir) if scene["output"]["fields"] else None
         summary = self.summary = {
             "title": scene["title"], "status": "running", "message": "",

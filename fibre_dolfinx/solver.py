@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import sys
 import time
+import traceback
 from collections.abc import Callable
 
 import numpy as np
@@ -117,7 +119,8 @@ class SNESSolver:
             self.reduced_internal = self.x.duplicate()
             self.internal_vector = self.x_full.duplicate()
         self.x_prev = self.x.duplicate()
-        self.internal = np.zeros(full_sizes[0])   # nodal forces of the displacement (reactions)
+        self.internal = np.zeros(full_sizes[0])   # internal nodal forces of the displacement
+        self.reaction = np.zeros(full_sizes[0])   # internal minus external: reactions
         self.history: list[dict] = []
 
         self.prefix = f"fibre{next(_instances)}_"
@@ -130,13 +133,29 @@ class SNESSolver:
             db[self.prefix + key] = value
         snes = PETSc.SNES().create(self.comm)
         snes.setOptionsPrefix(self.prefix)
-        snes.setFunction(self._residual, self.b)
-        snes.setJacobian(self._jacobian, self.A)
-        snes.setMonitor(self._monitor)
-        snes.setConvergenceTest(self._converged)
+        snes.setFunction(self._collective(self._residual), self.b)
+        snes.setJacobian(self._collective(self._jacobian), self.A)
+        snes.setMonitor(self._collective(self._monitor))
+        snes.setConvergenceTest(self._collective(self._converged))
         snes.setFromOptions()
         snes.getKSP().setFromOptions()
         self.snes = snes
+
+    def _collective(self, callback: Callable) -> Callable:
+        """Callbacks run collectively inside SNES: an exception on one rank would leave the
+        others waiting in their next collective call, so in parallel it aborts the MPI job
+        (after printing the traceback); in serial it propagates as usual."""
+        if self.comm.size == 1:
+            return callback
+
+        def guarded(*args):
+            try:
+                return callback(*args)
+            except Exception:
+                traceback.print_exc()
+                sys.stderr.flush()
+                self.comm.Abort(1)
+        return guarded
 
     # -- vectors ↔ functions ------------------------------------------------------------------
     def _to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
@@ -191,45 +210,48 @@ class SNESSolver:
             self.before_assembly()
         reduced = self.prolongation is not None
         full = self.b_full if reduced else b        # residual of the full spaces
-        local = [np.zeros(n) for n in self.local_sizes]
-        for array, forms in zip(local, self.F, strict=True):
-            for form in forms:
-                _compat.assemble_vector_array(array, form)
-        _compat.scatter_local_vectors(full, local, self.maps)
-        full.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        if reduced:
-            self._work_consistent_forces(full)
+        self._assemble_into(full, [self.F])
+        if reduced:                                 # internal forces (ε_u): Tᵀ·F_int
+            self.P.multTranspose(full, self.reduced_internal)
         else:
             self.internal[:] = self._blocks(full)[0]
-        local = [np.zeros(n) for n in self.local_sizes]
-        for i, (array, ext) in enumerate(zip(local, self.ext, strict=True)):
-            for form in ext:
-                _compat.assemble_vector_array(array, form)
-            for rule in self.J if not reduced else []:
-                _compat.apply_lifting(array, rule[i], self.bcs_by_block, x_local, -1.0)
-        _compat.scatter_local_vectors(self.lifted, local, self.maps)
-        self.lifted.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        full.axpy(1.0, self.lifted)
+        if any(self.ext):
+            self._assemble_into(self.lifted, [self.ext])
+            full.axpy(1.0, self.lifted)
         if self.nodal_loads is not None:
             self.nodal_loads(self._blocks(full, self.full_offsets)[0])
+        # reactions: the residual before supports act (internal minus external forces)
         if reduced:
-            self.P.multTranspose(full, b)          # Pᵀ·R; supports: rows q_k − g_k
-            owned = self._blocks(b)[0]
+            self.P.multTranspose(full, b)          # Pᵀ·R
+            self.R.multTranspose(b, self.internal_vector)     # work-consistent: Lᵀ·Tᵀ·R
+            self.reaction[:] = self._blocks(self.internal_vector, self.full_offsets)[0]
+            owned = self._blocks(b)[0]             # supports: rows q_k − g_k
             rows = self.reduced_bcs.rows
             owned[rows] = self._blocks(x)[0][rows] - self.reduced_bcs.targets(
                 x_local[0], self.base_local)
         else:
+            self.reaction[:] = self._blocks(full)[0]
+            self._assemble_into(self.lifted, [], lifting=x_local)
+            b.axpy(1.0, self.lifted)
             for owned, block_bcs, x0 in zip(self._blocks(b), self.bcs_by_block, x_local,
                                             strict=True):
                 _compat.set_bc(owned, block_bcs, x0, -1.0)
         self.timing["assemble_s"] += time.perf_counter() - t0
 
-    def _work_consistent_forces(self, full: PETSc.Vec) -> None:
-        """Internal forces on the reduced unknowns (Tᵀ·R, for ε_u) and on the full nodes
-        (Lᵀ·Tᵀ·R, for reactions) from the assembled internal forces R of every block."""
-        self.P.multTranspose(full, self.reduced_internal)
-        self.R.multTranspose(self.reduced_internal, self.internal_vector)
-        self.internal[:] = self._blocks(self.internal_vector, self.full_offsets)[0]
+    def _assemble_into(self, vec: PETSc.Vec, form_lists: list, lifting=None) -> None:
+        """vec ← Σ of the blocks' forms (each a list of per-rule forms), and, with `lifting`
+        (the local arrays of x), the Dirichlet lifting −A(g − x) of every rule's Jacobian."""
+        local = [np.zeros(n) for n in self.local_sizes]
+        for forms_by_block in form_lists:
+            for array, forms in zip(local, forms_by_block, strict=True):
+                for form in forms:
+                    _compat.assemble_vector_array(array, form)
+        if lifting is not None:
+            for i, array in enumerate(local):
+                for rule in self.J:
+                    _compat.apply_lifting(array, rule[i], self.bcs_by_block, lifting, -1.0)
+        _compat.scatter_local_vectors(vec, local, self.maps)
+        vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
 
     def _jacobian(self, snes, x, A, P) -> None:
         t0 = time.perf_counter()

@@ -1,10 +1,12 @@
 """The same scene on 1 and 2 ranks; outputs that keep their data; the CLI end to end."""
 
 import json
+import subprocess
+import sys
 
 import h5py
 import numpy as np
-from util import COMM, cli, run_raw
+from util import COMM, clean_env, cli, run_raw
 
 from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
 
@@ -87,3 +89,39 @@ def test_cli_run_writes_summary_and_progress(shared_tmp):
 def _time(name: str) -> float:
     """dolfinx names HDF5 time steps like '0_5' (and float('0_5') would be 5.0)."""
     return float(name.replace("_", "."))
+
+
+ONE_RANK_FAILS = """
+from mpi4py import MPI
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene
+
+simulation = Simulation(load_scene(None, ["steps.count=1", "output.fields=false"]))
+original = simulation.problem.before_assembly
+
+def before_assembly():
+    if MPI.COMM_WORLD.rank == 1:
+        raise RuntimeError("deliberate failure inside a SNES callback on rank 1")
+    original()
+
+simulation.problem.before_assembly = before_assembly
+simulation.run("{out}", quiet=True)
+"""
+
+
+def test_an_exception_inside_snes_on_one_rank_aborts_all(shared_tmp):
+    """A Python exception in a SNES callback on one rank aborts the MPI job: the other rank
+    would otherwise wait forever in the next collective call (the timeout would fire)."""
+    script = shared_tmp / "one_rank_fails.py"
+    if COMM.rank == 0:
+        script.write_text(ONE_RANK_FAILS.format(out=shared_tmp / "out"))
+    COMM.barrier()
+    result = None
+    if COMM.rank == 0:
+        proc = subprocess.run(["mpirun", "--oversubscribe", "-n", "2", sys.executable,
+                               str(script)], capture_output=True, text=True, timeout=240,
+                              env=clean_env())
+        result = (proc.returncode, proc.stderr)
+    returncode, stderr = COMM.bcast(result, root=0)
+    assert returncode != 0
+    assert "deliberate failure inside a SNES callback on rank 1" in stderr

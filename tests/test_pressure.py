@@ -2,7 +2,10 @@
 
 import math
 
+import numpy as np
 import pytest
+from dolfinx import fem
+from mpi4py import MPI
 from test_tangents import MESHES, deformation
 from util import COMM, demo_raw, run_raw
 
@@ -73,3 +76,26 @@ def test_helical_fibres_on_a_tube(shared_tmp):
     facet = 2 * math.degrees(math.atan(math.tan(math.radians(17.69)) * math.cos(delta)))
     assert abs(probes["max"] - probes["min"]) < 1e-10            # the same everywhere
     assert abs(probes["max"] - facet) < 1e-10
+
+
+def test_reactions_balance_a_pressure_that_acts_on_a_support(shared_tmp):
+    """The right edge of a clamped plane-strain square carries a follower pressure; its lower
+    end node is a support, so part of the load goes straight into it. Reactions are the
+    residual before the supports act (internal minus external forces): all reactions together
+    balance the resultant ∫ p n da at the deformed state (to the solver tolerance)."""
+    raw = {"mesh": {"geometry": "rectangle",
+                    "params": {"width": 1.0, "height": 1.0, "nx": 4, "ny": 4}},
+           "kinematics": {"kind": "plane_strain"}, "material": [dict(BULK)],
+           "bc": [{"tag": "bottom", "fix": ["x", "y"]}],
+           "load": [{"type": "pressure", "pressure": 0.2, "tag": "right"}],
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12},
+           "output": {"fields": False, "plots": False},
+           "probe": [{"name": f"R{c}", "type": "reaction", "tag": "bottom", "component": c}
+                     for c in ("x", "y")]}
+    simulation = Simulation(load_scene(None, None, raw=raw), COMM)
+    probes = simulation.run(shared_tmp, quiet=True)["steps"][-1]["probes"]
+    problem = simulation.problem
+    resultant = [COMM.allreduce(fem.assemble_scalar(fem.form(problem.pressures.work(
+        fem.Constant(problem.mesh, np.eye(2)[k])))), op=MPI.SUM) for k in range(2)]
+    assert abs(resultant[0]) > 0.1                       # the load is there and has an x part
+    assert abs(probes["Rx"] + resultant[0]) < 1e-9 and abs(probes["Ry"] + resultant[1]) < 1e-9
