@@ -141,6 +141,22 @@ def create_vector_block(L: list) -> PETSc.Vec:
     return fem.petsc.create_vector_block(L)
 
 
+def create_vector_from_maps(maps: list) -> PETSc.Vec:
+    """A ghosted block vector from (IndexMap, block size) pairs (0.10: a petsc helper)."""
+    return _cpp.fem.petsc.create_vector_block(maps)
+
+
+def single_dof_map(comm) -> _cpp.common.IndexMap:
+    """An index map with one global entry, owned by rank 0: the 'Real' space that 0.5.2 lacks
+    (for a global scalar unknown such as a pressure under volume control)."""
+    return _cpp.common.IndexMap(comm, 1 if comm.rank == 0 else 0)
+
+
+def assemble_scalar(M) -> float:
+    """This rank's share of a functional (sum over ranks yourself)."""
+    return fem.assemble_scalar(M)
+
+
 def create_matrix_block(a: list) -> PETSc.Mat:
     return fem.petsc.create_matrix_block(a)
 

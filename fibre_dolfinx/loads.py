@@ -102,11 +102,22 @@ def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:
         _check_point(f"{path}.at", load["at"], dim)
         if len(load["force"]) > dim and any(load["force"][dim:]):
             raise SceneError(f"{path}.force", load["force"], f"needs {dim} components")
-    elif kind == "membrane" and load["tag"] is not None:
-        raise SceneError(f"{path}.tag", load["tag"], "a membrane carries the pressure on all "
-                         "its cells")
-    elif kind != "membrane" and load["tag"] is None:
-        raise SceneError(f"{path}.tag", None, "the facets the pressure acts on are required")
+    else:
+        if kind == "membrane" and load["tag"] is not None:
+            raise SceneError(f"{path}.tag", load["tag"], "a membrane carries the pressure on all "
+                             "its cells")
+        if kind != "membrane" and load["tag"] is None:
+            raise SceneError(f"{path}.tag", None, "the facets the pressure acts on are required")
+        volume = load["control"] == "volume"
+        if volume and kind != "membrane":
+            raise SceneError(f"{path}.control", "volume", "volume control needs a membrane")
+        if volume != (load["volume_ratio"] is not None):
+            raise SceneError(f"{path}.volume_ratio", load["volume_ratio"],
+                             "required with control = 'volume', and only then")
+        if not volume and load["pressure"] is None:
+            raise SceneError(f"{path}.pressure", None, "required field is missing")
+        if volume:
+            load["pressure"] = load["pressure"] or 0.0
     return load
 
 
@@ -296,9 +307,16 @@ class Pressures:
     def __init__(self, specs: list[dict], kin, mesh_data: MeshData):
         self.kin, self.mesh_data = kin, mesh_data
         self.terms = []                # (pressure constant, final value, measure)
+        self.controlled = None         # (constant, volume ratio) of a volume-controlled load
         msh = mesh_data.mesh
         for i, spec in enumerate(s for s in specs if s["type"] == "pressure"):
             constant = fem.Constant(msh, _compat.ScalarType(0.0))
+            if spec["control"] == "volume":
+                if self.controlled is not None:
+                    raise SceneError(f"load[{i}].control", "volume", "one volume-controlled "
+                                     "pressure at most")
+                constant.value = spec["pressure"]
+                self.controlled = (constant, spec["volume_ratio"])
             if kin.kind == "membrane":
                 measure = ufl.dx(domain=msh, metadata={"quadrature_degree": 2})
             else:
@@ -331,7 +349,43 @@ class Pressures:
 
     def set_load_factor(self, lam: float) -> None:
         for constant, value, _ in self.terms:
-            constant.value = lam * value
+            if self.controlled is None or constant is not self.controlled[0]:
+                constant.value = lam * value
+
+    def enclosed_volume(self, u):
+        """(1/3) ∫ x·n da of the membrane, x = X + u: the volume it encloses when closed, or
+        cut by planes through the origin (symmetry planes, where x·n = 0) [mm³]."""
+        msh = self.mesh_data.mesh
+        x = ufl.SpatialCoordinate(msh) + u
+        return ufl.dot(x, self.normal_area()) / 3.0 * ufl.dx(
+            domain=msh, metadata={"quadrature_degree": 2})
+
+    @property
+    def pressure(self) -> float:
+        return float(self.terms[0][0].value) if self.terms else 0.0
+
+
+class VolumeControl:
+    """The pressure of a load as an unknown that keeps the enclosed volume on its ramp
+    V(λ) = V0 (1 + λ (ratio − 1)): the scalar unknown of SNESSolver (bordered system)."""
+
+    def __init__(self, pressures: Pressures, u: fem.Function, V: fem.FunctionSpace):
+        self.comm = V.mesh.comm
+        self.constant, self.ratio = pressures.controlled
+        w = ufl.TestFunction(V)
+        measure = next(dA for p, _, dA in pressures.terms if p is self.constant)
+        nda = pressures.normal_area()
+        self.constraint = pressures.enclosed_volume(u)          # g(u)
+        self.row = ufl.derivative(self.constraint, u, w)          # ∂g/∂u
+        self.column = -ufl.dot(w, nda) * measure                  # ∂R/∂p: R = F_int − p ∫w·n da
+        self.reference = None
+        self.target = 0.0
+
+    def set_load_factor(self, lam: float) -> None:
+        if self.reference is None:                  # V0 of the initial (undeformed) membrane
+            self.reference = self.comm.allreduce(
+                _compat.assemble_scalar(_compat.form(self.constraint)), op=MPI.SUM)
+        self.target = self.reference * (1.0 + lam * (self.ratio - 1.0))
 
 
 class PointLoads:

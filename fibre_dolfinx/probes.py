@@ -43,6 +43,12 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
     if kind == "frame_force":
         if not any(bc["picture_frame"] is not None for bc in scene["bc"]):
             raise SceneError(f"{path}.type", kind, "needs a [[bc]] with picture_frame")
+    elif kind == "pressure":
+        if not any(load.get("type") == "pressure" for load in scene["load"]):
+            raise SceneError(f"{path}.type", kind, "the scene has no pressure load")
+    elif kind == "volume":
+        if scene["kinematics"]["kind"] != "membrane":
+            raise SceneError(f"{path}.type", kind, "an enclosed volume needs a membrane")
     elif kind == "displacement":
         need("at", "component")
     elif kind == "reaction":
@@ -84,6 +90,10 @@ class Probes:
                 comp = COMPONENTS.index(spec["component"])
                 dofs = locate_dofs(path, spec, V, problem.mesh_data, comp)
                 self._evaluators[spec["name"]] = self._reaction(dofs[dofs < n_owned])
+            elif kind == "pressure":
+                self._evaluators[spec["name"]] = lambda: self.problem.pressures.pressure
+            elif kind == "volume":
+                self._evaluators[spec["name"]] = self._volume()
             else:
                 reduce = np.max if kind == "field_max" else np.min
                 op = MPI.MAX if kind == "field_max" else MPI.MIN
@@ -106,6 +116,17 @@ class Probes:
         def evaluate() -> float:
             power = float(np.dot(self.reaction_force[owned], velocity.x.array[owned]))
             return self.comm.allreduce(power, op=MPI.SUM)
+        return evaluate
+
+    def _volume(self):
+        """The enclosed volume (compiled at the first evaluation, after all checks)."""
+        compiled = []
+
+        def evaluate() -> float:
+            if not compiled:
+                compiled.append(_compat.form(self.problem.pressures.enclosed_volume(
+                    self.problem.u)))
+            return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
         return evaluate
 
     def _field(self, name: str, reduce, op):

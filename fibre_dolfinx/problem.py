@@ -32,7 +32,7 @@ from .dynamics import Inertia
 from .elements import resolve
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
-from .loads import PointLoads, Pressures, Supports
+from .loads import PointLoads, Pressures, Supports, VolumeControl
 from .materials import create_laws
 from .mesh import MeshData
 from .semi_quadratic import SemiQuadratic
@@ -81,11 +81,14 @@ class MechanicsProblem:
         tangent = scene["solver"]["tangent"]
         self.jacobian = (self.multi_field_jacobian() if self.assumed_strain
                          else [[self.tangent_form(tangent)]])
+        self.scalar = (VolumeControl(self.pressures, self.u, self.V)
+                       if self.pressures.controlled else None)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0
         self._committed = [u.x.array.copy() for u in self.unknowns]
+        self._committed_pressure = self.pressures.pressure
         self._previous = None          # (load factor, state) before the last committed one
         tdim = msh.topology.dim
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
@@ -180,6 +183,8 @@ class MechanicsProblem:
         self.supports.set_load_factor(lam)
         self.point_loads.set_load_factor(lam)
         self.pressures.set_load_factor(lam)
+        if self.scalar is not None:
+            self.scalar.set_load_factor(lam)
         duration = self.scene["steps"]["duration"]
         dt = (lam - self.committed_load_factor) * duration
         for _, law in self.laws:
@@ -217,6 +222,7 @@ class MechanicsProblem:
         """The current state is converged: keep it (and the laws' state) for cut-backs."""
         self._previous = (self.committed_load_factor, self._committed)
         self._committed = [u.x.array.copy() for u in self.unknowns]
+        self._committed_pressure = self.pressures.pressure
         if self.inertia:
             self.inertia.commit()
         self.committed_load_factor = self.load_factor
@@ -228,6 +234,8 @@ class MechanicsProblem:
     def restore(self) -> None:
         for u, saved in zip(self.unknowns, self._committed, strict=True):
             u.x.array[:] = saved
+        if self.scalar is not None:                 # the unknown pressure, too
+            self.scalar.constant.value = self._committed_pressure
         for _, law in self.laws:
             law.restore()
 

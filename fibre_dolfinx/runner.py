@@ -33,7 +33,8 @@ def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None) -> 
         roundoff_stop=spec["roundoff_stop"], line_search=spec["line_search"],
         linear_solver=spec["linear_solver"], options={**spec["petsc_options"], **options},
         on_iteration=on_iteration, before_assembly=problem.before_assembly,
-        jit_options=problem.jit_options, prolongation=problem.prolongation)
+        jit_options=problem.jit_options, prolongation=problem.prolongation,
+        scalar=problem.scalar)
 
 
 class Simulation:

@@ -287,10 +287,15 @@ LOAD_SPECS: dict[str, Spec] = {
     "pressure": {
         "type": Key(string, REQUIRED, "pressure: a uniform pressure on the current surface "
                     "(follower load, appendix G)"),
-        "pressure": Key(number, REQUIRED, "final pressure [MPa], ramped; positive pushes along "
-                        "the normal (outwards for meshes/sphere.py and cylinder.py)"),
+        "pressure": Key(number, None, "final pressure [MPa], ramped; positive pushes along "
+                        "the normal (outwards for meshes/sphere.py and cylinder.py); with "
+                        "volume control the initial guess (default 0)"),
         "tag": Key(tag, None, "facet tag it acts on (plane, solid); a membrane carries it "
                    "on all its cells"),
+        "control": Key(choice("pressure", "volume"), "pressure", "pressure: the load factor "
+                       "ramps the pressure; volume: it ramps the enclosed volume of a membrane "
+                       "and the pressure is an unknown (passes pressure maxima)"),
+        "volume_ratio": Key(positive, None, "volume control: final enclosed volume / initial"),
     },
 }
 
@@ -325,10 +330,12 @@ SOLVER_SPEC: Spec = {
 
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
-    "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force"),
+    "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
+                       "pressure", "volume"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
-                "picture_frame bc, by virtual work)"),
+                "picture_frame bc, by virtual work), pressure (of the first pressure load "
+                "[MPa]), volume (enclosed by a membrane [mm³])"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS), None, "displacement/reaction component"),
     "tag": Key(tag, None, "reaction probe: physical tag"),

@@ -15,6 +15,15 @@ Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...), with T as the prolongation holds i
 may follow the deformation between steps). The supports become rows Δq_k − Δg_k (Jacobian rows
 replaced by identity rows, no lifting needed); reactions are the work-consistent nodal forces
 Lᵀ·Tᵀ·R on the full space; ε_d of block 0 is ||T·δq|| / ||u|| in the full space.
+
+With a `scalar` unknown (a pressure under enclosed-volume control), the Newton vector gets one
+more entry, owned by rank 0 (the 'Real' space 0.5.2 lacks), and the system is bordered:
+
+    [ K   c ] [Δu]     [R(u, s)     ]      c = ∂R/∂s (a linear form), r = ∂g/∂u (a linear form),
+    [ rᵀ  0 ] [Δs] = − [g(u) − target],    g a functional (e.g. the enclosed volume).
+
+K is assembled as without it; the bordered matrix is a MatNest converted to AIJ for the LU.
+Entries of c and r at supported dofs are zero (the supports fix those increments).
 """
 
 from __future__ import annotations
@@ -57,7 +66,7 @@ class SNESSolver:
                  linear_solver: str = "mumps", options: dict | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
-                 jit_options: dict | None = None, prolongation=None):
+                 jit_options: dict | None = None, prolongation=None, scalar=None):
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
@@ -71,6 +80,13 @@ class SNESSolver:
         external = external or [None] * len(residuals)
         self.ext = [[] if e is None else _compat.forms_by_rule(-e, jit_options) for e in external]
         self.J = _compat.block_forms_by_rule(jacobian, jit_options)
+        self.scalar = scalar
+        if scalar is not None:
+            if prolongation is not None:
+                raise ValueError("a scalar unknown cannot be combined with a prolongation")
+            self.constraint = _compat.form(scalar.constraint, jit_options)
+            self.column = _compat.forms_by_rule(scalar.column, jit_options)
+            self.row = _compat.forms_by_rule(scalar.row, jit_options)
         self.timing["jit_s"] = time.perf_counter() - t0
 
         spaces = [u.function_space for u in unknowns]
@@ -93,14 +109,29 @@ class SNESSolver:
                 for bc in block_bcs:
                     mask[_compat.bc_owned_dofs(bc, size)] = False
                 self.free.append(mask)
+        self.vector_maps = list(self.maps)
+        if scalar is not None:                  # one more block: the scalar, on rank 0
+            self.vector_maps.append((_compat.single_dof_map(self.comm), 1))
+            n = 1 if self.comm.rank == 0 else 0
+            self.sizes.append(n)
+            self.local_sizes.append(n)
+            self.free.append(np.ones(n, dtype=bool))
+            full_sizes = full_sizes + [n]
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
         self.full_offsets = np.concatenate([[0], np.cumsum(full_sizes)]).astype(int)
 
-        self.b_full = _compat.create_vector_block([forms[0] for forms in self.F])
+        self.b_full = _compat.create_vector_from_maps(self.vector_maps)
         self.lifted = self.b_full.duplicate()
         if prolongation is None:
             self.b, self.x = self.b_full, self.b_full.duplicate()
             self.A = _compat.create_matrix_block(_compat.block_pattern(self.J))
+            if scalar is not None:               # the pattern needs entries (even zero)
+                self.A_fields = self.A
+                for rule in self.J:
+                    _compat.assemble_matrix_block_into(self.A_fields, rule, [])
+                self.A_fields.assemble()
+                dense = np.ones(full_sizes[0])      # a full border, so the pattern holds
+                self.A = self._bordered(dense, dense)
         else:
             self.full_sizes = full_sizes
             self.P = _block_diagonal(prolongation.T, full_sizes, self.sizes, self.comm)
@@ -164,14 +195,19 @@ class SNESSolver:
             self.x_full.axpy(1.0, self.base)
             x = self.x_full
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        local = _compat.get_local_vectors(x, self.maps)
+        local = _compat.get_local_vectors(x, self.vector_maps)
+        if self.scalar is not None:
+            value = local.pop()
+            self.scalar.constant.value = self.comm.bcast(
+                float(value[0]) if len(value) else None, root=0)
         for array, u in zip(local, self.unknowns, strict=True):
             u.x.array[:] = array
         return local
 
     def _from_functions(self, x: PETSc.Vec) -> None:
         full = x if self.prolongation is None else self.x_full
-        _compat.scatter_local_vectors(full, [u.x.array for u in self.unknowns], self.maps)
+        _compat.scatter_local_vectors(full, [u.x.array for u in self.unknowns]
+                                      + self._scalar_arrays(), self.vector_maps)
         full.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         if self.prolongation is not None:        # start: u_n in base, Δq = 0, other blocks
             self.base_local = self.unknowns[0].x.array.copy()
@@ -234,14 +270,17 @@ class SNESSolver:
             self._assemble_into(self.lifted, [], lifting=x_local)
             b.axpy(1.0, self.lifted)
             for owned, block_bcs, x0 in zip(self._blocks(b), self.bcs_by_block, x_local,
-                                            strict=True):
+                                            strict=False):
                 _compat.set_bc(owned, block_bcs, x0, -1.0)
+        if self.scalar is not None:             # g(u) − target on rank 0
+            g = self.comm.allreduce(_compat.assemble_scalar(self.constraint), op=MPI.SUM)
+            self._blocks(b)[-1][:] = g - self.scalar.target
         self.timing["assemble_s"] += time.perf_counter() - t0
 
     def _assemble_into(self, vec: PETSc.Vec, form_lists: list, lifting=None) -> None:
         """vec ← Σ of the blocks' forms (each a list of per-rule forms), and, with `lifting`
         (the local arrays of x), the Dirichlet lifting −A(g − x) of every rule's Jacobian."""
-        local = [np.zeros(n) for n in self.local_sizes]
+        local = [np.zeros(n) for n in self.local_sizes[:len(self.maps)]]
         for forms_by_block in form_lists:
             for array, forms in zip(local, forms_by_block, strict=True):
                 for form in forms:
@@ -250,17 +289,28 @@ class SNESSolver:
             for i, array in enumerate(local):
                 for rule in self.J:
                     _compat.apply_lifting(array, rule[i], self.bcs_by_block, lifting, -1.0)
-        _compat.scatter_local_vectors(vec, local, self.maps)
+        _compat.scatter_local_vectors(vec, local + self._scalar_arrays(0.0), self.vector_maps)
         vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+
+    def _scalar_arrays(self, value: float | None = None) -> list[np.ndarray]:
+        """The scalar block's local array (its value on rank 0), or nothing without one."""
+        if self.scalar is None:
+            return []
+        value = float(self.scalar.constant.value) if value is None else value
+        return [np.full(1 if self.comm.rank == 0 else 0, value)]
 
     def _jacobian(self, snes, x, A, P) -> None:
         t0 = time.perf_counter()
         self._to_functions(x)
         if self.prolongation is None:
-            A.zeroEntries()
+            K = A if self.scalar is None else self.A_fields
+            K.zeroEntries()
             for rule in self.J:
-                _compat.assemble_matrix_block_into(A, rule, self.bcs)
-            A.assemble()
+                _compat.assemble_matrix_block_into(K, rule, self.bcs)
+            K.assemble()
+            if self.scalar is not None:
+                column, row = (self._border_vector(forms) for forms in (self.column, self.row))
+                self._bordered(column, row, out=A)
         else:
             self.A_full.zeroEntries()
             for rule in self.J:
@@ -269,6 +319,52 @@ class SNESSolver:
             self.A_full.ptap(self.P, result=A)     # Pᵀ·K·P
             A.zeroRows(self.bc_rows, diag=1.0)
         self.timing["assemble_s"] += time.perf_counter() - t0
+
+    def _border_vector(self, forms: list) -> np.ndarray:
+        """Owned block-0 entries of a linear form, zero at supported dofs."""
+        self._assemble_into(self.lifted, [[forms] + [[]] * (len(self.maps) - 1)])
+        values = self._blocks(self.lifted)[0].copy()
+        values[~self.free[0]] = 0.0
+        return values
+
+    def _bordered(self, column: np.ndarray, row: np.ndarray, out: PETSc.Mat | None = None):
+        """[[K, c], [rᵀ, 0]] (K = the field blocks) as one AIJ matrix for the LU, built from
+        K's CSR (0.5.2's block matrices crash MatConvert of a MatNest). Global numbering: rank
+        0's field rows, the scalar, then the other ranks' field rows (dolfinx's block layout).
+        c, r: owned block-0 entries (zero where supported)."""
+        indptr, cols, vals = self.A_fields.getValuesCSR()
+        ranges = np.asarray(self.A_fields.getOwnershipRangesColumn())
+        scalar = int(ranges[1])                          # the scalar follows rank 0's rows
+        cols = np.where(cols >= ranges[1], cols + 1, cols)
+        n_rows = len(indptr) - 1
+        row_of = np.repeat(np.arange(n_rows), np.diff(indptr))
+        border = np.zeros(n_rows)
+        border[:len(column)] = column
+        rows_all = np.concatenate([row_of, np.arange(n_rows)])
+        cols_all = np.concatenate([cols, np.full(n_rows, scalar)])
+        vals_all = np.concatenate([vals, border])
+        first = self.A_fields.getOwnershipRange()[0]
+        block0 = first + np.arange(len(row)) + (1 if self.comm.rank > 0 else 0)
+        gathered = self.comm.gather((block0, row), root=0)
+        if self.comm.rank == 0:                          # the scalar's row, with its diagonal
+            g_cols = np.concatenate([c for c, _ in gathered] + [[scalar]])
+            g_vals = np.concatenate([v for _, v in gathered] + [[0.0]])
+            rows_all = np.concatenate([rows_all, np.full(len(g_cols), n_rows)])
+            cols_all = np.concatenate([cols_all, g_cols])
+            vals_all = np.concatenate([vals_all, g_vals])
+        n_local = n_rows + self.sizes[-1]
+        order = np.lexsort((cols_all, rows_all))
+        csr = (np.concatenate([[0], np.cumsum(np.bincount(rows_all, minlength=n_local))])
+               .astype(PETSc.IntType), cols_all[order].astype(PETSc.IntType),
+               vals_all[order].astype(PETSc.ScalarType))
+        if out is not None:
+            out.zeroEntries()
+            out.setValuesCSR(*csr)
+            out.assemble()
+            return out
+        M = PETSc.Mat().createAIJ(((n_local, None), (n_local, None)), csr=csr, comm=self.comm)
+        M.assemble()
+        return M
 
     def _monitor(self, snes, it: int, fnorm: float) -> None:
         t0 = time.perf_counter()
@@ -356,6 +452,8 @@ class SNESSolver:
         for key in self.options:
             db.delValue(self.prefix + key)
         objects = [self.snes, self.A, self.b_full, self.lifted, self.x, self.x_prev]
+        if self.scalar is not None:
+            objects.append(self.A_fields)
         if self.prolongation is not None:
             objects += [self.b, self.P, self.R, self.A_full, self.x_full, self.base, *self.work,
                         self.reduced_internal, self.internal_vector]
