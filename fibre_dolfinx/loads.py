@@ -61,8 +61,11 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
                              f"the frame closes (shear angle 90 deg) at d = {closed:.6g} mm")
         bc["picture_frame"] = frame
         return bc
-    if bc["fix"] is None and bc["displacement"] is None and bc["rotation"] is None:
-        raise SceneError(path, table, "give fix, displacement and/or rotation")
+    if bc["rigid"] and (bc["rotation"] is not None or bc["picture_frame"] is not None):
+        raise SceneError(f"{path}.rigid", True, "a rotating clamp already moves rigidly")
+    if (bc["fix"] is None and bc["displacement"] is None and bc["rotation"] is None
+            and not bc["rigid"]):
+        raise SceneError(path, table, "give fix, displacement, rotation and/or rigid")
     if bc["fix"] is not None:
         _check_components(f"{path}.fix", bc["fix"], dim)
     if bc["displacement"] is not None:
@@ -234,6 +237,7 @@ class Supports:
         self._ramped: list = []       # (constant, final value) pairs
         self._clamps: list = []       # (function, rotation spec, translation)
         self.frames: list = []        # (PictureFrame, g, ∂g/∂d, owned unrolled dofs)
+        self.rigid_links: list = []   # (component, local blocks) of rigid parts' free components
         msh = V.mesh
         for i, spec in enumerate(specs):
             path = f"bc[{i}]"
@@ -255,6 +259,11 @@ class Supports:
                     translation[COMPONENTS.index(c)] = value
                 self._clamps.append((g, spec["rotation"], translation))
                 continue
+            if spec["rigid"]:
+                held = set(spec["fix"] or []) | set(spec["displacement"] or {})
+                blocks = locate_dofs(path, spec, V, mesh_data, None)
+                self.rigid_links += [(comp, blocks) for comp in range(self.dim)
+                                     if COMPONENTS[comp] not in held]
             for c in spec["fix"] or []:
                 comp = COMPONENTS.index(c)
                 dofs = locate_dofs(path, spec, V, mesh_data, comp)

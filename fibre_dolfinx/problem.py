@@ -28,6 +28,7 @@ from dolfinx import fem
 from ufl.algorithms import expand_derivatives
 
 from . import _compat
+from .constraints import RigidLinks
 from .dynamics import Inertia
 from .elements import resolve
 from .errors import SceneError
@@ -85,6 +86,11 @@ class MechanicsProblem:
                        if self.pressures.controlled else None)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
+        if self.supports.rigid_links:
+            if self.prolongation is not None or self.scalar is not None:
+                raise SceneError("bc[*].rigid", True, "rigid parts cannot be combined with "
+                                 "SQTR elements or volume control")
+            self.prolongation = RigidLinks(self.V, self.supports.rigid_links)
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0
         self._committed = [u.x.array.copy() for u in self.unknowns]

@@ -258,6 +258,8 @@ BC_SPEC: Spec = {
     "point": Key(vector(), None, "the node nearest to this point"),
     "fix": Key(components, None, "components held at zero"),
     "displacement": Key(component_values, None, "final prescribed displacement [mm], ramped"),
+    "rigid": Key(boolean, False, "the nodes move as one rigid body (translation) in the "
+                 "components neither fixed nor prescribed, e.g. a free rigid end cap"),
     "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
                     "ramped; with it, displacement is the rigid translation"),
     "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
