@@ -46,7 +46,7 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
     if bc["point"] is not None:
         _check_point(f"{path}.point", bc["point"], dim)
     if bc["picture_frame"] is not None:
-        others = [k for k in ("fix", "displacement", "rotation") if bc[k] is not None]
+        others = [k for k in ("fix", "displacement", "rotation", "ramp") if bc[k] is not None]
         if others:
             raise SceneError(f"{path}.{others[0]}", bc[others[0]],
                              "a picture_frame moves all components itself")
@@ -66,6 +66,9 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
     if (bc["fix"] is None and bc["displacement"] is None and bc["rotation"] is None
             and not bc["rigid"]):
         raise SceneError(path, table, "give fix, displacement, rotation and/or rigid")
+    if bc["ramp"] is not None and (bc["displacement"] is None or bc["rotation"] is not None):
+        raise SceneError(f"{path}.ramp", table["ramp"], "a ramp shapes a prescribed "
+                         "displacement without rotation (give displacement, no rotation)")
     if bc["fix"] is not None:
         _check_components(f"{path}.fix", bc["fix"], dim)
     if bc["displacement"] is not None:
@@ -117,11 +120,22 @@ def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:
         if volume != (load["volume_ratio"] is not None):
             raise SceneError(f"{path}.volume_ratio", load["volume_ratio"],
                              "required with control = 'volume', and only then")
+        if volume and load["ramp"] is not None:
+            raise SceneError(f"{path}.ramp", table["ramp"], "volume control ramps the volume "
+                             "linearly with the load factor")
         if not volume and load["pressure"] is None:
             raise SceneError(f"{path}.pressure", None, "required field is missing")
         if volume:
             load["pressure"] = load["pressure"] or 0.0
     return load
+
+
+def amplitude(ramp: list[list[float]] | None, lam: float) -> float:
+    """The load curve at load factor λ: λ itself, or the piecewise-linear [[λ, amplitude], ...]."""
+    if ramp is None:
+        return lam
+    factors, values = zip(*ramp, strict=True)
+    return float(np.interp(lam, factors, values))
 
 
 # -- locating nodes -----------------------------------------------------------------------------
@@ -234,7 +248,7 @@ class Supports:
     def __init__(self, specs: list[dict], V: fem.FunctionSpace, mesh_data: MeshData):
         self.V, self.dim = V, V.num_sub_spaces
         self.bcs: list = []
-        self._ramped: list = []       # (constant, final value) pairs
+        self._ramped: list = []       # (constant, final value, load curve) triples
         self._clamps: list = []       # (function, rotation spec, translation)
         self.frames: list = []        # (PictureFrame, g, ∂g/∂d, owned unrolled dofs)
         self.rigid_links: list = []   # (component, local blocks) of rigid parts' free components
@@ -274,7 +288,7 @@ class Supports:
                 dofs = locate_dofs(path, spec, V, mesh_data, comp)
                 g = fem.Constant(msh, _compat.ScalarType(0.0))
                 self.bcs.append(_compat.dirichletbc(g, dofs, V, comp))
-                self._ramped.append((g, value))
+                self._ramped.append((g, value, spec["ramp"]))
 
     def rigid_rotation(self, lam_from: float, lam_to: float):
         """x ↦ c + ΔQ·(x − c) for the rotation of the rotating clamps from λ_from to λ_to (the
@@ -288,8 +302,8 @@ class Supports:
         return lambda x: (x - c) @ dQ.T + c
 
     def set_load_factor(self, lam: float) -> None:
-        for constant, value in self._ramped:
-            constant.value = lam * value
+        for constant, value, ramp in self._ramped:
+            constant.value = amplitude(ramp, lam) * value
         for g, rot, translation in self._clamps:
             Q = rotation_matrix(rot["axis"], lam * math.radians(rot["angle"]), self.dim)
             c = np.asarray(rot["center"][:self.dim], dtype=float)
@@ -316,6 +330,7 @@ class Pressures:
     def __init__(self, specs: list[dict], kin, mesh_data: MeshData):
         self.kin, self.mesh_data = kin, mesh_data
         self.terms = []                # (pressure constant, final value, measure)
+        self.ramps = []                # the load curve of each term (None: the load factor)
         self.controlled = None         # (constant, volume ratio) of a volume-controlled load
         msh = mesh_data.mesh
         for i, spec in enumerate(s for s in specs if s["type"] == "pressure"):
@@ -333,6 +348,7 @@ class Pressures:
                 measure = ufl.ds(domain=msh, subdomain_data=mesh_data.facet_tags,
                                  subdomain_id=number, metadata={"quadrature_degree": 2})
             self.terms.append((constant, spec["pressure"], measure))
+            self.ramps.append(spec["ramp"])
 
     def __bool__(self) -> bool:
         return bool(self.terms)
@@ -357,9 +373,9 @@ class Pressures:
         return sum(p * ufl.dot(w, nda * ufl.tr(L) - L.T * nda) * dA for p, _, dA in self.terms)
 
     def set_load_factor(self, lam: float) -> None:
-        for constant, value, _ in self.terms:
+        for (constant, value, _), ramp in zip(self.terms, self.ramps, strict=True):
             if self.controlled is None or constant is not self.controlled[0]:
-                constant.value = lam * value
+                constant.value = amplitude(ramp, lam) * value
 
     def enclosed_volume(self, u):
         """(1/3) ∫ x·n da of the membrane, x = X + u: the volume it encloses when closed, or
@@ -403,7 +419,7 @@ class PointLoads:
     def __init__(self, specs: list[dict], V: fem.FunctionSpace):
         bs = V.dofmap.index_map_bs
         n_owned = V.dofmap.index_map.size_local * bs
-        self.indices, self.values = [], []
+        self.indices, self.values, self.ramps = [], [], []
         for spec in (s for s in specs if s["type"] == "point_force"):
             node = node_marker(nearest_node(V, spec["at"]))
             for comp, force in enumerate(spec["force"][:bs]):
@@ -412,16 +428,17 @@ class PointLoads:
                 if len(dofs) and force != 0.0:
                     self.indices.append(dofs[:1])
                     self.values.append(force)
-        self.lam = 0.0
+                    self.ramps.append(spec["ramp"])
+        self.amplitudes = [0.0] * len(self.values)
 
     def set_load_factor(self, lam: float) -> None:
-        self.lam = lam
+        self.amplitudes = [amplitude(ramp, lam) for ramp in self.ramps]
 
     def subtract_from(self, residual_owned: np.ndarray) -> None:
-        """residual = f_int − f_ext: subtract λ·F at the loaded dofs (owned entries)."""
-        for idx, value in zip(self.indices, self.values, strict=True):
-            residual_owned[idx] -= self.lam * value
+        """residual = f_int − f_ext: subtract a(λ)·F at the loaded dofs (owned entries)."""
+        for idx, value, a in zip(self.indices, self.values, self.amplitudes, strict=True):
+            residual_owned[idx] -= a * value
 
     def add_to(self, force_owned: np.ndarray) -> None:
-        for idx, value in zip(self.indices, self.values, strict=True):
-            force_owned[idx] += self.lam * value
+        for idx, value, a in zip(self.indices, self.values, self.amplitudes, strict=True):
+            force_owned[idx] += a * value

@@ -171,6 +171,19 @@ def petsc_options(path: str, value: Any) -> dict[str, str]:
     return out
 
 
+def ramp(path: str, value: Any) -> list[list[float]]:
+    """A load curve [[load factor, amplitude], ...]: piecewise linear, from load factor 0 to 1,
+    strictly increasing load factors (e.g. [[0, 0], [0.25, 1], [1, 1]]: full at 0.25, then held).
+    """
+    rows = matrix(path, value)
+    if len(rows) < 2 or len(rows[0]) != 2:
+        raise SceneError(path, value, "must be at least two [load factor, amplitude] pairs")
+    factors = np.array([row[0] for row in rows])
+    if factors[0] != 0.0 or factors[-1] != 1.0 or np.any(np.diff(factors) <= 0.0):
+        raise SceneError(path, value, "load factors must increase strictly from 0 to 1")
+    return rows
+
+
 def predicate(path: str, value: Any) -> str:
     value = string(path, value)
     CoordinatePredicate(value, path)        # parse now: a bad expression fails before any JIT
@@ -258,6 +271,8 @@ BC_SPEC: Spec = {
     "point": Key(vector(), None, "the node nearest to this point"),
     "fix": Key(components, None, "components held at zero"),
     "displacement": Key(component_values, None, "final prescribed displacement [mm], ramped"),
+    "ramp": Key(ramp, None, "load curve of the displacement: [[load factor, amplitude], ...], "
+                "piecewise linear (default: the load factor itself)"),
     "rigid": Key(boolean, False, "the nodes move as one rigid body (translation) in the "
                  "components neither fixed nor prescribed, e.g. a free rigid end cap"),
     "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
@@ -285,6 +300,8 @@ LOAD_SPECS: dict[str, Spec] = {
         "type": Key(string, REQUIRED, "point_force: a nodal force at a location"),
         "at": Key(vector(), REQUIRED, "the node nearest to this point receives the force"),
         "force": Key(vector(), REQUIRED, "final force [N], ramped with the load factor"),
+        "ramp": Key(ramp, None, "load curve: [[load factor, amplitude], ...], piecewise linear "
+                    "(default: the load factor itself)"),
     },
     "pressure": {
         "type": Key(string, REQUIRED, "pressure: a uniform pressure on the current surface "
@@ -298,6 +315,9 @@ LOAD_SPECS: dict[str, Spec] = {
                        "ramps the pressure; volume: it ramps the enclosed volume of a membrane "
                        "and the pressure is an unknown (passes pressure maxima)"),
         "volume_ratio": Key(positive, None, "volume control: final enclosed volume / initial"),
+        "ramp": Key(ramp, None, "load curve of the pressure: [[load factor, amplitude], ...], "
+                    "piecewise linear (default: the load factor itself); e.g. pressurise "
+                    "first, then move a support"),
     },
 }
 

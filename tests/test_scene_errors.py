@@ -56,6 +56,14 @@ BAD = {
     "unknown_probe_field": (_set(("probe", 0), {"name": "p", "type": "field_max",
                                                 "field": "fibre_strain_9"}),
                             "probe[0].field", "fibre_strain_9"),
+    "ramp_not_increasing": (_set(("load", 0, "ramp"), [[0.0, 0.0], [0.6, 1.0], [0.4, 1.0]]),
+                            "load[0].ramp", "[0.4, 1.0]"),
+    "ramp_not_to_one": (_set(("load", 0, "ramp"), [[0.0, 0.0], [0.5, 1.0]]), "load[0].ramp",
+                        "[0.5, 1.0]"),
+    "ramp_not_pairs": (_set(("load", 0, "ramp"), [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]]),
+                       "load[0].ramp", "[1.0, 1.0, 1.0]"),
+    "ramp_without_displacement": (_set(("bc", 1, "ramp"), [[0.0, 0.0], [1.0, 1.0]]),
+                                  "bc[1].ramp", "[[0.0, 0.0], [1.0, 1.0]]"),
 }
 
 
