@@ -72,3 +72,130 @@ def mckibben_membrane_force(pressure: float, radius: float, angle_deg: float, le
 def magic_angle_deg() -> float:
     """The braid angle of zero Gaylord force, arccos(1/√3) = 54.7356°."""
     return math.degrees(math.acos(1.0 / math.sqrt(3.0)))
+
+
+def elastic_fibre_stress(modulus: float):
+    """σ_f(ℓ) [MPa] of the linearly elastic fibre (eq. C.2, C.3, ρ = ρ0): the Cauchy stress
+    along the fibre E ε ℓ²/ℓ0² with ε = (ℓ² − 1)/2 (ℓ0 = 1)."""
+    return lambda stretch: modulus * 0.5 * (stretch ** 2 - 1.0) * stretch ** 2
+
+
+def elastoplastic_fibre_stress(modulus: float, ell_star_sq: float) -> float:
+    """τ◇(ℓ) [MPa], the Cauchy fibre stress of the elasto-plastic fibre (appendix D, ρ = ρ0)
+    about the stress-free length ℓ* (ℓ0 = 1): α ε_e with α = E ℓ²/ℓ*⁴ and
+    ε_e = (ℓ² − ℓ*²)/(2 ℓ*²) (eq. D.4, D.6, D.7, D.9)."""
+    return lambda stretch: (modulus * stretch ** 2 * (stretch ** 2 - ell_star_sq)
+                            / (2.0 * ell_star_sq ** 3))
+
+
+def nadai_stress_free_length(modulus: float, sigma0: float, C: float, eps0: float, n: float,
+                             stretch: float) -> float:
+    """ℓ*² after MONOTONIC loading of a virgin fibre to the stretch ℓ (where plasticity and
+    its deformation theory agree): 1 while τ◇(ℓ, ℓ* = 1) ≤ σ_y(0), else the root of
+    τ◇(ℓ, ℓ*) = σ0 + C (ε0 + ε_p)^n with ε_p = (ℓ*² − 1)/2 (eq. D.3, 2.49)."""
+    from scipy.optimize import brentq
+
+    ell_sq = stretch ** 2
+    def excess(s):
+        return (elastoplastic_fibre_stress(modulus, s)(stretch)
+                - sigma0 - C * (eps0 + 0.5 * (s - 1.0)) ** n)
+    if excess(1.0) <= 0.0:
+        return 1.0
+    return brentq(excess, 1.0, ell_sq, xtol=1e-15, rtol=1e-15)
+
+
+def nadai_fibre_stress(modulus: float, sigma0: float, C: float, eps0: float, n: float):
+    """σ_f(ℓ) [MPa] of the elasto-plastic Nadai fibre under monotonic loading from rest."""
+    def stress(stretch: float) -> float:
+        s = nadai_stress_free_length(modulus, sigma0, C, eps0, n, stretch)
+        return elastoplastic_fibre_stress(modulus, s)(stretch)
+    return stress
+
+
+class BraidedTube:
+    """A uniform thin tube (no end effects) of a Mooney–Rivlin bladder and two helical fibre
+    families at ±θ0 to the axis, mixed by volume fraction in one wall (eq. 2.47), under an
+    internal pressure: the middle of a long McKibben actuator, with extensible fibres.
+
+    The state is the axial and hoop stretches λz, λθ (thickness from constant volume); a fibre
+    has the stretch ℓ² = λz² cos²θ0 + λθ² sin²θ0 and the angle tan θ = λθ tan θ0 / λz. Virtual
+    work per unit reference wall volume (dV = dV0): the bladder's principal Cauchy stresses
+    σ_i = 2 C10 (λi² − λ3²) − 2 C01 (λi⁻² − λ3⁻²) (λ3 = 1/(λz λθ)) on δλi/λi, each fibre
+    family's σ_f(ℓ) on δℓ/ℓ. With the wall volume Vw = 2π r0 h0 L0 and the gas volume
+    V = π r0² L0 λθ² λz, equilibrium of the hoop stretch and the actuator force F (the pull on
+    the load, the wall's axial force minus the gas pressure on the cross-section) are
+        Vw [νb σθ/λθ + 2 νf σf λθ sin²θ0/ℓ²] = p ∂V/∂λθ
+        F = (Vw/L0) [νb σz/λz + 2 νf σf λz cos²θ0/ℓ²] − p π r0² λθ².
+    A free actuator has F = 0. Inextensible fibres (σf a multiplier) give Klute's model
+    (mckibben_membrane_force with the bladder thickness νb h0); without bladder, Gaylord's."""
+
+    def __init__(self, radius: float, length: float, thickness: float, angle_deg: float,
+                 c10: float, c01: float, bladder_fraction: float, fibre_fraction: float,
+                 fibre_stress):
+        self.r0, self.L0, self.h0 = radius, length, thickness
+        self.theta0 = math.radians(angle_deg)
+        self.c10, self.c01 = c10, c01
+        self.nu_b, self.nu_f, self.fibre_stress = bladder_fraction, fibre_fraction, fibre_stress
+        self.wall = 2.0 * math.pi * radius * thickness * length
+
+    def bladder_stresses(self, lz: float, lt: float) -> tuple[float, float]:
+        l3_sq = 1.0 / (lz * lt) ** 2
+        def sigma(li):
+            return 2.0 * self.c10 * (li ** 2 - l3_sq) - 2.0 * self.c01 * (li ** -2 - 1.0 / l3_sq)
+        return sigma(lz), sigma(lt)
+
+    def stretch(self, lz: float, lt: float) -> float:
+        return math.hypot(lz * math.cos(self.theta0), lt * math.sin(self.theta0))
+
+    def hoop_residual(self, lz: float, lt: float, p: float) -> float:
+        ell = self.stretch(lz, lt)
+        _, s_t = self.bladder_stresses(lz, lt)
+        internal = self.wall * (self.nu_b * s_t / lt + 2.0 * self.nu_f * self.fibre_stress(ell)
+                                * lt * math.sin(self.theta0) ** 2 / ell ** 2)
+        return internal - p * 2.0 * math.pi * self.r0 ** 2 * self.L0 * lt * lz
+
+    def force(self, lz: float, lt: float, p: float) -> float:
+        ell = self.stretch(lz, lt)
+        s_z, _ = self.bladder_stresses(lz, lt)
+        wall = self.wall / self.L0 * (self.nu_b * s_z / lz + 2.0 * self.nu_f
+                                      * self.fibre_stress(ell) * lz * math.cos(self.theta0) ** 2
+                                      / ell ** 2)
+        return wall - p * math.pi * self.r0 ** 2 * lt ** 2
+
+    def hoop_stretch(self, lz: float, p: float) -> float:
+        """λθ in hoop equilibrium at the axial stretch λz: the first root above a fibre stretch
+        of 0.8 (or nearly no hoop stretch), bracketed by growing fibre stretches (the first
+        sign change: beyond it a softening fibre can meet the inflation limit point again)."""
+        from scipy.optimize import brentq
+
+        c, s = math.cos(self.theta0), math.sin(self.theta0)
+        def at_stretch(ell):
+            return math.sqrt(max(ell ** 2 - (lz * c) ** 2, 0.0)) / s
+        def residual(lt):
+            return self.hoop_residual(lz, lt, p)
+        lo = max(at_stretch(0.8), 0.05)
+        for ell in (1.001, 1.01, 1.05, 1.1, 1.2, 1.4, 1.7, 2.0):
+            hi = at_stretch(ell)
+            if hi > lo and residual(hi) > 0.0:
+                return brentq(residual, lo, hi, xtol=1e-15, rtol=1e-15)
+        raise ValueError(f"no hoop equilibrium at p = {p} MPa, axial stretch {lz}")
+
+    def state(self, p: float, contraction: float | None = None) -> dict:
+        """The equilibrium at pressure p [MPa]: blocked at λz = contraction, or free (F = 0)
+        when contraction is None. Lengths in mm, force in N, angle in degrees."""
+        from scipy.optimize import brentq
+
+        if contraction is None:
+            lz = brentq(lambda lz: self.force(lz, self.hoop_stretch(lz, p), p), 0.3, 1.1,
+                        xtol=1e-14, rtol=1e-15)
+        else:
+            lz = contraction
+        lt = self.hoop_stretch(lz, p)
+        ell = self.stretch(lz, lt)
+        force = self.force(lz, lt, p)
+        return {"axial_stretch": lz, "hoop_stretch": lt, "radius": lt * self.r0,
+                "length": lz * self.L0, "fibre_stretch": ell,
+                "fibre_stress": self.fibre_stress(ell),
+                "fibre_angle_deg": math.degrees(math.atan2(lt * math.sin(self.theta0),
+                                                           lz * math.cos(self.theta0))),
+                "force": force, "wall_force": force + p * math.pi * (lt * self.r0) ** 2}
