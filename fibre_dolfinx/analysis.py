@@ -119,3 +119,42 @@ def nodal_field(u: fem.Function) -> tuple[np.ndarray, np.ndarray]:
     values = np.concatenate([p[1] for p in parts])
     order = np.lexsort(np.round(X, 10).T[::-1])
     return X[order], values[order]
+
+
+def condition_number(problem, tangent: str = "ufl") -> float | None:
+    """An estimate of the 1-norm condition number κ₁ = ‖K‖₁ ‖K⁻¹‖₁ of the displacement-block
+    Jacobian at the current state, restricted to the dofs without Dirichlet conditions
+    (Higham–Tisseur block estimate of ‖K⁻¹‖₁, four columns, with a sparse LU on rank 0;
+    usually exact, never above it; collective, the same on every rank). Problems solved through
+    a prolongation (rigid links, SQTR) give None."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import LinearOperator, onenormest, splu
+
+    if problem.prolongation is not None:
+        return None
+    A = assemble_matrix(problem, tangent)
+    start, _ = A.getOwnershipRange()
+    indptr, indices, values = A.getValuesCSR()
+    A.destroy()
+    V = problem.V
+    bs = V.dofmap.index_map_bs
+    n_owned = V.dofmap.index_map.size_local * bs
+    held = np.unique(np.concatenate([_compat.bc_owned_dofs(bc, n_owned) for bc in problem.bcs]
+                                    or [np.zeros(0, dtype=np.int32)])) + start
+    comm = problem.comm
+    parts = comm.gather((start, indptr, indices, values, held), root=0)
+    kappa = None
+    if comm.rank == 0:
+        blocks = [sp.csr_matrix((v, i, p), shape=(len(p) - 1, V.dofmap.index_map.size_global * bs))
+                  for _, p, i, v, _ in sorted(parts, key=lambda part: part[0])]
+        K = sp.vstack(blocks).tocsc()
+        free = np.setdiff1d(np.arange(K.shape[0]), np.concatenate([part[4] for part in parts]))
+        K = K[free][:, free].tocsc()
+        lu = splu(K)
+        inverse = LinearOperator(K.shape, matvec=lu.solve,
+                                 rmatvec=lambda x: lu.solve(x, trans="T"))
+        state = np.random.get_state()            # the estimate starts from random columns:
+        np.random.seed(0)                        # the same ones every time
+        kappa = float(sp.linalg.norm(K, 1) * onenormest(inverse, t=4))
+        np.random.set_state(state)
+    return comm.bcast(kappa, root=0)
