@@ -9,6 +9,7 @@ from util import DEMOS, load_demo
 
 # demos that a topic test already runs with its own asserts
 RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
+                 "mckibben": "test_mckibben.py",
                  **{f"locking_{name}": "test_elements_demos.py" for name in
                     ("fig34", "refinement", "large_elongation", "step_size", "speed_error")}}
 
