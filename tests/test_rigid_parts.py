@@ -37,3 +37,15 @@ def test_a_rigid_clamp_carries_a_force_on_one_node(shared_tmp):
     for name in ("corner", "middle", "far"):
         assert abs(probes[name] - expected) < 1e-10, (name, probes[name], expected)
     assert abs(probes["support"] + FORCE) < 1e-9
+
+
+def test_a_ramped_force_is_full_at_half_the_load_path_and_then_held(shared_tmp):
+    """load.ramp = [[0, 0], [0.5, 1], [1, 1]]: after the first of two steps the strip already
+    carries the whole force, after the second still (the same stretch to 1e-10 as above)."""
+    raw = {**STRIP, "load": [{**STRIP["load"][0], "ramp": [[0.0, 0.0], [0.5, 1.0],
+                                                           [1.0, 1.0]]}]}
+    summary = run_raw(raw, shared_tmp)
+    lam = brentq(lambda s: E * s * (s * s - 1) / 2 - FORCE / WIDTH, 1.0, 2.0, xtol=1e-15)
+    for step in summary["steps"]:
+        assert abs(step["probes"]["corner"] - (lam - 1.0) * HEIGHT) < 1e-10
+        assert abs(step["probes"]["support"] + FORCE) < 1e-9
