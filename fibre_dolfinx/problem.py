@@ -237,6 +237,20 @@ class MechanicsProblem:
         if self.prolongation is not None:     # SQTR: mid-edge normals of the new configuration
             self.prolongation.update(self.u)
 
+    def start_from(self, displacement) -> None:
+        """An initial state at rest other than the reference configuration: the displacement
+        (a callable x → u, as for Function.interpolate) becomes the committed state of load
+        factor 0, with zero velocity. For example a guess on another solution branch."""
+        self.u.interpolate(displacement)
+        self.u.x.scatter_forward()
+        self._committed[0] = self.u.x.array.copy()
+        self._previous = None
+        if self.inertia:
+            self.inertia.u_n.x.array[:] = self.u.x.array
+            self.inertia.v_n.x.array[:] = 0.0
+        if self.prolongation is not None:
+            self.prolongation.update(self.u)
+
     def restore(self) -> None:
         for u, saved in zip(self.unknowns, self._committed, strict=True):
             u.x.array[:] = saved

@@ -41,12 +41,22 @@ def check_bias_extension_plastic_rotation(results):
     assert results["rotation_error_mm"] < 1e-9
 
 
+def check_rubber_ball_inflation(results):
+    curve = results["curve"]
+    top = max(range(len(curve["pressure_MPa"])), key=curve["pressure_MPa"].__getitem__)
+    assert abs(curve["stretch"][top] - 1.206) < 0.04             # through the maximum
+    assert results["refinement"]["orders"][0] > 1.9
+    far = results["table_g1"]["near the far branch, consistent"]
+    assert far["converged"] and abs(far["radius_mm"][-1] - 75.7212) < 1e-3
+
+
 CHECKS = {"appendix_c_one_element": check_appendix_c,
           "appendix_d3_elastoplastic": check_appendix_d3,
           "appendix_e3_orthotropic": check_appendix_e3,
           "appendix_f3_mooney_rivlin": check_appendix_f3,
           "bias_extension_one_step": check_bias_extension_one_step,
-          "bias_extension_plastic_rotation": check_bias_extension_plastic_rotation}
+          "bias_extension_plastic_rotation": check_bias_extension_plastic_rotation,
+          "rubber_ball_inflation": check_rubber_ball_inflation}
 NAMES = sorted(p.stem for p in DEMOS.glob("*.py") if p.stem not in RUN_ELSEWHERE)
 
 
