@@ -10,8 +10,9 @@
 # contain it (the only one of the 72 conforming 6-tet triangulations, up to x/y mirroring),
 # the bottom face clamped, the top face clamped laterally and moved down by 0.5 mm in one step,
 # "node 1" the mid-node (0.5, 0, 0.5). The thesis integrated with the 4-point rule at 7-digit
-# abscissae (0.5854102, 0.1381966); dolfinx's rule is exact, which moves iteration 1 by 1e-11
-# and the converged value by 3e-10 (the model shows both).
+# abscissae (0.5854102, 0.1381966): the scene gives that rule as a custom quadrature and
+# reproduces every printed digit; dolfinx's exact rule would move iteration 1 by 1e-11 and the
+# converged value by 3e-10 (the numpy model shows both).
 #
 # "The convergence behaviour does not depend on the initial size of the cube": the law depends
 # on F only, so a 10 mm cube compressed by 5 mm has the same Newton iterates ×10 and the same

@@ -70,6 +70,11 @@ def form(expr, jit_options: dict | None = None):
     return fem.form(expr, jit_params=jit_options or {})
 
 
+def _rule_key(metadata: dict) -> tuple:
+    """A hashable key of measure metadata (custom rules carry tuples of points and weights)."""
+    return tuple(sorted(metadata.items()))
+
+
 def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     """The integrals of a form grouped into one form per quadrature rule (measure metadata).
 
@@ -80,7 +85,7 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     difference check). Compiling one form per rule gives each rule its own kernel."""
     groups: dict[tuple, list] = {}
     for integral in expr.integrals():
-        groups.setdefault(tuple(sorted(integral.metadata().items())), []).append(integral)
+        groups.setdefault(_rule_key(integral.metadata()), []).append(integral)
     return [ufl.Form(integrals) for integrals in groups.values()]
 
 
@@ -98,7 +103,7 @@ def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> 
             if block is None:
                 continue
             for part in split_by_quadrature(block):
-                key = tuple(sorted(part.integrals()[0].metadata().items()))
+                key = _rule_key(part.integrals()[0].metadata())
                 parts.setdefault(key, {})[i, j] = form(part, jit_options)
     shape = (len(blocks), len(blocks[0]))
     arrays = [[[rule.get((i, j)) for j in range(shape[1])] for i in range(shape[0])]

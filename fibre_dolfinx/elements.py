@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import ufl
 
 from .errors import SceneError
@@ -42,14 +43,19 @@ class Technology:
     semi_quadratic: bool = False          # SQTR: mid-edge nodes move normal to the edge only
     kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
 
-    def measure(self, mesh, kind: str, degree: int | None = None, state: bool = False):
+    def measure(self, mesh, kind: str, degree: int | None = None, state: bool = False,
+                rule: tuple | None = None):
         """dx for a fraction of the given kind ("fibre" or "bulk"); `state`: the form holds
-        quadrature-point functions, which need the default scheme named explicitly (r06)."""
+        quadrature-point functions, which need the default scheme named explicitly (r06);
+        `rule`: (points, weights) of a custom full-integration rule."""
         if kind == "fibre" and self.fibre_quadrature is not None:
-            degree = self.fibre_quadrature              # selective reduced integration
+            degree, rule = self.fibre_quadrature, None   # selective reduced integration
         metadata = {"quadrature_degree": self.quadrature if degree is None else degree}
         if state:
             metadata["quadrature_scheme"] = "default"
+        elif rule is not None:
+            metadata.update(quadrature_rule="custom", quadrature_points=rule[0],
+                            quadrature_weights=rule[1])
         return ufl.dx(domain=mesh, metadata=metadata)
 
 
@@ -100,7 +106,35 @@ def element_technology(scene: dict) -> str:
     cell = scene["mesh"].get("cell_type")
     if cell is not None:
         resolve(name, cell)
+    custom_rule(scene)
     return name
+
+
+REFERENCE_SIZE = {"triangle": 0.5, "quadrilateral": 1.0, "tetrahedron": 1.0 / 6.0,
+                  "hexahedron": 1.0}
+
+
+def custom_rule(scene: dict) -> tuple | None:
+    """(points, weights) of element.quadrature_points/weights, checked, or None."""
+    spec = scene["element"]
+    points, weights = spec.get("quadrature_points"), spec.get("quadrature_weights")
+    if points is None and weights is None:
+        return None
+    if points is None or weights is None or len(points) != len(weights):
+        raise SceneError("element.quadrature_weights", weights, "give quadrature_points and "
+                         "as many quadrature_weights")
+    points, weights = np.array(points, dtype=float), np.array(weights, dtype=float)
+    cell = scene["mesh"].get("cell_type")
+    if cell is not None:
+        tdim = 3 if cell in ("tetrahedron", "hexahedron") else 2
+        if points.shape[1] != tdim:
+            raise SceneError("element.quadrature_points", points.tolist()[0],
+                             f"points of a {cell} have {tdim} coordinates")
+        if abs(weights.sum() - REFERENCE_SIZE[cell]) > 1e-6:
+            raise SceneError("element.quadrature_weights", float(weights.sum()),
+                             f"must sum to the reference {cell}'s size {REFERENCE_SIZE[cell]}")
+    # tuples, not arrays: UFL signs metadata with str(), which would round an array's entries
+    return tuple(map(tuple, points.tolist())), tuple(weights.tolist())
 
 
 def resolve(name: str, cell: str) -> Technology:

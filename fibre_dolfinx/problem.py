@@ -30,7 +30,7 @@ from ufl.algorithms import expand_derivatives
 from . import _compat
 from .constraints import RigidLinks
 from .dynamics import Inertia
-from .elements import resolve
+from .elements import custom_rule, resolve
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
 from .loads import PointLoads, Pressures, Supports, VolumeControl
@@ -55,6 +55,7 @@ class MechanicsProblem:
         self.kind = kin_spec["kind"]
         self.technology = resolve(scene["element"]["type"], mesh_data.cell_type)
         self.quadrature = scene["element"]["quadrature_degree"] or self.technology.quadrature
+        self.rule = custom_rule(scene)
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
         # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
@@ -176,7 +177,11 @@ class MechanicsProblem:
         return form
 
     def measure(self, law) -> ufl.Measure:
-        return self.technology.measure(self.mesh, law.kind, self.quadrature, law.has_state)
+        if law.has_state and self.rule is not None:
+            raise SceneError("element.quadrature_points", "custom", "a law with quadrature-"
+                             "point state needs the default rule")
+        return self.technology.measure(self.mesh, law.kind, self.quadrature, law.has_state,
+                                       self.rule)
 
     @property
     def bcs(self) -> list:

@@ -244,6 +244,10 @@ ELEMENT_SPEC: Spec = {
     "type": Key(string, "auto", "element technology (see fibre_dolfinx.elements); auto: LTR on "
                 "triangles, QUAD on quadrilaterals, TET4/HEX8 in 3D"),
     "quadrature_degree": Key(integer(0), None, "override the full-integration degree"),
+    "quadrature_points": Key(matrix, None, "a custom full-integration rule: its points in the "
+                             "reference cell (with quadrature_weights)"),
+    "quadrature_weights": Key(lambda p, v: matrix(p, [v])[0], None, "weights of the custom "
+                              "rule (they sum to the reference cell's size)"),
 }
 
 MATERIAL_SPEC_COMMON: Spec = {

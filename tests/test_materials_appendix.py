@@ -32,7 +32,7 @@ TABLE_E1_N = [None, 1.32, 1.29, 1.61, 2.28, 2.10, 2.05]
 MODEL_E3_STATED_U = [2.130335955019771, 1.428954263547075, 1.028124364063341,
                      0.855496046465752, 0.830446769346769, 0.830051720951278,
                      0.830051622484574, 0.830051622484568]
-# Table F.1 and the model with dolfinx's exact 4-point rule (the thesis rounded its points)
+# Table F.1 (the thesis' 7-digit rule), and the numpy model with the exact 4-point rule
 TABLE_F1_U = [-0.260686309183553, -0.244368257447417, -0.255314031414305, -0.253851874881629,
               -0.253774065876776, -0.253774005340125, -0.253774005340036]
 TABLE_F1_N = [None, 1.06, 2.18, 1.80, 2.07, 1.88]
@@ -141,17 +141,22 @@ def test_table_e1(tangent, shared_tmp):
 
 @pytest.mark.parametrize("tangent", ["ufl", "thesis"])
 def test_table_f1(tangent, shared_tmp):
-    """The rubber cube: the numpy model with the exact 4-point rule to 1e-13, table F.1 to
-    5e-10 (the thesis' rule had 7-digit points: 3.0e-10 in the converged value), the powers,
-    machine precision within 8 iterations; and a 10 mm cube compressed by 5 mm converges in
-    exactly the same way (iterates x 10, the same ε_d to 1e-6 relative while ε_d > 1e-9, above
-    the round-off of ~1e-16 times the condition number)."""
+    """The rubber cube with the thesis' 4-point rule at 7-digit abscissae (a custom rule of the
+    scene): every iterate of table F.1 to round-off (15 printed digits; 2e-15 ~ a few ulps of
+    0.25); with dolfinx's exact rule instead, the numpy model with that rule to 1e-13 (3.0e-10
+    off the table at convergence); the powers, machine precision within 8 iterations; and a
+    10 mm cube compressed by 5 mm converges in exactly the same way (iterates x 10, the same ε_d
+    to 1e-6 relative while ε_d > 1e-9, above the round-off of ~1e-16 times the condition)."""
     raw = demo_raw("appendix_f3_mooney_rivlin.toml")
     summary = run_raw(raw, shared_tmp / tangent, [f"solver.tangent={tangent}"])
     rows = iterates(summary, "u_node1")
     u = np.array([value for _, value, _ in rows])
-    assert np.allclose(u[:7], MODEL_F3_U, rtol=0.0, atol=1e-13), u
-    assert np.allclose(u[:7], TABLE_F1_U, rtol=0.0, atol=5e-10), u
+    assert np.allclose(u[:7], TABLE_F1_U, rtol=0.0, atol=2e-15), u
+    exact_rule = copy.deepcopy(raw)
+    del exact_rule["element"]["quadrature_points"], exact_rule["element"]["quadrature_weights"]
+    exact = iterates(run_raw(exact_rule, shared_tmp / f"{tangent}_exact",
+                             [f"solver.tangent={tangent}"]), "u_node1")
+    assert np.allclose([v for _, v, _ in exact][:7], MODEL_F3_U, rtol=0.0, atol=1e-13)
     check_powers(rows, TABLE_F1_N)
     assert iterations_to_machine_precision(summary) <= 8
     if tangent == "thesis":
