@@ -12,6 +12,7 @@ from mpi4py import MPI
 
 from . import _compat
 from .errors import SceneError
+from .expressions import CoordinatePredicate
 from .mesh import MeshData
 from .scene import (
     BC_SPEC,
@@ -19,7 +20,6 @@ from .scene import (
     FRAME_SPEC,
     LOAD_SPECS,
     ROTATION_SPEC,
-    CoordinatePredicate,
     exactly_one,
     validate_table,
 )

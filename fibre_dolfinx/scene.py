@@ -9,7 +9,6 @@ the mesh (:mod:`fibre_dolfinx.mesh`). Every failure is a :class:`SceneError` nam
 
 from __future__ import annotations
 
-import ast
 import copy
 import math
 import tomllib
@@ -18,9 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .errors import SceneError
+from .expressions import CoordinatePredicate
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
@@ -387,89 +385,6 @@ def _array_of_tables(path: str, value: Any) -> list[dict]:
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
         raise SceneError(path, value, f"must be an array of tables ([[{path}]])")
     return value
-
-
-# -- coordinate predicates -----------------------------------------------------------------------
-
-class CoordinatePredicate:
-    """A vectorised boolean expression in x, y, z, parsed once with a whitelist of names.
-
-    Allowed: numbers, x, y, z, pi, + - * / **, comparisons, and/or/not, abs, sqrt, sin, cos,
-    isclose(a, b[, tol]) (absolute tolerance, default 1e-8 [mm])."""
-
-    FUNCTIONS = {"abs": np.abs, "sqrt": np.sqrt, "sin": np.sin, "cos": np.cos}
-    NAMES = ("x", "y", "z", "pi")
-    _BINOPS = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply,
-               ast.Div: np.divide, ast.Pow: np.power}
-    _CMPOPS = {ast.Lt: np.less, ast.LtE: np.less_equal, ast.Gt: np.greater,
-               ast.GtE: np.greater_equal, ast.Eq: np.equal, ast.NotEq: np.not_equal}
-
-    def __init__(self, text: str, path: str):
-        self.text, self.path = text, path
-        try:
-            self.tree = ast.parse(text, mode="eval").body
-        except SyntaxError as exc:
-            raise SceneError(path, text, f"not a valid expression ({exc.msg})") from None
-        self._check(self.tree)
-
-    def _check(self, node: ast.AST) -> None:
-        ok = (ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub, ast.UAdd,
-              ast.BinOp, ast.Compare, ast.Call, ast.Name, ast.Constant, ast.Load,
-              *self._BINOPS, *self._CMPOPS)
-        for sub in ast.walk(node):
-            if not isinstance(sub, ok):
-                raise SceneError(self.path, self.text,
-                                 f"'{type(sub).__name__}' is not allowed in a predicate")
-            if isinstance(sub, ast.Name) and sub.id not in self.NAMES \
-                    and sub.id not in self.FUNCTIONS and sub.id != "isclose":
-                raise SceneError(self.path, self.text, f"unknown name '{sub.id}'")
-            if isinstance(sub, ast.Call) and (not isinstance(sub.func, ast.Name) or sub.keywords):
-                raise SceneError(self.path, self.text, "only plain function calls are allowed")
-            if isinstance(sub, ast.Constant) and not isinstance(sub.value, (int, float)):
-                raise SceneError(self.path, self.text, "only numeric constants are allowed")
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        """x has shape (3, n) as in dolfinx markers; returns a boolean array of length n."""
-        env = {"x": x[0], "y": x[1], "z": x[2], "pi": np.pi}
-        result = self._eval(self.tree, env)
-        return np.broadcast_to(np.asarray(result, dtype=bool), x[0].shape).copy()
-
-    def _eval(self, node: ast.AST, env: dict):
-        if isinstance(node, ast.Constant):
-            return node.value
-        if isinstance(node, ast.Name):
-            return env[node.id]
-        if isinstance(node, ast.BoolOp):
-            values = [self._eval(v, env) for v in node.values]
-            op = np.logical_and if isinstance(node.op, ast.And) else np.logical_or
-            out = values[0]
-            for v in values[1:]:
-                out = op(out, v)
-            return out
-        if isinstance(node, ast.UnaryOp):
-            operand = self._eval(node.operand, env)
-            if isinstance(node.op, ast.Not):
-                return np.logical_not(operand)
-            return -operand if isinstance(node.op, ast.USub) else operand
-        if isinstance(node, ast.BinOp):
-            return self._BINOPS[type(node.op)](self._eval(node.left, env),
-                                               self._eval(node.right, env))
-        if isinstance(node, ast.Compare):
-            left, out = self._eval(node.left, env), True
-            for op, comp in zip(node.ops, node.comparators, strict=True):
-                right = self._eval(comp, env)
-                out = np.logical_and(out, self._CMPOPS[type(op)](left, right))
-                left = right
-            return out
-        if isinstance(node, ast.Call):
-            args = [self._eval(a, env) for a in node.args]
-            if node.func.id == "isclose":
-                if len(args) not in (2, 3):
-                    raise SceneError(self.path, self.text, "isclose takes (a, b[, tol])")
-                tol = args[2] if len(args) == 3 else 1e-8
-                return np.isclose(args[0], args[1], rtol=0.0, atol=tol)
-            return self.FUNCTIONS[node.func.id](*args)
-        raise SceneError(self.path, self.text, "cannot evaluate")  # unreachable after _check
 
 
 # -- the scene -------------------------------------------------------------------------------------

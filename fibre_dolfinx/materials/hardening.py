@@ -14,13 +14,13 @@ for expressions a derivative that matches the formula.
 
 from __future__ import annotations
 
-import ast
 from collections.abc import Callable
 
 import numpy as np
 import ufl
 
 from ..errors import SceneError
+from ..expressions import SafeExpression
 from ..scene import Key, choice, non_negative, number, positive, string, validate_table
 
 CHECK_STRAINS = np.concatenate([[0.0], np.geomspace(1e-9, 10.0, 400)])
@@ -31,49 +31,17 @@ def _function(numpy_f: Callable, ufl_f: Callable) -> Callable:
     return lambda x: ufl_f(x) if isinstance(x, ufl.core.expr.Expr) else numpy_f(x)
 
 
-class Formula:
-    """An arithmetic formula in the plastic strain `ep`, parsed once with a whitelist."""
+class Formula(SafeExpression):
+    """An arithmetic formula in the plastic strain `ep` (UFL or numpy)."""
 
     FUNCTIONS = {"exp": _function(np.exp, ufl.exp), "log": _function(np.log, ufl.ln),
                  "sqrt": _function(np.sqrt, ufl.sqrt), "tanh": _function(np.tanh, ufl.tanh)}
-    _OPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
-            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
-            ast.Pow: lambda a, b: a ** b}
 
     def __init__(self, text: str, path: str):
-        self.text, self.path = text, path
-        try:
-            self.tree = ast.parse(text, mode="eval").body
-        except SyntaxError as exc:
-            raise SceneError(path, text, f"not a valid formula ({exc.msg})") from None
-        for node in ast.walk(self.tree):
-            if isinstance(node, ast.Name) and node.id not in ("ep", *self.FUNCTIONS):
-                raise SceneError(path, text, f"unknown name '{node.id}' (the plastic strain "
-                                 f"is 'ep'; functions: {', '.join(self.FUNCTIONS)})")
-            allowed = (ast.BinOp, ast.UnaryOp, ast.USub, ast.UAdd, ast.Call, ast.Name,
-                       ast.Constant, ast.Load, *self._OPS)
-            if not isinstance(node, allowed) or (isinstance(node, ast.Constant)
-                                                 and not isinstance(node.value, (int, float))):
-                raise SceneError(path, text, f"'{type(node).__name__}' is not allowed")
-            if isinstance(node, ast.Call) and (not isinstance(node.func, ast.Name)
-                                               or node.keywords or len(node.args) != 1):
-                raise SceneError(path, text, "functions take one argument")
+        super().__init__(text, path, ("ep",), self.FUNCTIONS, what="formula")
 
     def __call__(self, ep):
-        return self._eval(self.tree, ep)
-
-    def _eval(self, node, ep):
-        if isinstance(node, ast.Constant):
-            return float(node.value)
-        if isinstance(node, ast.Name):
-            return ep
-        if isinstance(node, ast.UnaryOp):
-            value = self._eval(node.operand, ep)
-            return -value if isinstance(node.op, ast.USub) else value
-        if isinstance(node, ast.BinOp):
-            return self._OPS[type(node.op)](self._eval(node.left, ep),
-                                            self._eval(node.right, ep))
-        return self.FUNCTIONS[node.func.id](self._eval(node.args[0], ep))
+        return self.evaluate({"ep": ep})
 
 
 class Hardening:
