@@ -96,6 +96,21 @@ def validate_predictor(scene: dict) -> None:
                          "angle, center and axis")
 
 
+def validate_constraints(scene: dict) -> None:
+    """Rigid parts are a prolongation of the displacement: one per problem, so not with the
+    semi-quadratic element (its own prolongation) nor with volume control (a bordered scalar)."""
+    from .elements import TECHNOLOGIES
+
+    if not any(bc["rigid"] for bc in scene["bc"]):
+        return
+    name = scene["element"]["type"]
+    if name in TECHNOLOGIES and TECHNOLOGIES[name].semi_quadratic:
+        raise SceneError("element.type", name, "rigid parts cannot be combined with SQTR")
+    if any(load.get("control") == "volume" for load in scene["load"]):
+        raise SceneError("load[*].control", "volume", "rigid parts cannot be combined with "
+                         "volume control")
+
+
 def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:
     kind_of_load = table.get("type") if isinstance(table, dict) else None
     if kind_of_load not in LOAD_SPECS:

@@ -11,7 +11,8 @@ when the density change is neglected (eq. C.26).
 Multi-field elements (_CMF, section 3.2.3) add one unknown per stiff fibre family f: a constant
 (DG0) assumed fibre strain ε̄_f. The fibre stress is the law's at ε̄_f (σ_f = R·τ(ε̄_f)·Rᵀ) and
 the constraint of eq. 3.3, weighted with q as in eq. 3.5, is ∫_V q (ε_f(u) − ε̄_f) dV = 0 with
-the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (docs_cmf.md).
+the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (README:
+"Multi-field elements").
 The blocks are [u, ε̄_1, ε̄_2, ...]; the Jacobian (non-symmetric, as eq. 3.6) is ufl.derivative
 of every residual with respect to every unknown, empty blocks left out.
 """
@@ -87,10 +88,7 @@ class MechanicsProblem:
                        if self.pressures.controlled else None)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
-        if self.supports.rigid_links:
-            if self.prolongation is not None or self.scalar is not None:
-                raise SceneError("bc[*].rigid", True, "rigid parts cannot be combined with "
-                                 "SQTR elements or volume control")
+        if self.supports.rigid_links:        # (not with SQTR or volume control: validated)
             self.prolongation = RigidLinks(self.V, self.supports.rigid_links)
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0

@@ -457,6 +457,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     loads.validate_predictor(scene)
     scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
                      for i, t in enumerate(_array_of_tables("load", scene["load"]))]
+    loads.validate_constraints(scene)
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
                       for i, t in enumerate(_array_of_tables("probe", scene["probe"]))]
     names = [p["name"] for p in scene["probe"]]
