@@ -73,6 +73,14 @@ def thesis_table(iterations: list[dict], probe: str) -> list[tuple[int, float, f
     return rows
 
 
+def iterations_to_machine_precision(step: dict) -> int:
+    """The first iterate k of a step record (summary["steps"][i]) that no later correction
+    changes by more than 1e-14 relative (ε_d,k+1 < 1e-14), as the thesis' tables show it: the
+    last row whose digits still move. StopIteration if the step never got there."""
+    eps = [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
+    return next(i for i, e in enumerate(eps) if e < 1e-14)
+
+
 def smallest_element_angle(problem) -> float:
     """The smallest interior angle [deg] of the deformed triangles (collective)."""
     corners = deformed_cell_corners(problem)

@@ -13,7 +13,11 @@ import pytest
 from mpi4py import MPI
 from util import COMM, demo_raw, run_raw
 
-from fibre_dolfinx.analysis import tangent_agreement, thesis_table
+from fibre_dolfinx.analysis import (
+    iterations_to_machine_precision,
+    tangent_agreement,
+    thesis_table,
+)
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 
@@ -50,13 +54,6 @@ def check_powers(rows, thesis_n):
         assert (n is None) if n_thesis is None else abs(n - n_thesis) < 0.011, (n, n_thesis)
 
 
-def iterations_to_machine_precision(summary) -> int:
-    """The first iterate k that no later correction changes by more than 1e-14 relative
-    (ε_d,k+1 < 1e-14), as the thesis' tables show it: the last row whose digits still move."""
-    eps = [r["eps_d"] for r in summary["steps"][0]["iterations"] if r["iteration"] > 0]
-    return next(i for i, e in enumerate(eps) if e < 1e-14)
-
-
 @pytest.mark.parametrize("tangent", ["ufl", "thesis"])
 def test_table_d2(tangent, shared_tmp):
     """One step from the virgin fibre to ε_p = 0.498 (ℓ*²/ℓ0² − 1 = 0.996, the thesis' "0.99"):
@@ -71,7 +68,7 @@ def test_table_d2(tangent, shared_tmp):
     assert np.allclose(u[:7], MODEL_D3_U, rtol=0.0, atol=1e-13), u
     assert np.allclose(u[:7], TABLE_D2_U, rtol=0.0, atol=1e-10), u
     check_powers(rows, TABLE_D2_N)
-    assert iterations_to_machine_precision(summary) <= 8
+    assert iterations_to_machine_precision(summary["steps"][0]) <= 8
     plastic = summary["steps"][0]["probes"]["plastic_strain"]
     assert abs(plastic - 0.49803765254977306) < 1e-12      # the numpy model
     assert round(2.0 * plastic, 2) >= 0.99                  # ℓ*²/ℓ0² − 1: the thesis "0.99"
@@ -129,14 +126,14 @@ def test_table_e1(tangent, shared_tmp):
     u = np.array([value for _, value, _ in rows])
     assert np.allclose(u[:9], TABLE_E1_U, rtol=0.0, atol=1e-14), u
     check_powers(rows, TABLE_E1_N)
-    assert iterations_to_machine_precision(summary) <= 9
+    assert iterations_to_machine_precision(summary["steps"][0]) <= 9
 
     force = 0.75 / np.sqrt(2.0)
     stated = run_raw(raw, shared_tmp / f"stated_{tangent}", [
         f"solver.tangent={tangent}", "material.0.G12=0.5", f"load.0.force=[{force!r}, {force!r}]"])
     u = np.array([value for _, value, _ in iterates(stated, "u_top")])
     assert np.allclose(u[:8], MODEL_E3_STATED_U, rtol=0.0, atol=1e-14), u
-    assert iterations_to_machine_precision(stated) <= 9
+    assert iterations_to_machine_precision(stated["steps"][0]) <= 9
 
 
 @pytest.mark.parametrize("tangent", ["ufl", "thesis"])
@@ -158,7 +155,7 @@ def test_table_f1(tangent, shared_tmp):
                              [f"solver.tangent={tangent}"]), "u_node1")
     assert np.allclose([v for _, v, _ in exact][:7], MODEL_F3_U, rtol=0.0, atol=1e-13)
     check_powers(rows, TABLE_F1_N)
-    assert iterations_to_machine_precision(summary) <= 8
+    assert iterations_to_machine_precision(summary["steps"][0]) <= 8
     if tangent == "thesis":
         return
     big = copy.deepcopy(raw)

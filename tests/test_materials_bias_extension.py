@@ -18,7 +18,11 @@ import math
 import numpy as np
 from util import COMM, demo_raw
 
-from fibre_dolfinx.analysis import nodal_field, smallest_element_angle
+from fibre_dolfinx.analysis import (
+    iterations_to_machine_precision,
+    nodal_field,
+    smallest_element_angle,
+)
 from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -39,11 +43,6 @@ def corrections(step):
     return [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
 
 
-def converged_at(step) -> int:
-    """The first iterate that no later correction changes by more than 1e-14 relative."""
-    return next(i for i, e in enumerate(corrections(step)) if e < 1e-14)
-
-
 def test_bias_extension_one_step(shared_tmp):
     """d = 61 mm in one step: converges to machine precision, slowly for the first 8
     iterations, then quadratically (ε_k+1 ≤ 1000 ε_k²: the constant reflects the 1000:1
@@ -52,7 +51,7 @@ def test_bias_extension_one_step(shared_tmp):
     simulation = simulate("bias_extension_one_step.toml", shared_tmp / "one")
     step = simulation.summary["steps"][0]
     eps = corrections(step)
-    k = converged_at(step)
+    k = iterations_to_machine_precision(step)
     assert step["converged"] and k <= 13, eps
     assert all(b > 0.1 * a for a, b in zip(eps[1:7], eps[2:8], strict=True)), eps  # slow start
     for a, b in zip(eps[7:k], eps[8:k], strict=False):     # until round-off (ε_d < 1e-14)
@@ -68,7 +67,7 @@ def test_bias_extension_four_steps(shared_tmp):
     simulation = simulate("bias_extension_one_step.toml", shared_tmp / "four",
                           ["steps.count=4"])
     steps = simulation.summary["steps"]
-    counts = [converged_at(s) for s in steps]
+    counts = [iterations_to_machine_precision(s) for s in steps]
     assert all(s["converged"] for s in steps) and len(steps) == 4
     assert counts[0] <= 6 and counts[1] <= 6 and max(counts) <= 9, counts
     assert abs(steps[-1]["probes"]["max_shear_angle_deg"] - 87.7628543134) < 1e-8
@@ -85,8 +84,8 @@ def test_plastic_stitches_and_rigid_rotation(shared_tmp):
     plain = simulate("bias_extension_plastic_rotation.toml", shared_tmp / "plain", UNROTATED)
     steps, plain_steps = rotated.summary["steps"], plain.summary["steps"]
     assert len(steps) == 2 and all(s["converged"] for s in steps + plain_steps)
-    counts = [converged_at(s) for s in steps]
-    plain_counts = [converged_at(s) for s in plain_steps]
+    counts = [iterations_to_machine_precision(s) for s in steps]
+    plain_counts = [iterations_to_machine_precision(s) for s in plain_steps]
     assert counts[0] <= 8 and all(c <= p + 1 for c, p in zip(counts, plain_counts, strict=True))
     plastic = steps[-1]["probes"]["max_plastic_strain"]
     assert 0.38 < plastic < 0.46 and abs(plastic - plain_steps[-1]["probes"][
