@@ -24,12 +24,12 @@
 # and PNG convergence plots like figs. C.3 and C.4.
 
 # %%
-import argparse
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import assemble_matrix, node_block, thesis_table
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -42,11 +42,6 @@ TABLE_C1 = [(1.750000000000001, None), (1.216051380773097, 1.60), (1.03001526408
 C26 = {"symmetric (C.20)": [[1.229, 0.717], [0.717, 0.998]],
        "density term": [[1.125, -0.852], [1.026, -0.777]],
        "consistent (C.26)": [[2.354, -0.135], [1.743, 0.221]]}
-
-
-def say(text: str = "") -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
 
 
 def simulate(scene_file: str, out: Path, overrides: list[str]) -> Simulation:
@@ -152,8 +147,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix C.3 and C.4 (table C.1, eq. C.26)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_c")
-    parser.add_argument("--short", action="store_true", help="the same (one element)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix C.3 and C.4 (table C.1, eq. C.26)", Path("results") / "appendix_c")

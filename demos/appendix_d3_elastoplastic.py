@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Appendix D.3: one triangle with an elasto-plastic fibre, one load step, ε_p ≈ 0.5
 #
@@ -22,12 +29,12 @@
 # %%
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import compare_with_thesis, tangent_agreement, thesis_table
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -40,17 +47,12 @@ TABLE_D2_U = [0.053333333333333, 0.341389350139047, 0.684642918990075, 0.8356190
 TABLE_D2_N = [None, 4.06, 2.48, 2.16, 2.10, 2.05, 2.25, 1.00]
 
 
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
-
-
 # %% [markdown]
 # ## Both tangents, table D.2 side by side
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
-    """short: nothing to shorten (one element); kept for the test suite's uniform calls."""
+    """Table D.2 with both tangents; one element, so `short` changes nothing."""
     results = {}
     for tangent in ("ufl", "thesis"):
         simulation = Simulation(load_scene(SCENE, [f"solver.tangent={tangent}"]), COMM)
@@ -72,8 +74,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix D.3 (table D.2)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_d3_elastoplastic")
-    parser.add_argument("--short", action="store_true", help="the same (one element)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix D.3 (table D.2)", Path("results") / "appendix_d3_elastoplastic")

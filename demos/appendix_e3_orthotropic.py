@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Appendix E.3: one triangle of an orthotropic material (table E.1)
 #
@@ -19,13 +26,13 @@
 # %%
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import compare_with_thesis, thesis_table
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import write_json
 from fibre_dolfinx.runner import run
 from fibre_dolfinx.scene import load_scene
@@ -42,18 +49,14 @@ MODEL_STATED_U = [2.130335955019771, 1.428954263547075, 1.028124364063341, 0.855
                   0.830446769346769, 0.830051720951278, 0.830051622484574, 0.830051622484568]
 
 
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
-
-
 def rows_of(summary) -> list:
     return thesis_table(summary["steps"][0]["iterations"], "u_top")
 
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
-    """short: nothing to shorten (one element)."""
+    """Table E.1 with the reconstructed and the stated inputs; one element, so `short` changes
+    nothing."""
     force = 0.75 / math.sqrt(2.0)
     cases = {
         "reconstructed": [],
@@ -77,8 +80,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix E.3 (table E.1)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_e3_orthotropic")
-    parser.add_argument("--short", action="store_true", help="the same (one element)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix E.3 (table E.1)", Path("results") / "appendix_e3_orthotropic")

@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Appendix F.3: a Mooney–Rivlin cube compressed to half its height (table F.1)
 #
@@ -21,13 +28,13 @@
 # %%
 from __future__ import annotations
 
-import argparse
 import copy
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import compare_with_thesis, thesis_table
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import write_json
 from fibre_dolfinx.runner import run
 from fibre_dolfinx.scene import load_scene, read_toml
@@ -38,11 +45,6 @@ COMM = MPI.COMM_WORLD
 TABLE_F1_U = [-0.260686309183553, -0.244368257447417, -0.255314031414305, -0.253851874881629,
               -0.253774065876776, -0.253774005340125, -0.253774005340036, -0.253774005340036]
 TABLE_F1_N = [None, 1.06, 2.18, 1.80, 2.07, 1.88, 1.32, 1.00]
-
-
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
 
 
 def scaled(raw: dict, size: float) -> dict:
@@ -56,7 +58,7 @@ def scaled(raw: dict, size: float) -> dict:
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
-    """short: nothing to shorten (six elements)."""
+    """Table F.1 and the cube-size check; six elements, so `short` changes nothing."""
     raw = read_toml(SCENE)
     results = {}
     for tangent in ("ufl", "thesis"):
@@ -83,8 +85,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix F.3 (table F.1)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_f3_mooney_rivlin")
-    parser.add_argument("--short", action="store_true", help="the same (six elements)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix F.3 (table F.1)", Path("results") / "appendix_f3_mooney_rivlin")

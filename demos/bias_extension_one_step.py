@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Section 2.6.1: the bias extension in one step (figs. 2.5, 2.6)
 #
@@ -24,12 +31,12 @@
 # %%
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from mpi4py import MPI
 
-from fibre_dolfinx.analysis import smallest_element_angle
+from fibre_dolfinx.analysis import iterations_to_machine_precision, smallest_element_angle
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -39,22 +46,13 @@ SCENE = HERE / "bias_extension_one_step.toml"
 COMM = MPI.COMM_WORLD
 
 
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
-
-
-def converged_at(step: dict) -> int:
-    """The first iterate that no later correction changes by more than 1e-14 relative."""
-    eps = [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
-    return next(i for i, e in enumerate(eps) if e < 1e-14)
-
-
 # %% [markdown]
 # ## One step: ε_u, ε_d (eq. 2.48), the power n (eq. C.23) and ε_k+1/ε_k²
 
 # %%
-def main(out: Path, short: bool = False) -> dict:
+def one_step(out: Path) -> dict:
+    """The iterations of the one-step run, where it reaches machine precision, its smallest
+    element angle [deg] and its probes."""
     simulation = Simulation(load_scene(SCENE), COMM)
     summary = simulation.run(out / "one_step", quiet=True)
     step = summary["steps"][0]
@@ -66,32 +64,39 @@ def main(out: Path, short: bool = False) -> dict:
         say(f"{r['iteration']:3d} {r['eps_u']:10.2e} {r['eps_d']:10.2e} {power:>6} {ratio}")
         previous = r["eps_d"]
     angle = smallest_element_angle(simulation.problem)
-    probes = step["probes"]
-    say(f"machine precision at iteration {converged_at(step)}; smallest element angle "
+    probes, converged_at = step["probes"], iterations_to_machine_precision(step)
+    say(f"machine precision at iteration {converged_at}; smallest element angle "
         f"{angle:.2f} deg; max shear angle {probes['max_shear_angle_deg']:.2f} deg; max fibre "
         f"strain {probes['max_fibre_strain']:.4f}; clamp force {probes['clamp_force_N']:.4g} N")
-    results = {"one_step": {"iterations": step["iterations"], "converged_at": converged_at(step),
-                            "smallest_element_angle_deg": angle, "probes": probes}}
+    return {"iterations": step["iterations"], "converged_at": converged_at,
+            "smallest_element_angle_deg": angle, "probes": probes}
 
-    # %% [markdown]
-    # ## The same extension in more than 3 steps: iterations per step to machine precision
-    # %%
+
+# %% [markdown]
+# ## The same extension in more than 3 steps: iterations per step to machine precision
+
+# %%
+def iterations_per_step(short: bool, out: Path) -> dict:
+    """{number of steps: iterations to machine precision of each step}."""
     counts = {}
     for count in (4,) if short else (4, 8, 16):
         sim = Simulation(load_scene(SCENE, [f"steps.count={count}", "output.fields=false",
                                             "output.plots=false"]), COMM)
         steps = sim.run(out / f"steps_{count}", quiet=True)["steps"]
-        counts[count] = [converged_at(s) for s in steps]
+        counts[count] = [iterations_to_machine_precision(s) for s in steps]
         say(f"{count:2d} steps: iterations per step {counts[count]}")
-    results["iterations_per_step"] = counts
+    return counts
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """The one-step run, then the same extension in 4, 8 and 16 steps (`short`: only 4)."""
+    results = {"one_step": one_step(out), "iterations_per_step": iterations_per_step(short, out)}
     write_json(out / "bias_extension_one_step.json", results, COMM)
     say(f"deformed shape coloured by the shear angle: {out / 'one_step' / 'shear_angle_map.png'}")
     return results
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Section 2.6.1, bias extension in one step")
-    parser.add_argument("--out", type=Path, default=Path("results") / "bias_extension_one_step")
-    parser.add_argument("--short", action="store_true", help="only the 4-step split")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Section 2.6.1, bias extension in one step",
+                 Path("results") / "bias_extension_one_step")

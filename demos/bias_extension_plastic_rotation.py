@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Section 2.6.1: plastic stitches and a 90° rigid rotation (figs. 2.7–2.9)
 #
@@ -24,14 +31,14 @@
 # %%
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
-from fibre_dolfinx.analysis import nodal_field
+from fibre_dolfinx.analysis import iterations_to_machine_precision, nodal_field
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.output import plot_field_map, write_json
 from fibre_dolfinx.runner import Simulation
@@ -49,18 +56,12 @@ CASES = {
 }
 
 
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
-
-
-def converged_at(step: dict) -> int:
-    eps = [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
-    return next(i for i, e in enumerate(eps) if e < 1e-14)
-
+# %% [markdown]
+# ## Iterations per step and the plastic strain, with and without rotation and predictor
 
 # %%
-def main(out: Path, short: bool = False) -> dict:
+def cases(short: bool, out: Path) -> tuple[dict, dict]:
+    """The Simulation and the results (iterations per step, largest ε_p, steps) per case."""
     runs, results = {}, {}
     for name, overrides in CASES.items():
         if short and name == "rotated, no predictor":
@@ -68,17 +69,21 @@ def main(out: Path, short: bool = False) -> dict:
         simulation = Simulation(load_scene(SCENE, overrides + QUIET), COMM)
         summary = simulation.run(out / name.replace(", ", "_").replace(" ", "_"), quiet=True)
         runs[name] = simulation
-        counts = [converged_at(s) for s in summary["steps"]]
+        counts = [iterations_to_machine_precision(s) for s in summary["steps"]]
         plastic = summary["steps"][-1]["probes"]["max_plastic_strain"]
         results[name] = {"iterations_per_step": counts, "max_plastic_strain": plastic,
                          "steps": summary["steps"]}
         say(f"{name:26s} iterations per step {counts}, max plastic strain eps_p = "
             f"{plastic:.4f} (l*/l0 - 1 = {math.sqrt(1 + 2 * plastic) - 1:.4f})")
+    return runs, results
 
-    # %% [markdown]
-    # ## The rotated result is the unrotated one turned by 90°
-    # %%
-    rotated, plain = runs["rotated, rigid predictor"].problem, runs["unrotated"].problem
+
+# %% [markdown]
+# ## The rotated result is the unrotated one turned by 90°
+
+# %%
+def rotation_error(rotated, plain) -> float:
+    """max |u_rotated − (Q (X + u_unrotated − c) + c − X)| [mm] over the nodes."""
     X, u = nodal_field(rotated.u)                  # by node position: the two runs' meshes
     _, u_plain = nodal_field(plain.u)              # may be partitioned differently
     Q = rotation_matrix([0.0, 0.0, 1.0], math.radians(90.0), 2)
@@ -86,24 +91,33 @@ def main(out: Path, short: bool = False) -> dict:
     expected = (X[:, :2] + u_plain - centre) @ Q.T + centre - X[:, :2]
     error = float(np.abs(u - expected).max())
     say(f"max |u_rotated - Q (X + u_unrotated - c) - c + X| = {error:.2e} mm")
-    results["rotation_error_mm"] = error
+    return error
 
-    # %% [markdown]
-    # ## Fig. 2.9: the plastic strain in the stitches on the deformed, rotated specimen
-    # %%
+
+# %% [markdown]
+# ## Fig. 2.9: the plastic strain in the stitches on the deformed, rotated specimen
+
+# %%
+def plot_plastic_strain(rotated, path: Path) -> None:
     cells = np.arange(rotated.num_owned_cells, dtype=np.int32)
     values = rotated.field_expression("plastic_strain_3").eval(cells)[:, 0] if len(cells) \
         else np.zeros(0)
-    plot_field_map(rotated, values, "plastic strain of the stitches", out / "fig_2_9.png",
+    plot_field_map(rotated, values, "plastic strain of the stitches", path,
                    "Plastic stitches, bias extension and 90 deg rotation")
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """The cases, the 90° check and fig. 2.9 (`short`: skips the rotated run without the
+    predictor)."""
+    runs, results = cases(short, out)
+    rotated, plain = runs["rotated, rigid predictor"].problem, runs["unrotated"].problem
+    results["rotation_error_mm"] = rotation_error(rotated, plain)
+    plot_plastic_strain(rotated, out / "fig_2_9.png")
     write_json(out / "bias_extension_plastic_rotation.json", results, COMM)
     return results
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Section 2.6.1, plastic stitches + rotation")
-    parser.add_argument("--out", type=Path,
-                        default=Path("results") / "bias_extension_plastic_rotation")
-    parser.add_argument("--short", action="store_true", help="skip the run without predictor")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Section 2.6.1, plastic stitches + rotation",
+                 Path("results") / "bias_extension_plastic_rotation")

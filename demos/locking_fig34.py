@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Intra-ply shear locking in the bias extension (fig. 3.4, table 3.1) and constraint counting
 #
@@ -20,37 +27,18 @@
 # Run: `mpirun -n 2 python3 demos/locking_fig34.py [--short] [--out DIR]`
 
 # %%
-import argparse
-import sys
 from pathlib import Path
 
 from mpi4py import MPI
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fibre_dolfinx.locking import bias_extension, constraint_ratio, table_mesh  # noqa: E402
-from fibre_dolfinx.output import write_json  # noqa: E402
-from fibre_dolfinx.scene import read_toml  # noqa: E402
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.locking import bias_extension, constraint_ratio, table_mesh
+from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.scene import read_toml
 
 HERE = Path(__file__).resolve().parent
-comm = MPI.COMM_WORLD
-parser = argparse.ArgumentParser(description=__doc__)
-parser.add_argument("--short", action="store_true", help="the same study (it is small)")
-parser.add_argument("--out", default="results/locking_fig34")
-args = parser.parse_args()
-out = Path(args.out)
-raw = read_toml(HERE / "locking_bias_extension.toml")
-
-
-def say(text: str = "") -> None:
-    if comm.rank == 0:
-        print(text, flush=True)
-
-
-# %% [markdown]
-# ## Fig. 3.4: tensile force of every element and mesh
-# The thesis' figures next to ours (text of section 3.3; "-" where it gives none).
-
-# %%
+SCENE = HERE / "locking_bias_extension.toml"
+COMM = MPI.COMM_WORLD
 CASES = [("LTR", True), ("LTR", False), ("QTR", True), ("QTR", False), ("QTR_SRI", True),
          ("QTR_SRI", False), ("QTR_CMF", True), ("QTR_CMF", False), ("QUAD", False),
          ("QUAD_SRI", False), ("QUAD_CMF", False), ("SQTR", False), ("SQTR_SRI", False),
@@ -58,21 +46,34 @@ CASES = [("LTR", True), ("LTR", False), ("QTR", True), ("QTR", False), ("QTR_SRI
 THESIS = {"LTR B": "far above 1", "QTR B": "1.2", "QUAD Q": "far above 1",
           "QUAD_SRI Q": "~0.96", "QUAD_CMF Q": "~0.96", "SQTR_SRI B": "0.94",
           "SQTR_CMF B": "0.94", "QTR_SRI B": "lowest (~0.85)", "QTR_CMF B": "lowest (~0.85)"}
-rows = []
-for element, aligned in CASES:
-    mesh = table_mesh(element, aligned)
-    name = f"{element} {'Q' if element.startswith('QUAD') else 'A' if aligned else 'B'}"
-    result = bias_extension(raw, element, mesh, 1.0, out=out / "runs")
-    rows.append({"case": name, "element": element, "mesh": list(mesh),
-                 "cells": result["mesh"]["cells"], "unknowns": result["dofs"],
-                 "force_N": result["force"]})
-reference = rows[0]["force_N"]
-say(f"F(LTR, mesh A) = {reference:.5f} N")
-say(f"{'element mesh':14s} {'cells':>5s} {'unknowns':>8s} {'F [N]':>10s} {'F/F_A':>8s}  thesis")
-for row in rows:
-    row["normalised"] = row["force_N"] / reference
-    say(f"{row['case']:14s} {row['cells']:5d} {row['unknowns']:8d} {row['force_N']:10.5f} "
-        f"{row['normalised']:8.4f}  {THESIS.get(row['case'], '-')}")
+COUNTED = ["LTR", "QTR", "QUAD", "SQTR", "QTR_SRI", "QTR_CMF", "QUAD_SRI", "QUAD_CMF",
+           "SQTR_SRI", "SQTR_CMF"]
+
+
+# %% [markdown]
+# ## Fig. 3.4: tensile force of every element and mesh
+# The thesis' figures next to ours (text of section 3.3; "-" where it gives none).
+
+# %%
+def forces(raw: dict, out: Path) -> list[dict]:
+    """One row per case: the force after 1 mm [N] and its ratio to the first (LTR, mesh A)."""
+    rows = []
+    for element, aligned in CASES:
+        mesh = table_mesh(element, aligned)
+        name = f"{element} {'Q' if element.startswith('QUAD') else 'A' if aligned else 'B'}"
+        result = bias_extension(raw, element, mesh, 1.0, out=out / "runs")
+        rows.append({"case": name, "element": element, "mesh": list(mesh),
+                     "cells": result["mesh"]["cells"], "unknowns": result["dofs"],
+                     "force_N": result["force"]})
+    reference = rows[0]["force_N"]
+    say(f"F(LTR, mesh A) = {reference:.5f} N")
+    say(f"{'element mesh':14s} {'cells':>5s} {'unknowns':>8s} {'F [N]':>10s} {'F/F_A':>8s}  thesis")
+    for row in rows:
+        row["normalised"] = row["force_N"] / reference
+        say(f"{row['case']:14s} {row['cells']:5d} {row['unknowns']:8d} {row['force_N']:10.5f} "
+            f"{row['normalised']:8.4f}  {THESIS.get(row['case'], '-')}")
+    return rows
+
 
 # %% [markdown]
 # ## Constraint counting (section 3.3.1, fig. 3.5)
@@ -81,29 +82,31 @@ for row in rows:
 # locking-free elements a larger r means a more compliant element.
 
 # %%
-ratios = {}
-for element in ["LTR", "QTR", "QUAD", "SQTR", "QTR_SRI", "QTR_CMF", "QUAD_SRI", "QUAD_CMF",
-                "SQTR_SRI", "SQTR_CMF"]:
-    ratios[element] = constraint_ratio(element, comm=comm)
-unaligned = {row["element"]: row["normalised"] for row in rows
-             if not row["case"].endswith(" A")}
-say(f"\n{'element':10s} {'r':>7s} {'F/F_A (unaligned)':>18s}  prediction")
-for element, r in ratios.items():
-    verdict = "locks" if r < 1.0 else "locking-free"
-    say(f"{element:10s} {r:7.4f} {unaligned[element]:18.4f}  {verdict}")
+def unaligned_forces(rows: list[dict]) -> dict:
+    """F/F_A per element on its unaligned mesh (B or Q)."""
+    return {row["element"]: row["normalised"] for row in rows if not row["case"].endswith(" A")}
+
+
+def constraint_ratios(rows: list[dict]) -> dict:
+    """r per element, printed beside its unaligned force and the verdict."""
+    ratios = {element: constraint_ratio(element, comm=COMM) for element in COUNTED}
+    unaligned = unaligned_forces(rows)
+    say(f"\n{'element':10s} {'r':>7s} {'F/F_A (unaligned)':>18s}  prediction")
+    for element, r in ratios.items():
+        verdict = "locks" if r < 1.0 else "locking-free"
+        say(f"{element:10s} {r:7.4f} {unaligned[element]:18.4f}  {verdict}")
+    return ratios
+
 
 # %% [markdown]
 # ## Outputs: JSON and a bar chart as fig. 3.4 (log scale: locking spans two decades)
 
 # %%
-write_json(out / "fig34.json", {"reference_N": reference, "cases": rows,
-                                "constraint_ratios": ratios}, comm)
-if comm.rank == 0:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot(rows: list[dict], ratios: dict, path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
+    unaligned = unaligned_forces(rows)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [3, 1.3]})
     names = [row["case"] for row in rows]
     values = [row["normalised"] for row in rows]
@@ -129,6 +132,22 @@ if comm.rank == 0:
     bx.set_ylabel("F / F_A, unaligned mesh")
     bx.set_title("fig. 3.5: r < 1 locks")
     fig.tight_layout()
-    fig.savefig(out / "fig34.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-say(f"\noutputs in {out}")
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """Fig. 3.4 and the constraint ratios; the study is small, so `short` changes nothing."""
+    rows = forces(read_toml(SCENE), out)
+    ratios = constraint_ratios(rows)
+    results = {"reference_N": rows[0]["force_N"], "cases": rows, "constraint_ratios": ratios}
+    write_json(out / "fig34.json", results, COMM)
+    plot(rows, ratios, out / "fig34.png")
+    say(f"\noutputs in {out}")
+    return results
+
+
+if __name__ == "__main__":
+    command_line(main, "Intra-ply shear locking in the bias extension (fig. 3.4, table 3.1)",
+                 Path("results") / "locking_fig34")

@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Locking at large elongation: the bias extension to 115 % of its length (fig. 3.1)
 #
@@ -15,15 +22,13 @@
 # Run: `mpirun -n 2 python3 demos/locking_large_elongation.py [--short] [--out DIR]`
 
 # %%
-import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fibre_dolfinx.locking import (  # noqa: E402
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.locking import (
     TABLE_MESHES,
     bias_extension,
     central_shear_angle,
@@ -31,26 +36,23 @@ from fibre_dolfinx.locking import (  # noqa: E402
     refined,
     table_mesh,
 )
-from fibre_dolfinx.output import write_json  # noqa: E402
-from fibre_dolfinx.scene import read_toml  # noqa: E402
+from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.scene import read_toml
 
 HERE = Path(__file__).resolve().parent
-comm = MPI.COMM_WORLD
-parser = argparse.ArgumentParser(description=__doc__)
-parser.add_argument("--short", action="store_true", help="fewer steps and elements")
-parser.add_argument("--out", default="results/locking_large_elongation")
-args = parser.parse_args()
-out = Path(args.out)
-raw = read_toml(HERE / "locking_bias_extension.toml")
-raw["probe"].append({"name": "max_shear_angle_deg", "type": "field_max", "field": "shear_angle"})
-raw["probe"].append({"name": "max_fibre_strain", "type": "field_max", "field": "fibre_strain_1"})
+SCENE = HERE / "locking_bias_extension.toml"
+COMM = MPI.COMM_WORLD
 WIDTH, HEIGHT, ELONGATION = 50.0, 100.0, 15.0
-steps = 5 if args.short else 30
 
 
-def say(text: str = "") -> None:
-    if comm.rank == 0:
-        print(text, flush=True)
+def scene() -> dict:
+    """The table 3.1 specimen with the shear-angle and fibre-strain probes added."""
+    raw = read_toml(SCENE)
+    raw["probe"].append({"name": "max_shear_angle_deg", "type": "field_max",
+                         "field": "shear_angle"})
+    raw["probe"].append({"name": "max_fibre_strain", "type": "field_max",
+                         "field": "fibre_strain_1"})
+    return raw
 
 
 def curve(result: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -65,66 +67,75 @@ def curve(result: dict) -> tuple[np.ndarray, np.ndarray]:
 # ## Normalised force against elongation
 
 # %%
-CASES = [("LTR", TABLE_MESHES["A"]), ("LTR", TABLE_MESHES["B"]),
-         ("LTR", refined(TABLE_MESHES["B"], 2)), ("QTR", TABLE_MESHES["B"])]
-CASES += [(e, table_mesh(e, False)) for e in
-          (["QUAD_CMF", "SQTR_CMF"] if args.short else
-           ["QTR_SRI", "QTR_CMF", "QUAD_SRI", "QUAD_CMF", "SQTR_SRI", "SQTR_CMF"])]
-curves = {}
-for element, mesh in CASES:
-    name = f"{element} {mesh[0]} {mesh[1]}x{mesh[2]}"
-    result = bias_extension(raw, element, mesh, ELONGATION, [f"steps.count={steps}"],
-                            out=out / "runs")
-    d, f = curve(result)
-    curves[name] = {"elongation_mm": d.tolist(), "force_N": f.tolist(),
-                    "completed": result["converged"],
-                    "newton_iterations": sum(len(s["iterations"]) - 1 for s in result["steps"])}
-reference = curves["LTR crossed 1x2"]
-say(f"{'element mesh':24s} " + " ".join(f"{x:>7.1f}" for x in (1, 5, 10, 15)) + "  [mm]")
-for name, c in curves.items():
-    ratio = [np.interp(x, c["elongation_mm"], c["force_N"])
-             / np.interp(x, reference["elongation_mm"], reference["force_N"])
-             for x in (1, 5, 10, 15)]
-    c["normalised_at_1_5_10_15mm"] = ratio
-    say(f"{name:24s} " + " ".join(f"{r:7.3f}" for r in ratio)
-        + ("" if c["completed"] else "  (stopped early)"))
+def force_curves(raw: dict, steps: int, short: bool, out: Path) -> dict:
+    """Force against elongation per element and mesh, and its ratio to LTR on mesh A at 1, 5,
+    10 and 15 mm."""
+    cases = [("LTR", TABLE_MESHES["A"]), ("LTR", TABLE_MESHES["B"]),
+             ("LTR", refined(TABLE_MESHES["B"], 2)), ("QTR", TABLE_MESHES["B"])]
+    cases += [(e, table_mesh(e, False)) for e in
+              (["QUAD_CMF", "SQTR_CMF"] if short else
+               ["QTR_SRI", "QTR_CMF", "QUAD_SRI", "QUAD_CMF", "SQTR_SRI", "SQTR_CMF"])]
+    curves = {}
+    for element, mesh in cases:
+        name = f"{element} {mesh[0]} {mesh[1]}x{mesh[2]}"
+        result = bias_extension(raw, element, mesh, ELONGATION, [f"steps.count={steps}"],
+                                out=out / "runs")
+        d, f = curve(result)
+        curves[name] = {"elongation_mm": d.tolist(), "force_N": f.tolist(),
+                        "completed": result["converged"],
+                        "newton_iterations": sum(len(s["iterations"]) - 1
+                                                 for s in result["steps"])}
+    reference = curves["LTR crossed 1x2"]
+    say(f"{'element mesh':24s} " + " ".join(f"{x:>7.1f}" for x in (1, 5, 10, 15)) + "  [mm]")
+    for name, c in curves.items():
+        ratio = [np.interp(x, c["elongation_mm"], c["force_N"])
+                 / np.interp(x, reference["elongation_mm"], reference["force_N"])
+                 for x in (1, 5, 10, 15)]
+        c["normalised_at_1_5_10_15mm"] = ratio
+        say(f"{name:24s} " + " ".join(f"{r:7.3f}" for r in ratio)
+            + ("" if c["completed"] else "  (stopped early)"))
+    return curves
+
 
 # %% [markdown]
 # ## Central shear angle of the aligned mesh against the pin-jointed net
 # As the fibres stiffen they stretch less and the aligned mesh approaches the net.
 
 # %%
-gamma = pin_jointed_shear_angle(WIDTH, HEIGHT, ELONGATION)
-moduli = [4.0e3, 4.0e5] if args.short else [4.0e3, 4.0e4, 4.0e5, 4.0e6]
-shear = []
-for modulus in moduli:
-    result = bias_extension(raw, "LTR", TABLE_MESHES["A"], ELONGATION,
-                            [f"steps.count={steps}", f"material.1.modulus={modulus}",
-                             f"material.2.modulus={modulus}"], out=out / "runs", keep=True)
-    central = central_shear_angle(result["simulation"].problem, WIDTH, HEIGHT)
-    done = [s for s in result["steps"] if s["converged"]]
-    history = [(s["load_factor"] * ELONGATION, s["probes"]["max_shear_angle_deg"]) for s in done]
-    shear.append({"fibre_modulus_MPa": modulus, "central_shear_deg": central,
-                  "pin_jointed_deg": gamma, "max_fibre_strain": done[-1]["probes"][
-                      "max_fibre_strain"], "history": history})
-say(f"\npin-jointed net at {ELONGATION} mm: γ = {gamma:.4f} deg")
-say(f"{'E_fibre [MPa]':>14s} {'γ central':>10s} {'γ_net − γ':>10s} {'max ε_fibre':>12s}")
-for row in shear:
-    say(f"{row['fibre_modulus_MPa']:14.0f} {row['central_shear_deg']:10.4f} "
-        f"{gamma - row['central_shear_deg']:10.4f} {row['max_fibre_strain']:12.3e}")
+def shear_against_net(raw: dict, steps: int, short: bool, out: Path) -> list[dict]:
+    """The central shear angle of LTR on mesh A per fibre modulus, beside the net's."""
+    gamma = pin_jointed_shear_angle(WIDTH, HEIGHT, ELONGATION)
+    moduli = [4.0e3, 4.0e5] if short else [4.0e3, 4.0e4, 4.0e5, 4.0e6]
+    shear = []
+    for modulus in moduli:
+        result = bias_extension(raw, "LTR", TABLE_MESHES["A"], ELONGATION,
+                                [f"steps.count={steps}", f"material.1.modulus={modulus}",
+                                 f"material.2.modulus={modulus}"], out=out / "runs", keep=True)
+        central = central_shear_angle(result["simulation"].problem, WIDTH, HEIGHT)
+        done = [s for s in result["steps"] if s["converged"]]
+        history = [(s["load_factor"] * ELONGATION, s["probes"]["max_shear_angle_deg"])
+                   for s in done]
+        shear.append({"fibre_modulus_MPa": modulus, "central_shear_deg": central,
+                      "pin_jointed_deg": gamma, "max_fibre_strain": done[-1]["probes"][
+                          "max_fibre_strain"], "history": history})
+    say(f"\npin-jointed net at {ELONGATION} mm: γ = {gamma:.4f} deg")
+    say(f"{'E_fibre [MPa]':>14s} {'γ central':>10s} {'γ_net − γ':>10s} {'max ε_fibre':>12s}")
+    for row in shear:
+        say(f"{row['fibre_modulus_MPa']:14.0f} {row['central_shear_deg']:10.4f} "
+            f"{gamma - row['central_shear_deg']:10.4f} {row['max_fibre_strain']:12.3e}")
+    return shear
+
 
 # %% [markdown]
 # ## Outputs
 
 # %%
-write_json(out / "large_elongation.json", {"curves": curves, "shear": shear}, comm)
-if comm.rank == 0:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot(curves: dict, shear: list[dict], path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8))
+    reference = curves["LTR crossed 1x2"]
     ref_d, ref_f = reference["elongation_mm"], reference["force_N"]
     for k, (name, c) in enumerate(curves.items()):
         d = np.array(c["elongation_mm"][1:])
@@ -149,6 +160,24 @@ if comm.rank == 0:
     bx.grid(True, alpha=0.3)
     bx.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "large_elongation.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-say(f"\noutputs in {out}")
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """Fig. 3.1's curves and the shear against the net (`short`: 5 steps instead of 30, fewer
+    elements and fibre moduli)."""
+    raw = scene()
+    steps = 5 if short else 30
+    results = {"curves": force_curves(raw, steps, short, out),
+               "shear": shear_against_net(raw, steps, short, out)}
+    write_json(out / "large_elongation.json", results, COMM)
+    plot(results["curves"], results["shear"], out / "large_elongation.png")
+    say(f"\noutputs in {out}")
+    return results
+
+
+if __name__ == "__main__":
+    command_line(main, "Locking at large elongation: the bias extension to 115 % (fig. 3.1)",
+                 Path("results") / "locking_large_elongation")

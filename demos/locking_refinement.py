@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Mesh refinement of the bias extension (section 3.3): errors and convergence rates
 #
@@ -11,37 +18,26 @@
 # Run: `mpirun -n 2 python3 demos/locking_refinement.py [--short] [--out DIR]`
 
 # %%
-import argparse
 import math
-import sys
 from pathlib import Path
 
 from mpi4py import MPI
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fibre_dolfinx.locking import (  # noqa: E402
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.locking import (
     TABLE_MESHES,
     bias_extension,
     reference_force,
     refined,
     table_mesh,
 )
-from fibre_dolfinx.output import write_json  # noqa: E402
-from fibre_dolfinx.scene import read_toml  # noqa: E402
+from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.scene import read_toml
 
 HERE = Path(__file__).resolve().parent
-comm = MPI.COMM_WORLD
-parser = argparse.ArgumentParser(description=__doc__)
-parser.add_argument("--short", action="store_true", help="coarse ladder for the test suite")
-parser.add_argument("--out", default="results/locking_refinement")
-args = parser.parse_args()
-out = Path(args.out)
-raw = read_toml(HERE / "locking_bias_extension.toml")
-
-
-def say(text: str = "") -> None:
-    if comm.rank == 0:
-        print(text, flush=True)
+SCENE = HERE / "locking_bias_extension.toml"
+COMM = MPI.COMM_WORLD
+THESIS_ERROR_25X50 = {"QUAD_SRI": 0.5, "QUAD_CMF": 0.5, "QTR_SRI": 5.0, "QTR_CMF": 5.0}  # [%]
 
 
 # %% [markdown]
@@ -50,78 +46,83 @@ def say(text: str = "") -> None:
 # last three levels, and from the first three as a check of its stability.
 
 # %%
-levels = (8, 16, 32) if args.short else (16, 32, 64, 128)
-ref = reference_force(raw, levels, out=out / "runs", comm=comm)
-F_inf = ref["limit"]
-say("aligned QTR (crossed n x 2n):  " + ", ".join(
-    f"n={n}: {f:.7f}" for n, f in zip(levels, ref["forces"], strict=True)))
-say(f"F_inf = {F_inf:.6f} N (observed order {ref['order']:.2f})")
-if ref["order"] < 0.5:
-    say("  (order < 0.5: the levels are not yet asymptotic, F_inf is rough)")
-if len(levels) > 3:
-    check = reference_force(raw, levels[:3], out=out / "runs", comm=comm)
-    say(f"  from the first three levels: {check['limit']:.6f} N "
-        f"({(check['limit'] / F_inf - 1) * 100:+.3f} %)")
-coarse_aligned = bias_extension(raw, "LTR", TABLE_MESHES["A"], 1.0, out=out / "runs")["force"]
-say(f"F(LTR, mesh A) = {coarse_aligned:.6f} N: {(coarse_aligned / F_inf - 1) * 100:+.2f} % "
-    "from F_inf (the thesis' normalisation of fig. 3.4)")
+def reference(raw: dict, short: bool, out: Path) -> tuple[dict, float]:
+    """F_∞ by Richardson extrapolation (reference_force) and F(LTR, mesh A) [N]."""
+    levels = (8, 16, 32) if short else (16, 32, 64, 128)
+    ref = reference_force(raw, levels, out=out / "runs", comm=COMM)
+    F_inf = ref["limit"]
+    say("aligned QTR (crossed n x 2n):  " + ", ".join(
+        f"n={n}: {f:.7f}" for n, f in zip(levels, ref["forces"], strict=True)))
+    say(f"F_inf = {F_inf:.6f} N (observed order {ref['order']:.2f})")
+    if ref["order"] < 0.5:
+        say("  (order < 0.5: the levels are not yet asymptotic, F_inf is rough)")
+    if len(levels) > 3:
+        check = reference_force(raw, levels[:3], out=out / "runs", comm=COMM)
+        say(f"  from the first three levels: {check['limit']:.6f} N "
+            f"({(check['limit'] / F_inf - 1) * 100:+.3f} %)")
+    coarse_aligned = bias_extension(raw, "LTR", TABLE_MESHES["A"], 1.0,
+                                    out=out / "runs")["force"]
+    say(f"F(LTR, mesh A) = {coarse_aligned:.6f} N: {(coarse_aligned / F_inf - 1) * 100:+.2f} % "
+        "from F_inf (the thesis' normalisation of fig. 3.4)")
+    return ref, coarse_aligned
+
 
 # %% [markdown]
 # ## The ladder: meshes B / Q refined 1, 2, 4, 8, 16 times, and the thesis' 25 x 50
 
 # %%
-factors = (1, 2, 4) if args.short else (1, 2, 4, 8, 16)
-elements = (["QUAD_SRI", "QTR_SRI", "LTR"] if args.short else
-            ["QUAD_SRI", "QUAD_CMF", "QTR_SRI", "QTR_CMF", "SQTR_SRI", "SQTR_CMF", "LTR",
-             "QUAD", "QTR"])
-rows = []
-for element in elements:
-    coarse = table_mesh(element, False)
-    meshes = [refined(coarse, k) for k in factors]
-    if not args.short and element in ("QUAD_SRI", "QUAD_CMF", "QTR_SRI", "QTR_CMF"):
-        meshes.append((coarse[0], 25, 50))
-    for mesh in sorted(meshes, key=lambda m: m[1]):
-        result = bias_extension(raw, element, mesh, 1.0, out=out / "runs")
-        rows.append({"element": element, "mesh": list(mesh), "cells": result["mesh"]["cells"],
-                     "unknowns": result["dofs"], "force_N": result["force"],
-                     "error": result["force"] / F_inf - 1.0,
-                     "normalised": result["force"] / coarse_aligned})
-say(f"\n{'element':9s} {'mesh':>7s} {'unknowns':>8s} {'F [N]':>10s} {'err vs F_inf':>12s} "
-    f"{'F/F_A':>7s} {'order':>6s}")
-previous = {}
-for row in rows:
-    key = row["element"]
-    order = ""
-    last = previous.get(key)
-    if last is not None and row["mesh"][1] == 2 * last["mesh"][1] and last["error"] * \
-            row["error"] > 0:
-        order = f"{math.log2(abs(last['error']) / abs(row['error'])):6.2f}"
-    if row["mesh"][1] != 25:
-        previous[key] = row
-    mesh = f"{row['mesh'][1]}x{row['mesh'][2]}"
-    say(f"{key:9s} {mesh:>7s} {row['unknowns']:8d} {row['force_N']:10.6f} "
-        f"{row['error'] * 100:+11.3f}% {row['normalised']:7.4f} {order:>6s}")
-thesis = {"QUAD_SRI": 0.5, "QUAD_CMF": 0.5, "QTR_SRI": 5.0, "QTR_CMF": 5.0}
-for row in rows:
-    if row["mesh"][1] == 25:
-        say(f"25 x 50, {row['element']}: error {row['error'] * 100:+.2f} % against F_inf, "
-            f"{(row['normalised'] - 1) * 100:+.2f} % against F(LTR, A); thesis "
-            f"{thesis[row['element']]} %")
+def ladder(raw: dict, short: bool, F_inf: float, coarse_aligned: float, out: Path) -> list[dict]:
+    """One row per element and mesh: force [N], error against F_∞, F/F(LTR, A), printed with
+    the observed order between meshes refined by 2."""
+    factors = (1, 2, 4) if short else (1, 2, 4, 8, 16)
+    elements = (["QUAD_SRI", "QTR_SRI", "LTR"] if short else
+                ["QUAD_SRI", "QUAD_CMF", "QTR_SRI", "QTR_CMF", "SQTR_SRI", "SQTR_CMF", "LTR",
+                 "QUAD", "QTR"])
+    rows = []
+    for element in elements:
+        coarse = table_mesh(element, False)
+        meshes = [refined(coarse, k) for k in factors]
+        if not short and element in THESIS_ERROR_25X50:
+            meshes.append((coarse[0], 25, 50))
+        for mesh in sorted(meshes, key=lambda m: m[1]):
+            result = bias_extension(raw, element, mesh, 1.0, out=out / "runs")
+            rows.append({"element": element, "mesh": list(mesh),
+                         "cells": result["mesh"]["cells"], "unknowns": result["dofs"],
+                         "force_N": result["force"], "error": result["force"] / F_inf - 1.0,
+                         "normalised": result["force"] / coarse_aligned})
+    say(f"\n{'element':9s} {'mesh':>7s} {'unknowns':>8s} {'F [N]':>10s} {'err vs F_inf':>12s} "
+        f"{'F/F_A':>7s} {'order':>6s}")
+    previous = {}
+    for row in rows:
+        key = row["element"]
+        order = ""
+        last = previous.get(key)
+        if last is not None and row["mesh"][1] == 2 * last["mesh"][1] and last["error"] * \
+                row["error"] > 0:
+            order = f"{math.log2(abs(last['error']) / abs(row['error'])):6.2f}"
+        if row["mesh"][1] != 25:
+            previous[key] = row
+        mesh = f"{row['mesh'][1]}x{row['mesh'][2]}"
+        say(f"{key:9s} {mesh:>7s} {row['unknowns']:8d} {row['force_N']:10.6f} "
+            f"{row['error'] * 100:+11.3f}% {row['normalised']:7.4f} {order:>6s}")
+    for row in rows:
+        if row["mesh"][1] == 25:
+            say(f"25 x 50, {row['element']}: error {row['error'] * 100:+.2f} % against F_inf, "
+                f"{(row['normalised'] - 1) * 100:+.2f} % against F(LTR, A); thesis "
+                f"{THESIS_ERROR_25X50[row['element']]} %")
+    return rows
+
 
 # %% [markdown]
 # ## Outputs: JSON, and |error| against the number of unknowns
 
 # %%
-write_json(out / "refinement.json", {"reference": ref, "F_LTR_A": coarse_aligned,
-                                     "rows": rows}, comm)
-if comm.rank == 0:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot(rows: list[dict], path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 5))
-    for k, element in enumerate(elements):
+    for k, element in enumerate(dict.fromkeys(r["element"] for r in rows)):
         mine = [r for r in rows if r["element"] == element]
         ax.loglog([r["unknowns"] for r in mine], [max(abs(r["error"]), 1e-5) for r in mine],
                   "o-" if "_" in element else "s--", color=f"C{k}", label=element)
@@ -132,6 +133,24 @@ if comm.rank == 0:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    fig.savefig(out / "refinement.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-say(f"\noutputs in {out}")
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """F_∞ and the refinement ladders (`short`: the reference from crossed 8x16 … 32x64, three
+    elements refined 1, 2, 4 times)."""
+    raw = read_toml(SCENE)
+    ref, coarse_aligned = reference(raw, short, out)
+    rows = ladder(raw, short, ref["limit"], coarse_aligned, out)
+    results = {"reference": ref, "F_LTR_A": coarse_aligned, "rows": rows}
+    write_json(out / "refinement.json", results, COMM)
+    plot(rows, out / "refinement.png")
+    say(f"\noutputs in {out}")
+    return results
+
+
+if __name__ == "__main__":
+    command_line(main, "Mesh refinement of the bias extension (section 3.3)",
+                 Path("results") / "locking_refinement")

@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Maximum step size of the locking-free elements (section 3.3.2, fig. 3.6)
 #
@@ -17,46 +24,35 @@
 # Run: `mpirun -n 2 python3 demos/locking_step_size.py [--short] [--out DIR]`
 
 # %%
-import argparse
-import sys
 from pathlib import Path
 
 from mpi4py import MPI
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fibre_dolfinx.locking import bias_extension, table_mesh  # noqa: E402
-from fibre_dolfinx.output import write_json  # noqa: E402
-from fibre_dolfinx.scene import read_toml  # noqa: E402
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.locking import bias_extension, table_mesh
+from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.scene import read_toml
 
 HERE = Path(__file__).resolve().parent
-comm = MPI.COMM_WORLD
-parser = argparse.ArgumentParser(description=__doc__)
-parser.add_argument("--short", action="store_true", help="three elements, coarse bisection")
-parser.add_argument("--out", default="results/locking_step_size")
-args = parser.parse_args()
-out = Path(args.out)
-raw = read_toml(HERE / "locking_bias_extension.toml")
+SCENE = HERE / "locking_bias_extension.toml"
+COMM = MPI.COMM_WORLD
 STIFF = ["material.1.modulus=4e6", "material.2.modulus=4e6", "solver.eps_u=1e-8",
          "solver.eps_d=1e-8", "solver.max_it=8", "steps.count=1", "steps.max_cutbacks=0"]
 LENGTH, CAP = 100.0, 50.0
-tolerance = 0.1 if args.short else 0.025
 
 
-def say(text: str = "") -> None:
-    if comm.rank == 0:
-        print(text, flush=True)
-
-
-def converges(element: str, aligned: bool, step: float) -> tuple[bool, int]:
+def converges(raw: dict, element: str, aligned: bool, step: float, out: Path) -> tuple[bool, int]:
+    """Whether one step of `step` mm converges within the criterion, and its iterations."""
     result = bias_extension(raw, element, table_mesh(element, aligned), step, STIFF,
                             out=out / "runs")
     return result["converged"], len(result["steps"][-1]["iterations"]) - 1
 
 
-def largest_step(element: str, aligned: bool) -> dict:
+def largest_step(raw: dict, element: str, aligned: bool, tolerance: float, out: Path) -> dict:
+    """Doubling from 1 mm up to CAP, then bisection to `tolerance` relative."""
     history, good, bad, step = [], 0.0, None, 1.0
     while bad is None and good < CAP:
-        ok, its = converges(element, aligned, step)
+        ok, its = converges(raw, element, aligned, step, out)
         history.append((step, ok, its))
         if ok:
             good, step = step, min(2.0 * step, CAP)
@@ -64,7 +60,7 @@ def largest_step(element: str, aligned: bool) -> dict:
             bad = step
     while bad is not None and bad - good > tolerance * bad:
         step = 0.5 * (good + bad)
-        ok, its = converges(element, aligned, step)
+        ok, its = converges(raw, element, aligned, step, out)
         history.append((step, ok, its))
         good, bad = (step, bad) if ok else (good, step)
     return {"element": element, "aligned": aligned, "largest_step_mm": good,
@@ -75,33 +71,34 @@ def largest_step(element: str, aligned: bool) -> dict:
 # ## Bisection per element (mesh A aligned, B unaligned triangles, Q quadrilaterals)
 
 # %%
-CASES = ([("QTR", True), ("QTR_SRI", True), ("QTR_CMF", True)] if args.short else
-         [("LTR", True), ("QTR", True), ("QTR_SRI", True), ("QTR_CMF", True),
-          ("QTR_SRI", False), ("QTR_CMF", False), ("QUAD_SRI", False), ("QUAD_CMF", False),
-          ("SQTR_SRI", False), ("SQTR_CMF", False)])
-rows = [largest_step(e, a) for e, a in CASES]
-base = next(r["largest_step_mm"] for r in rows if r["element"] == "QTR")
-say(f"{'element':9s} {'mesh':4s} {'largest step':>13s} {'% of length':>11s} {'/ QTR (A)':>9s}")
-for r in rows:
-    mesh = "Q" if r["element"].startswith("QUAD") else "A" if r["aligned"] else "B"
-    r["mesh"] = mesh
-    capped = "≥" if r["capped"] else " "
-    say(f"{r['element']:9s} {mesh:4s} {capped}{r['largest_step_mm']:11.2f} mm "
-        f"{100 * r['largest_step_mm'] / LENGTH:10.1f}% {r['largest_step_mm'] / base:9.2f}")
-say("thesis: QTR (A) ~7 % of the length, QTR_CMF ~2.5 x more, QTR_SRI ~2.5 x less")
+def largest_steps(raw: dict, short: bool, out: Path) -> list[dict]:
+    """The largest single step per element, printed against aligned QTR's."""
+    cases = ([("QTR", True), ("QTR_SRI", True), ("QTR_CMF", True)] if short else
+             [("LTR", True), ("QTR", True), ("QTR_SRI", True), ("QTR_CMF", True),
+              ("QTR_SRI", False), ("QTR_CMF", False), ("QUAD_SRI", False), ("QUAD_CMF", False),
+              ("SQTR_SRI", False), ("SQTR_CMF", False)])
+    tolerance = 0.1 if short else 0.025
+    rows = [largest_step(raw, e, a, tolerance, out) for e, a in cases]
+    base = next(r["largest_step_mm"] for r in rows if r["element"] == "QTR")
+    say(f"{'element':9s} {'mesh':4s} {'largest step':>13s} {'% of length':>11s} {'/ QTR (A)':>9s}")
+    for r in rows:
+        mesh = "Q" if r["element"].startswith("QUAD") else "A" if r["aligned"] else "B"
+        r["mesh"] = mesh
+        capped = "≥" if r["capped"] else " "
+        say(f"{r['element']:9s} {mesh:4s} {capped}{r['largest_step_mm']:11.2f} mm "
+            f"{100 * r['largest_step_mm'] / LENGTH:10.1f}% {r['largest_step_mm'] / base:9.2f}")
+    say("thesis: QTR (A) ~7 % of the length, QTR_CMF ~2.5 x more, QTR_SRI ~2.5 x less")
+    return rows
+
 
 # %% [markdown]
 # ## Outputs: JSON and a bar chart as fig. 3.6
 
 # %%
-write_json(out / "step_size.json", {"criterion": "eps_u, eps_d <= 1e-8 within 8 iterations",
-                                    "fibre_modulus_MPa": 4e6, "rows": rows}, comm)
-if comm.rank == 0:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot(rows: list[dict], path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     names = [f"{r['element']} {r['mesh']}" for r in rows]
     values = [100 * r["largest_step_mm"] / LENGTH for r in rows]
@@ -110,6 +107,22 @@ if comm.rank == 0:
     ax.set_ylabel("largest single step [% of length]")
     ax.set_title("Fibres 4e6 MPa, eps <= 1e-8 in 8 iterations (fig. 3.6); green: capped")
     fig.tight_layout()
-    fig.savefig(out / "step_size.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-say(f"\noutputs in {out}")
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """Fig. 3.6 (`short`: three elements, bisection to 10 % instead of 2.5 %)."""
+    rows = largest_steps(read_toml(SCENE), short, out)
+    results = {"criterion": "eps_u, eps_d <= 1e-8 within 8 iterations",
+               "fibre_modulus_MPa": 4e6, "rows": rows}
+    write_json(out / "step_size.json", results, COMM)
+    plot(rows, out / "step_size.png")
+    say(f"\noutputs in {out}")
+    return results
+
+
+if __name__ == "__main__":
+    command_line(main, "Maximum step size of the locking-free elements (fig. 3.6)",
+                 Path("results") / "locking_step_size")

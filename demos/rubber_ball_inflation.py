@@ -27,7 +27,6 @@
 # Run: `python3 demos/rubber_ball_inflation.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 
 # %%
-import argparse
 import itertools
 import math
 from pathlib import Path
@@ -36,6 +35,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fibre_dolfinx import analytic
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.errors import StepFailure
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
@@ -48,11 +48,6 @@ NODE_1 = np.array([0.0, 26.286555605956680, 42.532540417601995])    # an icosphe
 TABLE_G1 = [180.017437433241, 112.000643619285, 68.276616473731, 41.858938478218,
             28.780789031673, 26.103073655063, 27.075399952663, 27.113572866349,
             27.114057744545, 27.114057802066, 27.114057802902, 27.114057802242]
-
-
-def say(text: str = "") -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
 
 
 # %% [markdown]
@@ -164,6 +159,7 @@ def plot(full: dict, out: Path) -> None:
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
+    """The curve, its refinement and table G.1 (`short`: a shorter curve, two meshes)."""
     full = curve(8, 3.0 if short else 4.0, 16 if short else 40, out / "curve")
     top = int(np.argmax(full["pressure_MPa"]))
     say(f"Volume control: maximum {10 * full['pressure_MPa'][top]:.4f} bar at "
@@ -177,8 +173,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix G.3, the rubber ball")
-    parser.add_argument("--out", type=Path, default=Path("results") / "rubber_ball")
-    parser.add_argument("--short", action="store_true", help="a shorter curve, two meshes")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix G.3, the rubber ball", Path("results") / "rubber_ball")

@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Trellis-frame test of a PPS/glass ply with a Cross-model matrix (section 4.3.1)
 #
@@ -35,7 +42,6 @@
 # %%
 from __future__ import annotations
 
-import argparse
 import copy
 import math
 from pathlib import Path
@@ -43,7 +49,8 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fibre_dolfinx.output import write_json
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import run
 from fibre_dolfinx.scene import load_scene, read_toml
 
@@ -120,46 +127,11 @@ def simulate(raw: dict, speed: float, steps: int, out: Path) -> list[dict]:
     return rows
 
 
-# %% [markdown]
-# ## Run at 1000 mm/s (the thesis' speed) and at 100 mm/s, compare with the analytic response
-
 # %%
-def main(out: Path, short: bool = False) -> dict:
-    raw = read_toml(SCENE)
-    mixture = Mixture(raw)
-    steps = 10 if short else raw["steps"]["count"]
-    results = {}
-    for speed in (1000.0, 100.0):
-        rows = simulate(raw, speed, steps, out / f"v{speed:g}")
-        exact = mixture.discrete_response(steps, speed)
-        for row, (d, gamma, force) in zip(rows, exact, strict=True):
-            row.update(crosshead_mm=d, analytic_discrete_N=force,
-                       analytic_continuous_N=mixture.continuous_force(d, speed),
-                       analytic_shear_angle_deg=gamma)
-        results[f"{speed:g} mm/s"] = rows
-    fast, slow = results["1000 mm/s"], results["100 mm/s"]
-    if COMM.rank == 0:
-        print(f"{'gamma':>7} {'F FE':>11} {'F discrete':>11} {'F continuous':>12} "
-              f"{'F(1000)/F(100)':>14} {'Cross ratio':>11} {'fibre strain':>12}")
-        for a, b in zip(fast, slow, strict=True):
-            ratio = mixture.continuous_force(a["crosshead_mm"], 1000.0) / \
-                mixture.continuous_force(a["crosshead_mm"], 100.0)
-            print(f"{a['shear_angle_deg']:7.2f} {a['force_N']:11.4f} "
-                  f"{a['analytic_discrete_N']:11.4f} {a['analytic_continuous_N']:12.4f} "
-                  f"{a['force_N'] / b['force_N']:14.4f} {ratio:11.4f} {a['fibre_strain']:12.1e}")
-    summary = {"title": raw["title"], "steps": steps, "results": results}
-    write_json(out / "trellis_frame.json", summary, COMM)
-    if COMM.rank == 0:
-        plot(results, out / "trellis_frame_force.png")
-    return summary
-
-
 def plot(results: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     for (label, rows), colour in zip(results.items(), ("C0", "C1"), strict=True):
         g = [r["shear_angle_deg"] for r in rows]
@@ -177,9 +149,39 @@ def plot(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
+# %% [markdown]
+# ## Run at 1000 mm/s (the thesis' speed) and at 100 mm/s, compare with the analytic response
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    """Both speeds against the analytic responses (`short`: 10 steps instead of 30)."""
+    raw = read_toml(SCENE)
+    mixture = Mixture(raw)
+    steps = 10 if short else raw["steps"]["count"]
+    results = {}
+    for speed in (1000.0, 100.0):
+        rows = simulate(raw, speed, steps, out / f"v{speed:g}")
+        exact = mixture.discrete_response(steps, speed)
+        for row, (d, gamma, force) in zip(rows, exact, strict=True):
+            row.update(crosshead_mm=d, analytic_discrete_N=force,
+                       analytic_continuous_N=mixture.continuous_force(d, speed),
+                       analytic_shear_angle_deg=gamma)
+        results[f"{speed:g} mm/s"] = rows
+    fast, slow = results["1000 mm/s"], results["100 mm/s"]
+    say(f"{'gamma':>7} {'F FE':>11} {'F discrete':>11} {'F continuous':>12} "
+        f"{'F(1000)/F(100)':>14} {'Cross ratio':>11} {'fibre strain':>12}")
+    for a, b in zip(fast, slow, strict=True):
+        ratio = mixture.continuous_force(a["crosshead_mm"], 1000.0) / \
+            mixture.continuous_force(a["crosshead_mm"], 100.0)
+        say(f"{a['shear_angle_deg']:7.2f} {a['force_N']:11.4f} "
+            f"{a['analytic_discrete_N']:11.4f} {a['analytic_continuous_N']:12.4f} "
+            f"{a['force_N'] / b['force_N']:14.4f} {ratio:11.4f} {a['fibre_strain']:12.1e}")
+    summary = {"title": raw["title"], "steps": steps, "results": results}
+    write_json(out / "trellis_frame.json", summary, COMM)
+    plot(results, out / "trellis_frame_force.png")
+    return summary
+
+
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("results") / "trellis_frame_cross")
-    parser.add_argument("--short", action="store_true", help="10 steps instead of 30")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Section 4.3.1, trellis frame with a Cross-model matrix",
+                 Path("results") / "trellis_frame_cross")

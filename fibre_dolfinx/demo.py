@@ -1,0 +1,34 @@
+"""What every demo script in demos/ shares: printing on rank 0 and its command line.
+
+A demo is a literate script with ``main(out: Path, short: bool = False) -> dict`` that runs its
+study, writes its JSON into ``out`` and returns the results (the test suite calls it with
+``short=True``); ``command_line`` turns that into ``python3 demos/NAME.py [--out DIR] [--short]``,
+the same under ``mpirun -n 2``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+from mpi4py import MPI
+
+
+def say(text: str = "") -> None:
+    """Print on rank 0 of COMM_WORLD, flushed so that the lines keep their order under mpirun."""
+    if MPI.COMM_WORLD.rank == 0:
+        print(text, flush=True)
+
+
+def command_line(main: Callable[[Path, bool], dict], description: str,
+                 default_out: Path) -> dict:
+    """Parse ``--out DIR`` (default ``default_out``) and ``--short``, run main(out, short) and
+    return its results."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", type=Path, default=default_out,
+                        help=f"output folder (default: {default_out})")
+    parser.add_argument("--short", action="store_true",
+                        help="the reduced run of the test suite (see the demo's main)")
+    args = parser.parse_args()
+    return main(Path(args.out), args.short)
