@@ -93,7 +93,9 @@ def test_plastic_stitches_and_rigid_rotation(shared_tmp):
 
     X, u = nodal_field(rotated.problem.u)
     X_plain, u_plain = nodal_field(plain.problem.u)
-    assert np.array_equal(X, X_plain)
+    # the same nodes: on 2 ranks the partition, and with it the cell that sets a node's
+    # tabulated coordinate, varies between builds of one mesh, so they agree to 1 ulp (3e-14 mm)
+    assert np.allclose(X, X_plain, rtol=0.0, atol=1e-12)
     Q = rotation_matrix([0.0, 0.0, 1.0], math.radians(90.0), 2)
     centre = np.array([35.0, 0.0])
     expected = (X[:, :2] + u_plain - centre) @ Q.T + centre - X[:, :2]
