@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Appendix F.3: a Mooney–Rivlin cube compressed to half its height (table F.1)
 #
@@ -10,8 +17,9 @@
 # contain it (the only one of the 72 conforming 6-tet triangulations, up to x/y mirroring),
 # the bottom face clamped, the top face clamped laterally and moved down by 0.5 mm in one step,
 # "node 1" the mid-node (0.5, 0, 0.5). The thesis integrated with the 4-point rule at 7-digit
-# abscissae (0.5854102, 0.1381966); dolfinx's rule is exact, which moves iteration 1 by 1e-11
-# and the converged value by 3e-10 (the model shows both).
+# abscissae (0.5854102, 0.1381966): the scene gives that rule as a custom quadrature and
+# reproduces every printed digit; dolfinx's exact rule would move iteration 1 by 1e-11 and the
+# converged value by 3e-10 (the numpy model shows both).
 #
 # "The convergence behaviour does not depend on the initial size of the cube": the law depends
 # on F only, so a 10 mm cube compressed by 5 mm has the same Newton iterates ×10 and the same
@@ -20,13 +28,13 @@
 # %%
 from __future__ import annotations
 
-import argparse
 import copy
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.analysis import compare_with_thesis, thesis_table
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import write_json
 from fibre_dolfinx.runner import run
 from fibre_dolfinx.scene import load_scene, read_toml
@@ -37,11 +45,6 @@ COMM = MPI.COMM_WORLD
 TABLE_F1_U = [-0.260686309183553, -0.244368257447417, -0.255314031414305, -0.253851874881629,
               -0.253774065876776, -0.253774005340125, -0.253774005340036, -0.253774005340036]
 TABLE_F1_N = [None, 1.06, 2.18, 1.80, 2.07, 1.88, 1.32, 1.00]
-
-
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
 
 
 def scaled(raw: dict, size: float) -> dict:
@@ -55,7 +58,7 @@ def scaled(raw: dict, size: float) -> dict:
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
-    """short: nothing to shorten (six elements)."""
+    """Table F.1 and the cube-size check; six elements, so `short` changes nothing."""
     raw = read_toml(SCENE)
     results = {}
     for tangent in ("ufl", "thesis"):
@@ -82,8 +85,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Appendix F.3 (table F.1)")
-    parser.add_argument("--out", type=Path, default=Path("results") / "appendix_f3_mooney_rivlin")
-    parser.add_argument("--short", action="store_true", help="the same (six elements)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Appendix F.3 (table F.1)", Path("results") / "appendix_f3_mooney_rivlin")

@@ -1,3 +1,10 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
 # %% [markdown]
 # # Section 2.6.2: the McKibben actuator (figs. 2.10–2.12)
 #
@@ -56,11 +63,12 @@
 #   is already 16 % shorter) take 9–20 iterations and three halvings up to 11 bar, the ring of
 #   elements next to the caps snaps near 31 bar (23 iterations), and beyond 35 bar every step
 #   takes 3–4. Full run: about 90 s on 2 ranks; `--short` about 20 s.
+#
+# Run: `python3 demos/mckibben.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 
 # %%
 from __future__ import annotations
 
-import argparse
 import copy
 import math
 from pathlib import Path
@@ -71,6 +79,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from fibre_dolfinx import analytic
 from fibre_dolfinx.analysis import condition_number
+from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
@@ -80,11 +89,6 @@ SCENES = {name: HERE / f"mckibben_{name}.toml" for name in ("free", "force", "pl
 COMM = MPI.COMM_WORLD
 MAGIC = analytic.magic_angle_deg()
 BAR = 0.1                                    # MPa
-
-
-def say(text: str) -> None:
-    if COMM.rank == 0:
-        print(text, flush=True)
 
 
 # %% [markdown]
@@ -687,9 +691,4 @@ def main(out: Path, short: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="Section 2.6.2, the McKibben actuator")
-    parser.add_argument("--out", type=Path, default=Path("results") / "mckibben")
-    parser.add_argument("--short", action="store_true",
-                        help="eighths of the actuator, fewer meshes (the test suite's run)")
-    args = parser.parse_args()
-    main(args.out, args.short)
+    command_line(main, "Section 2.6.2, the McKibben actuator", Path("results") / "mckibben")

@@ -12,6 +12,7 @@ from mpi4py import MPI
 
 from . import _compat
 from .errors import SceneError
+from .expressions import CoordinatePredicate
 from .mesh import MeshData
 from .scene import (
     BC_SPEC,
@@ -19,7 +20,6 @@ from .scene import (
     FRAME_SPEC,
     LOAD_SPECS,
     ROTATION_SPEC,
-    CoordinatePredicate,
     exactly_one,
     validate_table,
 )
@@ -97,6 +97,21 @@ def validate_predictor(scene: dict) -> None:
     if any(r != rotations[0] for r in rotations):
         raise SceneError("steps.predictor", "rigid_rotation", "the rotating clamps must share "
                          "angle, center and axis")
+
+
+def validate_constraints(scene: dict) -> None:
+    """Rigid parts are a prolongation of the displacement: one per problem, so not with the
+    semi-quadratic element (its own prolongation) nor with volume control (a bordered scalar)."""
+    from .elements import TECHNOLOGIES
+
+    if not any(bc["rigid"] for bc in scene["bc"]):
+        return
+    name = scene["element"]["type"]
+    if name in TECHNOLOGIES and TECHNOLOGIES[name].semi_quadratic:
+        raise SceneError("element.type", name, "rigid parts cannot be combined with SQTR")
+    if any(load.get("control") == "volume" for load in scene["load"]):
+        raise SceneError("load[*].control", "volume", "rigid parts cannot be combined with "
+                         "volume control")
 
 
 def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:

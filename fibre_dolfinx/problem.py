@@ -11,7 +11,8 @@ when the density change is neglected (eq. C.26).
 Multi-field elements (_CMF, section 3.2.3) add one unknown per stiff fibre family f: a constant
 (DG0) assumed fibre strain ε̄_f. The fibre stress is the law's at ε̄_f (σ_f = R·τ(ε̄_f)·Rᵀ) and
 the constraint of eq. 3.3, weighted with q as in eq. 3.5, is ∫_V q (ε_f(u) − ε̄_f) dV = 0 with
-the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (docs_cmf.md).
+the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (README:
+"Multi-field elements").
 The blocks are [u, ε̄_1, ε̄_2, ...]; the Jacobian (non-symmetric, as eq. 3.6) is ufl.derivative
 of every residual with respect to every unknown, empty blocks left out.
 """
@@ -30,7 +31,7 @@ from ufl.algorithms import expand_derivatives
 from . import _compat
 from .constraints import RigidLinks
 from .dynamics import Inertia
-from .elements import resolve
+from .elements import custom_rule, resolve
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
 from .loads import PointLoads, Pressures, Supports, VolumeControl
@@ -55,6 +56,7 @@ class MechanicsProblem:
         self.kind = kin_spec["kind"]
         self.technology = resolve(scene["element"]["type"], mesh_data.cell_type)
         self.quadrature = scene["element"]["quadrature_degree"] or self.technology.quadrature
+        self.rule = custom_rule(scene)
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
         # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
@@ -86,10 +88,7 @@ class MechanicsProblem:
                        if self.pressures.controlled else None)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
-        if self.supports.rigid_links:
-            if self.prolongation is not None or self.scalar is not None:
-                raise SceneError("bc[*].rigid", True, "rigid parts cannot be combined with "
-                                 "SQTR elements or volume control")
+        if self.supports.rigid_links:        # (not with SQTR or volume control: validated)
             self.prolongation = RigidLinks(self.V, self.supports.rigid_links)
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0
@@ -176,7 +175,11 @@ class MechanicsProblem:
         return form
 
     def measure(self, law) -> ufl.Measure:
-        return self.technology.measure(self.mesh, law.kind, self.quadrature, law.has_state)
+        if law.has_state and self.rule is not None:
+            raise SceneError("element.quadrature_points", "custom", "a law with quadrature-"
+                             "point state needs the default rule")
+        return self.technology.measure(self.mesh, law.kind, self.quadrature, law.has_state,
+                                       self.rule)
 
     @property
     def bcs(self) -> list:
@@ -235,6 +238,20 @@ class MechanicsProblem:
         for _, law in self.laws:
             law.commit()
         if self.prolongation is not None:     # SQTR: mid-edge normals of the new configuration
+            self.prolongation.update(self.u)
+
+    def start_from(self, displacement) -> None:
+        """An initial state at rest other than the reference configuration: the displacement
+        (a callable x → u, as for Function.interpolate) becomes the committed state of load
+        factor 0, with zero velocity. For example a guess on another solution branch."""
+        self.u.interpolate(displacement)
+        self.u.x.scatter_forward()
+        self._committed[0] = self.u.x.array.copy()
+        self._previous = None
+        if self.inertia:
+            self.inertia.u_n.x.array[:] = self.u.x.array
+            self.inertia.v_n.x.array[:] = 0.0
+        if self.prolongation is not None:
             self.prolongation.update(self.u)
 
     def restore(self) -> None:
