@@ -26,43 +26,53 @@
 # braid's volume comes from its data (24 g/m of polyester at 1340 kg/m³: 17.91 mm² per mm of
 # actuator, 13.65 % of the wall), so each fibre family has ν = 0.06826 and the bladder 0.86348.
 # These fractions put the fibre stress at 5 bar and λ = 1 at 142 MPa, the thesis' "between 140
-# and 150 MPa", and the yield onset of the plastic braid near 2.5 bar: both as the thesis.
-# The caps keep their radius; a free cap is a rigid part (`rigid = true`) carrying the pressure
-# on it, p·πr0², as a point force. The force test holds L0 while pressurising to 5 bar and then
-# contracts to 0.8 L0 at constant pressure (`ramp` load curves): one run per curve.
+# and 150 MPa". The caps keep their radius; a free cap is a rigid part (`rigid = true`)
+# carrying the pressure on it, p·πr0², as a point force. The force test holds L0 while
+# pressurising to 5 bar and then contracts to 0.8 L0 at constant pressure (`ramp` load curves).
+#
+# The mesh (fig. missing; our reconstruction): 2480 = 2 x 20 x 62 triangles, 20 around and 62
+# rings along. With every other ring turned by half a division (`pattern = "helical"`), the
+# triangles' edges run along helices at 17.79° to the axis, the braid's 17.69°: the mesh is
+# aligned with both fibre families, chapter 3's first remedy for intra-ply shear locking, and
+# we take it as the thesis' mesh. The same density with alternating diagonals (the eighths
+# below) does not follow the fibres and locks near the caps.
 #
 # Two independent references: Gaylord's and Klute's closed forms, and a uniform thin braided
 # tube with extensible (or plastic) fibres, `fibre_dolfinx.analytic.BraidedTube` (the middle of
 # a long actuator, no end effects). A slice of the tube without caps is uniform, and the FE
 # reproduces that model to the chord error of its polygon (below 0.1 % at 80 segments).
 #
-# What we find (printed, and written to mckibben.json; `--short`: the eighths):
+# What we find (printed, and written to mckibben.json; `--short` skips the finest meshes):
 # * The length has a minimum and then grows at a nearly constant angle — with the braid's
-#   fractions at 113 bar (L/L0 = 0.628) on the thesis' mesh, not at 21.5 bar. Linear triangles
-#   lock near the caps with two stiff families the mesh does not follow (chapter 3): with 4
-#   and 16 times the elements the minimum moves to 73 and 57 bar, and extrapolated to zero
-#   element size to 47.6 bar, L/L0 = 0.6153: the uniform tube's 47.2 bar, 0.6159. A minimum at
-#   21.5 bar needs ν_f = 0.0128 per family, a braid 5.3 times more extensible than its data.
-# * The angle between the families rises monotonically to 109.07° at 100 bar and 109.24° at
-#   200 bar (uniform tube 109.17° at 100 bar), towards 2 x 54.74° = 109.47°.
-# * Force at 5 bar (fig. 2.11), λ = 1 / 0.9 / 0.8: LTR on the thesis' mesh 2143 / 908 / 243 N,
-#   SQTR_SRI (chapter 3's locking-free element) on the same mesh 2147 / 1094 / 568 N, LTR with
-#   16 times the elements 2176 / 1100 / 555 N; Klute 2219 / 1245 / 700 N, Gaylord 2219 / 1552 /
-#   956 N. The capped actuator lies below Gaylord's bound and also below Klute's model: the
-#   caps hold the radius, the tube stays narrow near them and the middle contracts more than
-#   L/L0. A slice without caps reproduces the analytic tube to 1e-3 (and Klute's curve to
-#   0.4–0.5 %, 1.5 % at L0: the 100 GPa fibres stretch by 0.14 %), and its force tends to
-#   Gaylord's as the bladder softens: 27 %, 3.1 %, 0.69 % below it for the bladder at 1, 1/10,
-#   1/100 of its stiffness.
-# * The braid's polyester yields from 2.62 bar (the braid alone would at 2.46, the uniform tube
-#   with its bladder at 2.91; thesis: "exceeds 2.5 bar"); at 5 bar and L0, ε_p = 6.1 % mid-
-#   length, 2.1 % at the caps (fig. 2.12); the force at 5 bar and L0 drops from 2143 to 1455 N.
-# * Condition number κ₁ = 1.7e6 of the 2480-triangle tangent (thesis: about 1e7). Newton
-#   converges quadratically with the default settings: the force tests take 4–6 iterations per
-#   step, ε_{k+1} ≤ C ε_k² with C < 150; the free run's first steps (at 2.5 bar the actuator
-#   is already 16 % shorter) take 9–20 iterations and three halvings up to 11 bar, the ring of
-#   elements next to the caps snaps near 31 bar (23 iterations), and beyond 35 bar every step
-#   takes 3–4. Full run: about 90 s on 2 ranks; `--short` about 20 s.
+#   fractions at 51.2 bar (L/L0 = 0.6170) on the aligned thesis mesh, 50.9 bar (0.6161) with
+#   4 times its elements; the uniform tube (no caps) at 47.2 bar (0.6159). The alternating
+#   mesh locks: 113, 73, 57 bar at 1, 4, 16 times the elements (0.6282, 0.6201, 0.6171), so
+#   the aligned 2480 triangles (10 s) are as close as 16 times as many alternating ones. Not
+#   the thesis' 21.5 bar: that needs ν_f = 0.0128 per family, a braid 5.3 times more
+#   extensible than its data.
+# * The angle between the families rises monotonically towards its inextensible limit: 2 x
+#   54.74° = 109.47° on a cylinder (uniform tube: 109.17° at 100 bar), 108.97° on the aligned
+#   mesh's 20-sided polyhedron of helical edges (108.61° at 100 bar, 108.77° at 200 bar;
+#   109.03° at 100 bar with 40 sides, limit 109.35°).
+# * Force at 5 bar (fig. 2.11), λ = 1 / 0.9 / 0.8: LTR on the aligned thesis mesh 2133 / 1089
+#   / 566 N, SQTR_SRI (the locking-free element of chapter 3) on the alternating mesh 2147 /
+#   1094 / 568 N, LTR on the alternating mesh 2143 / 908 / 243 N (locked), with 16 times the
+#   elements 2176 / 1100 / 555 N; Klute 2219 / 1245 / 700 N, Gaylord 2219 / 1552 / 956 N. The
+#   capped actuator lies below Gaylord's bound and also below Klute's model: the caps hold
+#   the radius, the tube stays narrow near them and the middle contracts more than L/L0. A
+#   slice without caps reproduces the analytic tube to 1e-3 (and Klute's curve to 0.4–0.5 %,
+#   1.5 % at L0: the 100 GPa fibres stretch by 0.14 %), and its force tends to Gaylord's as
+#   the bladder softens: 27 %, 3.1 %, 0.69 % below it for the bladder at 1, 1/10, 1/100 of
+#   its stiffness.
+# * The braid's polyester yields from 3.03 bar on the aligned mesh (2.99 with 4 times the
+#   elements; the uniform tube 2.91, the braid alone 2.46; thesis: "exceeds 2.5 bar"); at
+#   5 bar and L0, ε_p = 5.9 % mid-length, 2.1 % at the caps (fig. 2.12); the force at 5 bar
+#   and L0 drops from 2133 to 1452 N.
+# * Condition number κ₁ = 3.2e6 of the 2480-triangle tangent (thesis: about 1e7). Newton
+#   converges quadratically with the default settings and no cut-back: the force tests take
+#   4–6 iterations per step, ε_{k+1} ≤ C ε_k² with C ≤ 38 above round-off (κ₁·ε_machine); the
+#   free run's first step (at 2.5 bar the actuator is already 16 % shorter) takes 16, the
+#   ones beyond 35 bar 3. Full run: about 2 minutes on 2 ranks; `--short` about 35 s.
 #
 # Run: `python3 demos/mckibben.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 
@@ -107,11 +117,14 @@ def geometry(raw: dict) -> tuple[float, float]:
 
 
 def eighth(raw: dict, n_around: int, n_along: int) -> dict:
-    """The 90° sector of half the length (n_around x n_along divisions), with symmetry planes;
-    n_around = n/4 and n_along = m/2 of the full tube's n x m give its mesh density."""
+    """The 90° sector of half the length (n_around x n_along divisions), with symmetry planes,
+    on the alternating mesh (the helical mesh's sector ends in half triangles on the symmetry
+    edges, which cost Newton halvings); n_around = n/4 and n_along = m/2 of the full tube's
+    n x m give its mesh density."""
     raw = copy.deepcopy(raw)
     r0, L0 = geometry(raw)
-    raw["mesh"]["params"].update(length=L0 / 2, n_around=n_around, n_along=n_along, sector=90)
+    raw["mesh"]["params"].update(length=L0 / 2, n_around=n_around, n_along=n_along, sector=90,
+                                 pattern="alternating")
     cap = raw["bc"][1]
     if "displacement" in cap:
         cap["displacement"] = {"z": cap["displacement"]["z"] / 2}
@@ -180,14 +193,16 @@ def iterations(summary: dict) -> dict:
 
 
 def quadratic_constants(summary: dict) -> list[float]:
-    """C = ε_{k+1}/ε_k² (ε = ε_d) of the last iteration of each step, where the one before it
-    had 1e-7 < ε_d < 1e-3 and the last is above round-off: a bounded C is quadratic
-    convergence, C measuring how far from the solution it sets in (~ 1/C)."""
+    """C = ε_{k+1}/ε_k² (ε = ε_d) of the last pair of iterations of each step with ε_k < 1e-2
+    and ε_{k+1} > 1e-8: a bounded C is quadratic convergence, C measuring how far from the
+    solution it sets in (~ 1/C). Below 1e-8 lies round-off: κ₁ ≈ 3e6 (condition_number) puts
+    the floor of ε_d near κ₁·ε_machine ≈ 1e-9."""
     constants = []
     for step in converged(summary):
         eps = [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
-        if len(eps) >= 2 and 1e-7 < eps[-2] < 1e-3 and eps[-1] > 1e-15:
-            constants.append(eps[-1] / eps[-2] ** 2)
+        pairs = [(a, b) for a, b in zip(eps[:-1], eps[1:], strict=True) if a < 1e-2 and b > 1e-8]
+        if pairs:
+            constants.append(pairs[-1][1] / pairs[-1][0] ** 2)
     return constants
 
 
@@ -205,6 +220,20 @@ def minimum(x: list[float], y: list[float]) -> dict:
         a, b, c = np.polyfit(x[k - 1:k + 2], y[k - 1:k + 2], 2)
         return {"at": -b / (2 * a), "value": c - b * b / (4 * a), "interior": True}
     return {"at": x[k], "value": y[k], "interior": False}
+
+
+def helical_mesh_limit_angle_deg(raw: dict) -> float:
+    """The angle [deg] between the two helical edges of a triangle of the helical mesh in the
+    inextensible limit. Rings of radius r, N nodes, every other one turned by α = π/N, a
+    spacing h: an edge has the length ℓ² = c² + h², c = 2r sin(α/2), and the volume ∝ r²h is
+    largest at fixed ℓ where c/h = √2, the magic angle for the edges (as on the cylinder).
+    The two edges of a triangle meet at the apex from base nodes 2α apart, so their angle is
+    not the cylinder's 2 x 54.74° but falls short by O(α²): 108.97° for N = 20."""
+    alpha = math.pi / raw["mesh"]["params"]["n_around"]
+    r = math.sqrt(2.0) / (2.0 * math.sin(alpha / 2))          # h = 1
+    apex = np.array([r * math.cos(alpha), r * math.sin(alpha), 1.0])
+    e1, e2 = apex - [r, 0.0, 0.0], apex - [r * math.cos(2 * alpha), r * math.sin(2 * alpha), 0.0]
+    return math.degrees(math.acos(e1 @ e2 / np.linalg.norm(e1) / np.linalg.norm(e2)))
 
 
 def free_pressurisation(raw: dict, out: Path, pressure_bar: float, count: int,
@@ -346,10 +375,9 @@ def yield_onset(curve: dict, yield_stress: float) -> dict:
 # ## Plots: fields on the deformed tube, read back from the XDMF/HDF5 files
 #
 # The runs write every step's displacement and cell fields; a figure picks the step it needs.
-# The eighth is mirrored into the whole tube for the picture.
 
 # %%
-def snapshot(out: Path, field: str, load_factor: float | None, mirrored: bool):
+def snapshot(out: Path, field: str, load_factor: float | None):
     """Deformed triangles (n, 3, 3) and the cell values of `field` at the written step nearest
     to `load_factor`; for None the undeformed tube and the field's first written values (rank
     0; None elsewhere)."""
@@ -364,13 +392,7 @@ def snapshot(out: Path, field: str, load_factor: float | None, mirrored: bool):
             keys, key=lambda k: abs(float(k.replace("_", ".")) - load_factor))
         x = X if load_factor is None else X + d[f"Function/displacement/{key}"][:]
         values = f[f"Function/{field}/{key}"][:, 0]
-    triangles = x[cells]
-    if mirrored:
-        copies = [triangles * np.array(s) for s in np.ndindex(2, 2, 2)
-                  for s in [[1 - 2 * s[0], 1 - 2 * s[1], 1 - 2 * s[2]]]]
-        triangles = np.concatenate(copies) + np.array([0.0, 0.0, triangles[..., 2].max()])
-        values = np.tile(values, 8)
-    return triangles, values
+    return x[cells], values
 
 
 def draw_tubes(panels: list[tuple[str, tuple]], label: str, path: Path, title: str) -> None:
@@ -406,20 +428,22 @@ def draw_tubes(panels: list[tuple[str, tuple]], label: str, path: Path, title: s
     plt.close(fig)
 
 
-def plot_free(free: dict, studies: list[dict], exact: dict, path: Path) -> None:
+def plot_free(aligned: list[dict], studies: list[dict], exact: dict, path: Path) -> None:
     if COMM.rank != 0:
         return
     plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for curve, name in [(free, "FE, thesis mesh")] + [
-            (c, f"FE eighth {c['mesh'][0]}x{c['mesh'][1]} ({c['triangles'] * 8} triangles)")
-            for c in studies]:
+    for curve, name in [(c, f"FE, aligned, {c['triangles']} triangles") for c in aligned] + [
+            (c, f"FE, alternating, eighth {c['mesh'][0]}x{c['mesh'][1]} "
+                f"({c['triangles'] * 8} triangles)") for c in studies]:
         ax1.plot(curve["pressure_bar"], curve["length_ratio"], ".-", label=name)
         ax2.plot(curve["pressure_bar"], curve["fibre_angle_max_deg"], ".-", label=name)
     ax1.plot(exact["pressure_bar"], exact["length_ratio"], "k--", label="uniform tube (analytic)")
     ax2.plot(exact["pressure_bar"], exact["fibre_angle_between_families_deg"], "k--",
              label="uniform tube (analytic)")
     ax2.axhline(2 * MAGIC, color="r", lw=0.8, label="2 x magic angle")
+    ax2.axhline(aligned[0]["helix_limit_angle_deg"], color="r", lw=0.8, ls=":",
+                label="its limit on the aligned thesis mesh's polyhedron")
     ax1.axvline(21.5, color="grey", lw=0.8, ls=":", label="thesis: minimum at 21.5 bar")
     ax1.set_ylim(0.6, 0.7)
     ax2.set_ylim(95, 112)
@@ -443,10 +467,12 @@ def plot_force(curves: dict, path: Path) -> None:
     ax.plot(lam, analytic.gaylord_force(0.5, 8.7, 17.69, lam), "k-", label="Gaylord (bound)")
     ax.plot(curves["klute"]["lambda"], curves["klute"]["force_N"], "k--",
             label="Klute (membrane bladder)")
-    for name, style in (("LTR, thesis mesh", "o-"), ("SQTR_SRI, thesis mesh", "s-"),
-                        ("LTR, 16x the elements", "^-"), ("uniform slice (no caps)", "x"),
-                        ("plastic fibres, LTR, thesis mesh", "v-"),
-                        ("plastic fibres, SQTR_SRI, thesis mesh", "D-")):
+    for name, style in (("LTR, aligned thesis mesh", "o-"), ("LTR, alternating mesh", "<-"),
+                        ("SQTR_SRI, alternating mesh", "s-"),
+                        ("LTR, alternating, 16x the elements", "^-"),
+                        ("uniform slice (no caps)", "x"),
+                        ("plastic fibres, LTR, aligned thesis mesh", "v-"),
+                        ("plastic fibres, SQTR_SRI, alternating mesh", "D-")):
         if name in curves:
             c = curves[name]
             ax.plot(c["lambda"], c["force_N"], style, ms=3, label=f"FE {name}")
@@ -500,29 +526,34 @@ def main(out: Path, short: bool = False) -> dict:
     raws = {name: read_toml(path) for name, path in SCENES.items()}
     r0, L0 = geometry(raws["free"])
     results: dict = {"short": short}
-    # the thesis' mesh: the full tube (20 x 62, 2480 triangles), or its eighth (5 x 31)
-    thesis_mesh = (5, 31) if short else None
 
     # %% [markdown]
     # ### Free pressurisation (fig. 2.10)
+    # The thesis' mesh (the scenes' helical pattern, aligned with the braid) and, to show the
+    # locking it avoids, eighths of the alternating mesh at the same density and refined.
     # %%
-    free = free_pressurisation(raws["free"], out / "free", 200.0, 80, thesis_mesh, True)
-    # refinements of the eighth: 4 and 16 times the thesis' elements
-    meshes = [(10, 62)] if short else [(10, 62), (20, 124)]
+    free = free_pressurisation(raws["free"], out / "free", 200.0, 80, None, True)
+    free["helix_limit_angle_deg"] = helical_mesh_limit_angle_deg(raws["free"])
+    aligned = [free]
+    if not short:                # the aligned mesh with 4 times the elements
+        fine = copy.deepcopy(raws["free"])
+        fine["mesh"]["params"].update(n_around=40, n_along=124)
+        aligned.append(free_pressurisation(fine, out / "free_aligned_40x124", 200.0, 80, None))
+        aligned[-1]["helix_limit_angle_deg"] = helical_mesh_limit_angle_deg(fine)
+    # the alternating mesh at the thesis' density and at 4 and 16 times its elements
+    meshes = [(5, 31), (10, 62)] + ([] if short else [(20, 124)])
     studies = [free_pressurisation(raws["free"], out / f"free_{m}x{n}", 200.0, 80, (m, n))
                for m, n in meshes]
     for curve, mesh in zip(studies, meshes, strict=True):
         curve["mesh"] = mesh
     exact = analytic_free_curve(load_scene(SCENES["free"]), np.linspace(1.0, 200.0, 200))
     results["free"], results["free_mesh_study"], results["free_analytic"] = free, studies, exact
-    if len(studies) == 2:        # Richardson: the three meshes halve the element size
-        for key in ("at", "value"):
-            a, b, c = (curve["length_minimum"][key] for curve in (free, *studies))
-            results[f"free_minimum_extrapolated_{key}"] = c - (b - c) ** 2 / ((a - b) - (b - c))
-    for curve, name in [(free, "thesis mesh")] + [(c, f"eighth {c['mesh']}") for c in studies]:
+    results["free_aligned_study"] = aligned[1:]
+    for curve, name in [(c, "aligned, full tube") for c in aligned] + [
+            (c, f"alternating eighth {c['mesh']}") for c in studies]:
         m = curve["length_minimum"]
         k100 = int(np.argmin(np.abs(np.array(curve["pressure_bar"]) - 100.0)))
-        say(f"free, {name:18s} ({curve['triangles']} triangles): length minimum L/L0 = "
+        say(f"free, {name:26s} ({curve['triangles']} triangles): length minimum L/L0 = "
             f"{m['value']:.4f} at {m['at']:.1f} bar; fibre angle at 100 bar "
             f"{curve['fibre_angle_max_deg'][k100]:.2f} deg, at 200 bar "
             f"{curve['fibre_angle_max_deg'][-1]:.2f}; {curve['time_s']:.1f} s")
@@ -536,19 +567,18 @@ def main(out: Path, short: bool = False) -> dict:
         f" angle at 100 bar {exact['fibre_angle_between_families_deg'][99]:.2f} deg "
         f"(2 x magic angle {2 * MAGIC:.2f}); thesis: minimum at 21.5 bar, which needs a fibre "
         f"fraction of {nu_thesis:.4f} per family, {nu_thesis / nu_braid:.2f} x the braid's")
-    if "free_minimum_extrapolated_at" in results:
-        say(f"extrapolated to zero element size: length minimum L/L0 = "
-            f"{results['free_minimum_extrapolated_value']:.4f} at "
-            f"{results['free_minimum_extrapolated_at']:.1f} bar")
-    plot_free(free, studies, exact, out / "fig_2_10_length_angle.png")
-    mirrored = thesis_mesh is not None
-    ambient = snapshot(out / "free", "fibre_angle", None, mirrored)
+    for curve in aligned:
+        say(f"the aligned mesh's polyhedron of inextensible helical edges, {curve['triangles']} "
+            f"triangles: angle {curve['helix_limit_angle_deg']:.2f} deg (the cylinder's "
+            f"{2 * MAGIC:.2f})")
+    plot_free(aligned, studies, exact, out / "fig_2_10_length_angle.png")
+    ambient = snapshot(out / "free", "fibre_angle", None)
     angle0 = 2.0 * raws["free"]["material"][1]["helix"]["angle"]
     p_min = free["length_minimum"]["at"]
     panels = [("ambient pressure", None if ambient is None else
                (ambient[0], np.full(len(ambient[1]), angle0))),
               (f"{p_min:.0f} bar: the length minimum on this mesh",
-               snapshot(out / "free", "fibre_angle", p_min / 200.0, mirrored))]
+               snapshot(out / "free", "fibre_angle", p_min / 200.0))]
     draw_tubes(panels, "angle between the fibre families [deg]", out / "fig_2_10.png",
                "McKibben actuator: the fibre angle (fig. 2.10)")
 
@@ -587,34 +617,35 @@ def main(out: Path, short: bool = False) -> dict:
     # ### The force test with caps (fig. 2.11)
     # %%
     runs = {}                                    # name → the whole force curve of a run
-    model = raws["force"] if thesis_mesh is None else eighth(raws["force"], *thesis_mesh)
-    summary, _, simulation = run(model, out / "force")
-    runs["LTR, thesis mesh"] = force_curve(summary, raws["force"], thesis_mesh is not None)
+    summary, _, simulation = run(raws["force"], out / "force")
+    runs["LTR, aligned thesis mesh"] = force_curve(summary, raws["force"], quarter=False)
     kappa = condition_number(simulation.problem)
     say(f"condition number (1-norm estimate) of the tangent at 5 bar, L = 0.8 L0, "
         f"{summary['mesh']['cells']} triangles: {kappa:.2e}")
     results["condition_number"] = kappa
-    # chapter 3's remedy for the locking: the semi-quadratic element with one-point fibres
-    element_meshes = {"SQTR_SRI, thesis mesh": ((5, 31), ["element.type=SQTR_SRI"])}
+    # chapter 3's remedies for the locking of the alternating mesh: the aligned mesh above,
+    # the semi-quadratic element with one-point fibres, refinement
+    element_meshes = {"LTR, alternating mesh": ((5, 31), []),
+                      "SQTR_SRI, alternating mesh": ((5, 31), ["element.type=SQTR_SRI"])}
     if not short:
-        element_meshes["LTR, 16x the elements"] = ((20, 124), [])
+        element_meshes["LTR, alternating, 16x the elements"] = ((20, 124), [])
     for name, (mesh, overrides) in element_meshes.items():
-        summary, _, _ = run(eighth(raws["force"], *mesh), out / name.split(",")[0], overrides)
+        summary, _, _ = run(eighth(raws["force"], *mesh), out / name.replace(", ", "_"),
+                            overrides)
         runs[name] = force_curve(summary, raws["force"], quarter=True)
     curves = {name: isobaric(c) for name, c in runs.items()}
     curves["uniform slice (no caps)"] = isobaric(slices[1.0])
-    lam = np.array(curves["LTR, thesis mesh"]["lambda"])
+    lam = np.array(curves["LTR, aligned thesis mesh"]["lambda"])
     bladder_thickness = 2.4 * force_scene["material"][0]["volume_fraction"]
     curves["klute"] = {"lambda": lam.tolist(), "force_N": analytic.mckibben_membrane_force(
         0.5, r0, 17.69, L0, bladder_thickness, 0.1184, 0.1057, lam).tolist()}
     curves["gaylord"] = {"lambda": lam.tolist(),
                          "force_N": analytic.gaylord_force(0.5, r0, 17.69, lam).tolist()}
-    for name in ("LTR, thesis mesh", "SQTR_SRI, thesis mesh", "LTR, 16x the elements",
-                 "uniform slice (no caps)", "klute", "gaylord"):
+    for name in (*runs, "uniform slice (no caps)", "klute", "gaylord"):
         if name in curves:
             at = dict(zip(np.round(curves[name]["lambda"], 3), curves[name]["force_N"],
                           strict=True))
-            say(f"force at 5 bar, {name:23s}: " + ", ".join(
+            say(f"force at 5 bar, {name:34s}: " + ", ".join(
                 f"lambda {x:.1f}: {at[x]:7.1f} N" for x in (1.0, 0.9, 0.8)))
 
     # %% [markdown]
@@ -625,11 +656,10 @@ def main(out: Path, short: bool = False) -> dict:
     plastic_raw = copy.deepcopy(raws["plastic"])
     plastic_raw["probe"].append({"name": "fibre_stress_max_MPa", "type": "field_max",
                                  "field": "fibre_stress_1"})
-    model = plastic_raw if thesis_mesh is None else eighth(plastic_raw, *thesis_mesh)
-    summary, plastic_scene, _ = run(model, out / "plastic", fields=True)
-    plastic = runs["plastic fibres, LTR, thesis mesh"] = force_curve(
-        summary, plastic_raw, thesis_mesh is not None)
-    curves["plastic fibres, LTR, thesis mesh"] = isobaric(plastic)
+    summary, plastic_scene, _ = run(plastic_raw, out / "plastic", fields=True)
+    plastic = runs["plastic fibres, LTR, aligned thesis mesh"] = force_curve(
+        summary, plastic_raw, quarter=False)
+    curves["plastic fibres, LTR, aligned thesis mesh"] = isobaric(plastic)
     h = plastic_scene["material"][1]["hardening"]
     sigma_y0 = h["sigma0"] + h["C"] * h["eps0"] ** h["n"]
     summary, scene, _ = run(uniform_slice(plastic_raw), out / "plastic_slice")
@@ -639,17 +669,26 @@ def main(out: Path, short: bool = False) -> dict:
     plastic_slice["analytic_radius_mm"] = reference["radius_mm"]
     summary, _, _ = run(eighth(plastic_raw, 5, 31), out / "plastic_SQTR_SRI",
                         ["element.type=SQTR_SRI"])
-    runs["plastic fibres, SQTR_SRI, thesis mesh"] = force_curve(summary, plastic_raw, True)
-    curves["plastic fibres, SQTR_SRI, thesis mesh"] = isobaric(
-        runs["plastic fibres, SQTR_SRI, thesis mesh"])
+    runs["plastic fibres, SQTR_SRI, alternating mesh"] = force_curve(summary, plastic_raw, True)
+    curves["plastic fibres, SQTR_SRI, alternating mesh"] = isobaric(
+        runs["plastic fibres, SQTR_SRI, alternating mesh"])
     tube = braided_tube(plastic_scene)
     analytic_onset = brentq(lambda p: tube.state(p, 1.0)["fibre_stress"] - sigma_y0, 0.1, 0.5)
     onset = yield_onset(plastic, sigma_y0)
-    drop = {element: {"elastic_N": curves[f"{element}, thesis mesh"]["force_N"],
-                      "plastic_N": curves[f"plastic fibres, {element}, thesis mesh"]["force_N"],
-                      "lambda": curves[f"{element}, thesis mesh"]["lambda"]}
-            for element in ("LTR", "SQTR_SRI")}
-    elastic_5bar, plastic_5bar = drop["LTR"]["elastic_N"][0], drop["LTR"]["plastic_N"][0]
+    if not short:                # the aligned mesh with 4 times the elements
+        fine = copy.deepcopy(plastic_raw)
+        fine["mesh"]["params"].update(n_around=40, n_along=124)
+        summary, _, _ = run(fine, out / "plastic_aligned_40x124")
+        results["plastic_yield_onset_aligned_40x124"] = yield_onset(
+            force_curve(summary, fine, quarter=False), sigma_y0)
+        say(f"plastic fibres, aligned mesh with 4 times the elements: yield onset "
+            f"{results['plastic_yield_onset_aligned_40x124']['pressure_bar']:.2f} bar")
+    drop = {model: {"elastic_N": curves[model]["force_N"],
+                    "plastic_N": curves[f"plastic fibres, {model}"]["force_N"],
+                    "lambda": curves[model]["lambda"]}
+            for model in ("LTR, aligned thesis mesh", "SQTR_SRI, alternating mesh")}
+    aligned = drop["LTR, aligned thesis mesh"]
+    elastic_5bar, plastic_5bar = aligned["elastic_N"][0], aligned["plastic_N"][0]
     k5 = plastic["pressure_MPa"].index(0.5)
     results["plastic"] = {
         "yield_onset": onset, "yield_onset_uniform_slice": yield_onset(plastic_slice, sigma_y0),
@@ -663,9 +702,9 @@ def main(out: Path, short: bool = False) -> dict:
         f"analytic tube {analytic_onset / BAR:.2f}; thesis: 2.5 bar); eps_p = "
         f"{plastic['plastic_strain_max'][k5]:.4f} at 5 bar; force at 5 bar and L0 "
         f"{plastic_5bar:.1f} N against {elastic_5bar:.1f} N with elastic fibres")
-    profile_snap = snapshot(out / "plastic", "plastic_strain_1", 0.5, thesis_mesh is not None)
+    profile_snap = snapshot(out / "plastic", "plastic_strain_1", 0.5)
     profile = COMM.bcast(ring_profile(profile_snap, snapshot(
-        out / "plastic", "plastic_strain_1", None, thesis_mesh is not None)), root=0)
+        out / "plastic", "plastic_strain_1", None)), root=0)
     results["plastic"]["profile_5bar"] = profile
     plot_profile(profile, out / "fig_2_12_profile.png")
     draw_tubes([("5 bar, L = L0", profile_snap)], "plastic fibre strain", out / "fig_2_12.png",
@@ -677,7 +716,7 @@ def main(out: Path, short: bool = False) -> dict:
     # %% [markdown]
     # ### Convergence (section 2.6.2: "robust and quadratic")
     # %%
-    thesis_runs = {"free": free, "force": runs["LTR, thesis mesh"], "plastic": plastic}
+    thesis_runs = {"free": free, "force": runs["LTR, aligned thesis mesh"], "plastic": plastic}
     results["convergence"] = {name: {"iterations": c["iterations"],
                                      "quadratic_constants": c["quadratic_constants"]}
                               for name, c in thesis_runs.items()}

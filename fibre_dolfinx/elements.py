@@ -103,6 +103,14 @@ def element_technology(scene: dict) -> str:
             and scene["solver"]["tangent"] != "ufl":
         raise SceneError("solver.tangent", scene["solver"]["tangent"],
                          f"{name} takes its Jacobian from UFL (tangent = \"ufl\")")
+    if name != "auto" and TECHNOLOGIES[name].assumed_fibre_strain:
+        from .materials import LAWS
+
+        for i, fraction in enumerate(scene["material"]):
+            law = LAWS[fraction["law"]]
+            if law.kind == "fibre" and fraction["volume_fraction"] > 0 and not law.assumed_strain:
+                raise SceneError(f"material[{i}].law", fraction["law"], f"{name} needs fibre "
+                                 "laws that take an assumed fibre strain (elastic_fibre)")
     cell = scene["mesh"].get("cell_type")
     if cell is not None:
         resolve(name, cell)

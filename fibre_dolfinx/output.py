@@ -49,16 +49,19 @@ class FieldOutput:
             return
         dim = problem.V.num_sub_spaces
         self.scalar_space = _compat.scalar_space(msh, "DG", 0)
-        self.vector_space = _compat.vector_space(msh, "DG", 0, dim)
         groups: dict = {}                        # rule (None: midpoint) → (functions, parts)
         for name, (expr, degree) in fields.items():
-            space = self.scalar_space if expr.ufl_shape == () else self.vector_space
-            function = fem.Function(space, name=name)
-            self.functions.append(function)
+            # a vector goes out as one cell field per component, name_x, name_y (, name_z):
+            # dolfinx 0.5.2's XDMF writes a blocked DG0 field at the vertices, losing the cells
+            components = {name: expr} if expr.ufl_shape == () else {
+                f"{name}_{axis}": expr[i] for i, axis in enumerate("xyz"[:dim])}
             rule = degree if has_quadrature_state(expr) else None
             functions, parts = groups.setdefault(rule, ([], []))
-            functions.append(function)
-            parts += [expr] if expr.ufl_shape == () else [expr[i] for i in range(dim)]
+            for component, part in components.items():
+                function = fem.Function(self.scalar_space, name=component)
+                self.functions.append(function)
+                functions.append(function)
+                parts.append(part)
         self.groups = []          # (functions, compiled expression, points, values per point)
         for rule, (functions, parts) in groups.items():
             points = _compat.interpolation_points(self.scalar_space) if rule is None else \
@@ -71,7 +74,6 @@ class FieldOutput:
         imap = msh.topology.index_map(tdim)
         self.cells = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
         self.scalar_dofs = _compat.dofmap_array(self.scalar_space)[:, 0]
-        self.vector_dofs = _compat.dofmap_array(self.vector_space)[:, 0]
         path = out_dir / "fields.xdmf"
         self.cell_file = _compat.xdmf_file(self.comm, str(path))
         self.cell_file.write_mesh(msh)
@@ -82,16 +84,8 @@ class FieldOutput:
         for functions, expression, npoints, ncolumns in self.groups:
             values = expression.eval(self.cells)
             values = values.reshape(len(self.cells), npoints, ncolumns).mean(axis=1)
-            column = 0
-            for f in functions:
-                if f.function_space is self.scalar_space:
-                    f.x.array[self.scalar_dofs] = values[:, column]
-                    column += 1
-                else:
-                    bs = self.vector_space.dofmap.index_map_bs
-                    for i in range(bs):
-                        f.x.array[self.vector_dofs * bs + i] = values[:, column + i]
-                    column += bs
+            for column, f in enumerate(functions):
+                f.x.array[self.scalar_dofs] = values[:, column]
 
     def cell_values(self, name: str) -> np.ndarray | None:
         for f in self.functions:

@@ -19,7 +19,6 @@ of every residual with respect to every unknown, empty blocks left out.
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import basix
@@ -103,10 +102,6 @@ class MechanicsProblem:
         if not self.technology.assumed_fibre_strain:
             return {}
         fibres = [law for _, law in self.stiff if law.kind == "fibre"]
-        for law in fibres:
-            if "strain" not in inspect.signature(law.cauchy).parameters:
-                raise SceneError(f"{law.path}.law", law.params["law"], f"{self.technology.name}"
-                                 " needs a fibre law that accepts an assumed strain")
         W = _compat.scalar_space(self.mesh, "DG", 0)
         return {law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}")
                 for law in fibres}

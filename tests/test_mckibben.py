@@ -1,8 +1,9 @@
-"""Section 2.6.2, the McKibben actuator (figs. 2.10–2.12): the demo's short run — eighths of
-the actuator on the thesis' mesh density (5 x 31 divisions of the 90° sector of half the
-length, 310 triangles for the thesis' 2480) and one refinement, a uniform slice without caps —
-against the closed forms of Gaylord and Klute and the uniform braided tube
-(fibre_dolfinx.analytic.BraidedTube). The demo runs once; every test reads its results."""
+"""Section 2.6.2, the McKibben actuator (figs. 2.10–2.12): the demo's short run — the whole
+actuator on the thesis' mesh (2480 triangles, its edges along the braid), eighths of it on the
+alternating mesh at the same density (5 x 31 divisions of the 90° sector of half the length)
+and refined, a uniform slice without caps — against the closed forms of Gaylord and Klute and
+the uniform braided tube (fibre_dolfinx.analytic.BraidedTube). The demo runs once; every test
+reads its results."""
 
 import math
 
@@ -17,7 +18,7 @@ _RESULTS: dict = {}
 
 
 def results(tmp) -> dict:
-    """The demo's short run (about 20 s on 2 ranks with a warm JIT cache), made by the first
+    """The demo's short run (about 35 s on 2 ranks with a warm JIT cache), made by the first
     test that asks, inside its call so that an error on one rank aborts all (conftest)."""
     if not _RESULTS:
         _RESULTS.update(load_demo("mckibben").main(tmp / "mckibben", short=True))
@@ -57,8 +58,11 @@ def test_force_lies_below_gaylord_and_tends_to_it_as_the_bladder_softens(shared_
       1/100 of the bladder's 27 %, the 100 GPa fibres' extension ~0.2 %, the chord error 0.1 %).
     * At L0 the capped actuator is within 4 % of Gaylord (its 20-gon cross-section is 1.6 %
       short of the circle, the bladder carries 1.4 % of the hoop load).
-    * Chapter 3: linear triangles lock with two stiff families the mesh does not follow; the
-      semi-quadratic SQTR_SRI element on the same mesh gives the larger force at every λ."""
+    * Chapter 3: linear triangles lock with two stiff families the mesh does not follow. On
+      the alternating mesh LTR's force at 0.8 L0 is less than half that of the two remedies,
+      the mesh aligned with the braid (the thesis' mesh) and the semi-quadratic SQTR_SRI
+      element on the alternating mesh, which agree with each other within 1.5 % at every λ
+      (different discretisations of the same tube: 0.5–0.7 % measured)."""
     r = results(shared_tmp)
     gaps = []
     for curve in r["uniform_slice"].values():
@@ -69,63 +73,87 @@ def test_force_lies_below_gaylord_and_tends_to_it_as_the_bladder_softens(shared_
         gaps.append(np.max((gaylord - force)[contracted] / gaylord[contracted]))
     assert gaps[1] < gaps[0] / 5 and gaps[2] < gaps[1] / 4 and gaps[2] < 0.01
     lam_slice, f_slice = _isobaric(r["force"]["uniform slice (no caps)"])
-    for name in ("LTR, thesis mesh", "SQTR_SRI, thesis mesh"):
+    for name in ("LTR, aligned thesis mesh", "SQTR_SRI, alternating mesh"):
         lam, force = _isobaric(r["force"][name])
         gaylord = analytic.gaylord_force(0.5, R0, 17.69, lam)
         assert np.all(force < gaylord)
         assert np.all(force[1:] < np.interp(lam[1:], lam_slice[::-1], f_slice[::-1]))
         assert abs(force[0] / gaylord[0] - 1.0) < 0.04
-    assert np.all(_isobaric(r["force"]["SQTR_SRI, thesis mesh"])[1][1:]
-                  > _isobaric(r["force"]["LTR, thesis mesh"])[1][1:])
+    aligned = _isobaric(r["force"]["LTR, aligned thesis mesh"])[1]
+    sqtr = _isobaric(r["force"]["SQTR_SRI, alternating mesh"])[1]
+    locked = _isobaric(r["force"]["LTR, alternating mesh"])[1]
+    assert np.max(np.abs(sqtr / aligned - 1.0)) < 0.015
+    assert locked[-1] < 0.5 * min(aligned[-1], sqtr[-1])
+    assert np.all(locked[1:] < np.minimum(aligned, sqtr)[1:])
 
 
 def test_free_actuator_has_a_length_minimum_and_approaches_the_magic_angle(shared_tmp):
     """Fig. 2.10, free length to 200 bar in steps of 2.5 bar.
     * The length has an interior minimum and grows beyond it (by more than 0.002 L0 up to
-      200 bar) while the angle between the families changes by less than 0.3°.
-    * That angle rises monotonically with the pressure, stays below 2 x 54.74° and ends
-      within 0.5° of it; at 100 bar it is the uniform tube's to 0.3° (the caps hold the
-      radius only near the ends; the largest angle is the middle's).
-    * The minimum converges under refinement towards the uniform tube's (47.2 bar,
-      L/L0 = 0.6159) from above: the thesis' mesh density (113 bar) and four times as many
-      elements (73 bar) lie above it, the gap shrinking by a factor between 1.5 and 4 (first
-      order or better: linear triangles lock near the caps, chapter 3). Not the thesis' 21.5
-      bar: that needs a braid about five times more extensible than its data give."""
+      200 bar) while the angle between the families changes by less than 0.6°, as much as
+      the uniform tube's over the same pressures, to 0.05° (0.002° measured).
+    * That angle rises monotonically with the pressure, stays below its inextensible limit
+      and ends within 0.5° of it. The limit is 2 x 54.74° on a cylinder and 108.97° on the
+      thesis' aligned mesh, whose fibres run along the edges of a 20-sided polyhedron
+      (helical_mesh_limit_angle_deg). At 100 bar the alternating mesh's angle is the uniform
+      tube's to 0.3°, and the aligned mesh's distance to its limit the tube's distance to
+      2 x 54.74° to 0.1° (0.36° against 0.30°).
+    * The aligned thesis mesh does not lock: its minimum lies within 10 % of the uniform
+      tube's pressure (47.2 bar; 51.2 measured, 50.9 with 4 times the elements: the caps'
+      share) and 0.002 of its length (L/L0 = 0.6159). The alternating mesh at the same
+      density locks near the caps (113 bar) and converges from above as it is refined
+      (73 bar with 4 times the elements), the gap to the tube shrinking by a factor between
+      1.5 and 4, and is still further off than the aligned one. Not the thesis' 21.5 bar:
+      that needs a braid about five times more extensible than its data give."""
     r = results(shared_tmp)
     exact = r["free_analytic"]["length_minimum"]
-    minima = []
-    for curve in (r["free"], r["free_mesh_study"][0]):
+    exact_p, exact_angle = (np.array(r["free_analytic"][key]) for key in
+                            ("pressure_bar", "fibre_angle_between_families_deg"))
+    aligned, coarse, fine = r["free"], *r["free_mesh_study"]
+    for curve in (aligned, coarse, fine):
         p, length = np.array(curve["pressure_bar"]), np.array(curve["length_ratio"])
         angle = np.array(curve["fibre_angle_max_deg"])
+        limit = curve.get("helix_limit_angle_deg", 2 * MAGIC)
         m = curve["length_minimum"]
         k = int(np.argmin(length))
         assert m["interior"] and p[-1] == 200.0
-        assert length[-1] - length[k] > 0.002 and angle[-1] - angle[k] < 0.3
-        assert np.all(np.diff(angle) > 0.0) and np.all(angle < 2 * MAGIC)
-        assert 2 * MAGIC - angle[-1] < 0.5
-        exact_100 = np.interp(100.0, r["free_analytic"]["pressure_bar"],
-                              r["free_analytic"]["fibre_angle_between_families_deg"])
-        assert abs(np.interp(100.0, p, angle) - exact_100) < 0.3
-        minima.append((m["at"], m["value"]))
-    (p_coarse, l_coarse), (p_fine, l_fine) = minima
-    assert exact["at"] < p_fine < p_coarse and exact["value"] < l_fine < l_coarse
+        turn = angle[-1] - angle[k]
+        exact_turn = exact_angle[-1] - np.interp(p[k], exact_p, exact_angle)
+        assert length[-1] - length[k] > 0.002 and turn < 0.6 and abs(turn - exact_turn) < 0.05
+        assert np.all(np.diff(angle) > 0.0) and np.all(angle < limit)
+        assert limit - angle[-1] < 0.5
+        gap_100, exact_gap_100 = limit - np.interp(100.0, p, angle), \
+            2 * MAGIC - np.interp(100.0, exact_p, exact_angle)
+        assert abs(gap_100 - exact_gap_100) < (0.1 if curve is aligned else 0.3)
+    assert aligned["helix_limit_angle_deg"] < 2 * MAGIC - 0.4
+    m = aligned["length_minimum"]
+    assert exact["at"] < m["at"] < 1.1 * exact["at"] and abs(m["value"] - exact["value"]) < 0.002
+    (p_coarse, l_coarse), (p_fine, l_fine) = (
+        (c["length_minimum"]["at"], c["length_minimum"]["value"]) for c in (coarse, fine))
+    assert m["at"] < p_fine < p_coarse and m["value"] < l_fine < l_coarse
+    assert exact["at"] < p_fine and exact["value"] < l_fine
     assert 1.5 < (p_coarse - exact["at"]) / (p_fine - exact["at"]) < 4.0
     nu_braid = 0.06826
     assert 0.1 < r["free_analytic"]["fibre_fraction_for_21.5_bar"] / nu_braid < 0.3
 
 
-def test_plastic_fibres_yield_near_2_5_bar_and_lower_the_force(shared_tmp):
+def test_plastic_fibres_yield_from_the_tube_pressure_and_lower_the_force(shared_tmp):
     """Figs. 2.11, 2.12 with the braid's polyester (Nadai: E = 3.5 GPa, σ0 = 70 MPa,
     C = 350 MPa, ε0 = 5e-5, n = 0.6) and its cross-section (24 g/m at 1340 kg/m³).
     * Elastic, this braid carries 142 MPa at 5 bar and L0: the thesis' "between 140 and
       150 MPa".
     * The thesis: yielding "when the pressure exceeds 2.5 bar". The braid alone would yield at
       p = 2 ν_f h0 sin²θ0 σ_y(0)/r0 = 2.46 bar; the bladder's hoop share delays the uniform
-      tube to 2.91 bar; the capped actuator yields in between, within 2.25–2.75 bar.
+      tube to 2.91 bar. The capped actuator on the aligned mesh yields in its middle, within
+      5 % above the tube's pressure: 3.03 bar measured, 2.99 with 4 times the elements (its
+      20-sided polyhedron encloses 1.2 % less cross-section than the circle, and the onset is
+      interpolated within a 0.25 bar step). (The alternating mesh's 2.62 bar was the
+      locking's stress near the caps.)
     * At 5 bar, L0, ε_p peaks mid-length (fig. 2.12) below the uniform tube's (the caps hold
       the radius), above 4 %, and the rings at the caps have less than half of it.
-    * The force at 5 bar and L0 drops by more than a quarter; with the locking-free SQTR_SRI
-      element the plastic braid's force is lower at every contraction."""
+    * The force at 5 bar and L0 drops by more than a quarter, on the aligned mesh and with the
+      locking-free SQTR_SRI element on the alternating one; with the latter the plastic
+      braid's force is lower at every contraction."""
     r = results(shared_tmp)
     plastic = r["plastic"]
     assert 140.0 < plastic["fibre_stress_5bar_elastic_analytic_MPa"] < 150.0
@@ -133,7 +161,8 @@ def test_plastic_fibres_yield_near_2_5_bar_and_lower_the_force(shared_tmp):
     braid_alone = 2 * 0.06826 * H0 * math.sin(THETA0) ** 2 * sigma_y0 / R0 / 0.1
     assert abs(braid_alone - 2.46) < 0.01
     onset = plastic["yield_onset"]["pressure_bar"]
-    assert braid_alone < onset < plastic["yield_onset_analytic_bar"] and 2.25 < onset < 2.75
+    tube = plastic["yield_onset_analytic_bar"]
+    assert braid_alone < tube < onset < 1.05 * tube
     eps_uniform = max(plastic["uniform_slice"]["plastic_strain_max"])
     assert 0.04 < plastic["plastic_strain_max_5bar"] < eps_uniform
     profile = np.array(plastic["profile_5bar"]["values"])
@@ -142,40 +171,42 @@ def test_plastic_fibres_yield_near_2_5_bar_and_lower_the_force(shared_tmp):
     assert max(profile[0], profile[-1]) < 0.5 * profile[k]
     for element, drop in plastic["drop"].items():
         assert drop["plastic_N"][0] < 0.75 * drop["elastic_N"][0], element
-    sqtr = plastic["drop"]["SQTR_SRI"]
-    lam_plastic = np.array(r["force"]["plastic fibres, SQTR_SRI, thesis mesh"]["lambda"])
+    sqtr = plastic["drop"]["SQTR_SRI, alternating mesh"]
+    lam_plastic = np.array(r["force"]["plastic fibres, SQTR_SRI, alternating mesh"]["lambda"])
     assert np.all(np.interp(sqtr["lambda"], lam_plastic[::-1], np.array(sqtr["plastic_N"])[::-1])
                   < np.array(sqtr["elastic_N"]))
 
 
 def test_newton_converges_quadratically_with_the_default_settings(shared_tmp):
     """Section 2.6.2: "robust and quadratic convergence", condition numbers near 1e7.
-    * The tangent is poorly conditioned: κ₁ > 1e5 already for the eighth at 5 bar.
+    * The tangent is poorly conditioned: κ₁ > 1e6 for the 2480 triangles at 5 bar.
     * The force tests (elastic and plastic) need no cut-back and at most 6 iterations per
-      step; the last iterations are quadratic, ε_{k+1} ≤ C ε_k² with C < 1e3.
-    * The free run reaches 200 bar with the default solver (basic line search, eps 1e-9):
-      at 2.5 bar the actuator is already 16 % shorter, and a ring of elements at the caps
-      snaps near 30 bar, which costs at most 5 halved attempts; beyond 35 bar every step
-      takes at most 5 iterations; C stays below 1e4."""
+      step; the last iterations above round-off are quadratic, ε_{k+1} ≤ C ε_k² with C < 100
+      (35 and 38 measured).
+    * The free run reaches 200 bar with the default solver (basic line search, eps 1e-9)
+      without a cut-back: at 2.5 bar the actuator is already 16 % shorter, which costs the
+      first step at most 20 iterations; beyond 35 bar every step takes at most 4; C < 1e3
+      (840 measured, in the first steps)."""
     r = results(shared_tmp)
-    assert r["condition_number"] > 1e5
+    assert r["condition_number"] > 1e6
     for name in ("force", "plastic"):
         run = r["convergence"][name]
         assert run["iterations"]["failed_attempts"] == 0
         assert max(run["iterations"]["per_step"]) <= 6
-        assert run["quadratic_constants"] and max(run["quadratic_constants"]) < 1e3
+        assert run["quadratic_constants"] and max(run["quadratic_constants"]) < 100
     free = r["convergence"]["free"]
-    assert free["iterations"]["failed_attempts"] <= 5
+    assert free["iterations"]["failed_attempts"] == 0
+    assert max(free["iterations"]["per_step"]) <= 20
     late = [n for n, p in zip(free["iterations"]["per_step"], r["free"]["pressure_bar"],
                               strict=True) if p > 35.0]
-    assert max(late) <= 5 and max(free["quadratic_constants"]) < 1e4
+    assert max(late) <= 4 and max(free["quadratic_constants"]) < 1e3
 
 
 def test_isobaric_load_curves(shared_tmp):
     """The ramps of mckibben_force.toml: the cap is held at L0 while the pressure rises in
     10 equal steps to 5 bar (load factor 0.5), then moves to 0.8 L0 in 10 equal steps at
     constant pressure (1e-12: round-off of the load factors)."""
-    curve = results(shared_tmp)["force_runs"]["LTR, thesis mesh"]
+    curve = results(shared_tmp)["force_runs"]["LTR, aligned thesis mesh"]
     p, lam = np.array(curve["pressure_MPa"]), np.array(curve["lambda"])
     k = np.arange(1, 11)
     assert np.allclose(p[:10], 0.05 * k, atol=1e-12, rtol=0) and np.all(lam[:10] == 1.0)

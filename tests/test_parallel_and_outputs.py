@@ -42,11 +42,16 @@ def test_outputs_keep_their_data(shared_tmp):
         nodes = f["Mesh/mesh/geometry"].shape[0]
     assert u.shape[0] == nodes == summary["mesh"]["vertices"]
     with h5py.File(shared_tmp / "fields.h5", "r") as f:
-        group = f["Function/fibre_strain_1"]
-        strain = group[sorted(group, key=_time)[-1]][...]
-        shear = f["Function/shear_angle"][sorted(f["Function/shear_angle"], key=_time)[-1]][...]
+        last = {name: group[sorted(group, key=_time)[-1]][...]
+                for name, group in f["Function"].items()}
+    strain, shear = last["fibre_strain_1"], last["shear_angle"]
     probes = summary["steps"][-1]["probes"]
-    assert len(strain) == summary["mesh"]["cells"]
+    # every field, the fibre directions' components too, has one value per cell
+    assert {"fibre_direction_1_x", "fibre_direction_1_y"} <= set(last)
+    assert all(values.shape == (summary["mesh"]["cells"], 1) for values in last.values())
+    assert "Center=\"Node\"" not in (shared_tmp / "fields.xdmf").read_text()
+    unit = np.hypot(last["fibre_direction_2_x"], last["fibre_direction_2_y"])
+    assert np.allclose(unit, 1.0, atol=1e-12, rtol=0)           # a unit vector, to round-off
     assert abs(strain.max() - probes["max_fibre_strain"]) < 1e-14
     assert abs(shear.max() - probes["max_shear_angle_deg"]) < 1e-10
 

@@ -78,6 +78,52 @@ def test_helical_fibres_on_a_tube(shared_tmp):
     assert abs(probes["max"] - facet) < 1e-10
 
 
+def test_helical_mesh_is_aligned_with_the_braid(shared_tmp):
+    """The cylinder's helical pattern (the McKibben scenes' mesh): every other ring turned by
+    half a division α = π/20, so each triangle has a hoop edge and two edges at
+    atan(R sin α / ℓ_w) = 17.72° to its in-facet axis (ℓ_w the facet's height; the chord of the
+    helix at atan(R α n_along / L) = 17.79°). A ±17.69° braid evaluated on the tilted facets
+    (the helix at the centroid, projected) lies within 0.05° of an edge in every triangle, and
+    encloses 2 atan(tan 17.69° · ℓ_w/h) = 35.390° everywhere (1e-10: round-off), h the ring
+    spacing and ℓ_w = √(h² + (R(1 − cos α))²)."""
+    length, n_along, radius = 264.0, 62, 8.7
+    raw = {"mesh": {"geometry": "cylinder",
+                    "params": {"radius": radius, "length": length, "n_around": 20,
+                               "n_along": n_along, "pattern": "helical"}},
+           "kinematics": {"kind": "membrane", "thickness": 2.4},
+           "material": [{"law": "elastic_fibre", "volume_fraction": 0.5, "modulus": 1.0,
+                         "helix": {"axis": [0.0, 0.0, 1.0], "angle": a}} for a in (17.69, -17.69)],
+           "bc": [{"where": "z > -1", "fix": ["x", "y", "z"]}],
+           "steps": {"count": 1},
+           "output": {"plots": False},
+           "probe": [{"name": n, "type": t, "field": "fibre_angle"}
+                     for n, t in (("max", "field_max"), ("min", "field_min"))]}
+    summary = run_raw(raw, shared_tmp)
+    probes = summary["steps"][-1]["probes"]
+    alpha, h = math.pi / 20, length / n_along
+    tilt = math.hypot(h, radius * (1 - math.cos(alpha))) / h
+    expected = 2 * math.degrees(math.atan(math.tan(math.radians(17.69)) * tilt))
+    assert summary["mesh"]["cells"] == 2 * 20 * n_along
+    assert abs(probes["max"] - expected) < 1e-10 and abs(probes["min"] - expected) < 1e-10
+    worst = None
+    if COMM.rank == 0:
+        import h5py
+
+        with h5py.File(shared_tmp / "fields.h5", "r") as f:
+            x, cells = f["Mesh/mesh/geometry"][:], f["Mesh/mesh/topology"][:]
+            worst = 0.0
+            for family in (1, 2):
+                a = np.hstack([f[f"Function/fibre_direction_{family}_{c}"][
+                    sorted(f[f"Function/fibre_direction_{family}_{c}"])[-1]][:] for c in "xyz"])
+                edges = np.stack([x[cells[:, j]] - x[cells[:, i]]
+                                  for i, j in ((0, 1), (1, 2), (2, 0))], axis=1)
+                edges /= np.linalg.norm(edges, axis=2, keepdims=True)
+                cosines = np.abs(np.einsum("cek,ck->ce", edges, a)).max(axis=1)
+                worst = max(worst, np.degrees(np.arccos(np.clip(cosines, -1, 1))).max())
+    worst = COMM.bcast(worst, root=0)
+    assert worst < 0.05
+
+
 def test_reactions_balance_a_pressure_that_acts_on_a_support(shared_tmp):
     """The right edge of a clamped plane-strain square carries a follower pressure; its lower
     end node is a support, so part of the load goes straight into it. Reactions are the

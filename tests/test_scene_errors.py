@@ -56,6 +56,12 @@ BAD = {
     "rigid_with_sqtr": (lambda raw: (raw.update(element={"type": "SQTR"}),
                                      raw["bc"][1].update(rigid=True)),
                         "element.type", "SQTR"),
+    "cmf_with_plastic_fibre": (lambda raw: (raw.update(element={"type": "QTR_CMF"}),
+                                            raw["material"][1].update(
+                                                law="elastoplastic_fibre", hardening={
+                                                    "type": "nadai", "sigma0": 30.0, "C": 100.0,
+                                                    "eps0": 5e-5, "n": 0.6})),
+                               "material[1].law", "elastoplastic_fibre"),
     "custom_rule_weights": (_set(("element",), {"quadrature_points": [[0.3, 0.3]],
                                                "quadrature_weights": [1.0]}),
                             "element.quadrature_weights", "1.0"),
@@ -93,7 +99,7 @@ def test_error_names_field_and_value(name):
 @pytest.mark.parametrize("name", ["unknown_key", "missing_required", "fraction_outside_0_1",
                                   "fractions_not_one", "zero_direction", "tag_not_in_mesh",
                                   "non_positive_modulus", "non_positive_thickness",
-                                  "empty_predicate"])
+                                  "empty_predicate", "cmf_with_plastic_fibre"])
 def test_cli_exit_status_on_every_rank(name, shared_tmp):
     """The CLI on 2 ranks: each rank exits with status 2, rank 0 prints one line, no output
     directory is made and the (fresh) JIT cache stays empty: nothing was compiled."""

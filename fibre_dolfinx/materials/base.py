@@ -22,6 +22,7 @@ class MaterialLaw:
     kind: ClassVar[str] = "bulk"
     thesis_equations: ClassVar[str] = ""
     has_state: ClassVar[bool] = False   # quadrature-point functions in its forms
+    assumed_strain: ClassVar[bool] = False   # cauchy(kin, strain=ε) for multi-field elements
 
     def __init__(self, path: str, params: dict, scene: dict):
         self.path, self.params, self.scene_kind = path, params, scene["kinematics"]["kind"]

@@ -86,6 +86,7 @@ class ElasticFibre(MaterialLaw):
     }
     kind = "fibre"
     thesis_equations = "C.2, C.3, C.20"
+    assumed_strain = True
 
     def __init__(self, path: str, params: dict, scene: dict):
         super().__init__(path, params, scene)

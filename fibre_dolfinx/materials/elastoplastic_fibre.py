@@ -93,6 +93,7 @@ class ElastoplasticFibre(ElasticFibre):
     }
     thesis_equations = "D.2-D.9, D.25, D.26"
     has_state = True
+    assumed_strain = False       # ℓ* follows the displacement's strain, not an assumed one
     EXTRA_FIELDS = ("plastic_strain_{k}", "plastic_stretch_{k}")
 
     def __init__(self, path: str, params: dict, scene: dict):
@@ -133,10 +134,7 @@ class ElastoplasticFibre(ElasticFibre):
         g = yield_function(self.E, self.hardening, fibre.ell ** 2, s_var, fibre.ell0)
         return s - chi * g / ufl.diff(g, s_var)
 
-    def cauchy(self, kin: Kinematics, strain=None):
-        if strain is not None:
-            raise NotImplementedError("assumed fibre strains (multi-field elements) are not "
-                                      "implemented for elasto-plastic fibres")
+    def cauchy(self, kin: Kinematics):
         fibre = self.kinematics(kin)
         s = self.stress_free_length_sq(fibre)
         tau = fibre_stress(self.E, fibre.ell ** 2, s) / fibre.ell0 ** 2 \
