@@ -489,15 +489,15 @@ def plot_force(curves: dict, path: Path) -> None:
 
 
 def ring_profile(snap, reference) -> dict | None:
-    """A cell field against the axial position: its mean over each ring of elements (the
-    rows of the undeformed mesh, two triangles high), at the ring's deformed position (rank 0).
-    """
+    """A cell field against the axial position: its mean over each band of elements between
+    two rings of nodes (its triangles' centroids lie at two levels), at the band's deformed
+    position (rank 0)."""
     if snap is None:
         return None
     (triangles, values), (undeformed, _) = snap, reference
     levels, level_of = np.unique(np.round(undeformed[..., 2].mean(axis=1), 6),
                                  return_inverse=True)
-    row = level_of // 2                              # a rectangle's two triangles
+    row = level_of // 2                              # two centroid levels per band
     z = triangles[..., 2].mean(axis=1)
     z = z - z.min()
     rows = range(row.max() + 1)

@@ -517,6 +517,11 @@ def describe_schema() -> str:
     for name, spec in [("mesh", MESH_SPEC), ("kinematics", KINEMATICS_SPEC),
                        ("element", ELEMENT_SPEC), ("[material] (common)", MATERIAL_SPEC_COMMON)]:
         table(name, spec)
+    from .mesh import MESH_DIR, load_builder
+
+    for file in sorted(MESH_DIR.glob("[!_]*.py")):
+        table(f"mesh.params, geometry = \"{file.stem}\"",
+              load_builder("mesh.geometry", file.stem).PARAMS)
     for law, cls in LAWS.items():
         table(f"[material] law = \"{law}\"", cls.PARAMS)
     specs = [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC), ("bc.picture_frame", FRAME_SPEC)]

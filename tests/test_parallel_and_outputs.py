@@ -130,3 +130,20 @@ def test_an_exception_inside_snes_on_one_rank_aborts_all(shared_tmp):
     returncode, stderr = COMM.bcast(result, root=0)
     assert returncode != 0
     assert "deliberate failure inside a SNES callback on rank 1" in stderr
+
+
+def test_schema_lists_every_table_law_and_geometry():
+    """`fibre-dolfinx schema` documents every law's and every mesh builder's parameters with
+    their defaults (the cylinder's pattern among them)."""
+    from fibre_dolfinx.materials import LAWS
+    from fibre_dolfinx.mesh import MESH_DIR
+
+    result = cli(["schema"], ranks=1)
+    assert result.returncode == 0, result.stderr[-2000:]
+    text = result.stdout
+    for law in LAWS:
+        assert f'[material] law = "{law}"' in text, law
+    for file in MESH_DIR.glob("[!_]*.py"):
+        assert f'geometry = "{file.stem}"' in text, file.stem
+    cylinder = text.split('geometry = "cylinder"]')[1].split("\n\n")[0]
+    assert "pattern            default 'alternating'" in cylinder
