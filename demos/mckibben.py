@@ -139,6 +139,15 @@ def eighth(raw: dict, n_around: int, n_along: int) -> dict:
     return raw
 
 
+def aligned_refined(raw: dict) -> dict:
+    """The whole tube on the aligned (helical) mesh with 4 times the elements: twice the
+    divisions around and along, so the edges keep their angle to the axis."""
+    raw = copy.deepcopy(raw)
+    params = raw["mesh"]["params"]
+    params.update(n_around=2 * params["n_around"], n_along=2 * params["n_along"])
+    return raw
+
+
 def uniform_slice(raw: dict, n_around: int = 20, length: float = 4.0) -> dict:
     """A quarter of a short slice of the tube with radially free ends, one element long: end0
     is held axially, end1 follows the scene's contraction (scaled to the slice)."""
@@ -239,7 +248,8 @@ def helical_mesh_limit_angle_deg(raw: dict) -> float:
 def free_pressurisation(raw: dict, out: Path, pressure_bar: float, count: int,
                         mesh: tuple[int, int] | None, fields: bool = False) -> dict:
     """A free-length run to `pressure_bar` in `count` steps: the full tube (mesh None) or an
-    eighth with mesh = (n_around, n_along)."""
+    eighth with mesh = (n_around, n_along); on the helical mesh with the inextensible limit of
+    the angle between its edges."""
     r0, L0 = geometry(raw)
     scale = 1.0 if mesh is None else 2.0
     model = raw if mesh is None else eighth(raw, *mesh)
@@ -256,6 +266,8 @@ def free_pressurisation(raw: dict, out: Path, pressure_bar: float, count: int,
              "triangles": summary["mesh"]["cells"], "out": str(out)}
     curve["length_minimum"] = minimum(curve["pressure_bar"], curve["length_ratio"])
     curve["quadratic_constants"] = quadratic_constants(summary)
+    if model["mesh"]["params"].get("pattern") == "helical":
+        curve["helix_limit_angle_deg"] = helical_mesh_limit_angle_deg(model)
     return curve
 
 
@@ -533,13 +545,10 @@ def main(out: Path, short: bool = False) -> dict:
     # locking it avoids, eighths of the alternating mesh at the same density and refined.
     # %%
     free = free_pressurisation(raws["free"], out / "free", 200.0, 80, None, True)
-    free["helix_limit_angle_deg"] = helical_mesh_limit_angle_deg(raws["free"])
     aligned = [free]
     if not short:                # the aligned mesh with 4 times the elements
-        fine = copy.deepcopy(raws["free"])
-        fine["mesh"]["params"].update(n_around=40, n_along=124)
-        aligned.append(free_pressurisation(fine, out / "free_aligned_40x124", 200.0, 80, None))
-        aligned[-1]["helix_limit_angle_deg"] = helical_mesh_limit_angle_deg(fine)
+        aligned.append(free_pressurisation(aligned_refined(raws["free"]),
+                                           out / "free_aligned_40x124", 200.0, 80, None))
     # the alternating mesh at the thesis' density and at 4 and 16 times its elements
     meshes = [(5, 31), (10, 62)] + ([] if short else [(20, 124)])
     studies = [free_pressurisation(raws["free"], out / f"free_{m}x{n}", 200.0, 80, (m, n))
@@ -676,8 +685,7 @@ def main(out: Path, short: bool = False) -> dict:
     analytic_onset = brentq(lambda p: tube.state(p, 1.0)["fibre_stress"] - sigma_y0, 0.1, 0.5)
     onset = yield_onset(plastic, sigma_y0)
     if not short:                # the aligned mesh with 4 times the elements
-        fine = copy.deepcopy(plastic_raw)
-        fine["mesh"]["params"].update(n_around=40, n_along=124)
+        fine = aligned_refined(plastic_raw)
         summary, _, _ = run(fine, out / "plastic_aligned_40x124")
         results["plastic_yield_onset_aligned_40x124"] = yield_onset(
             force_curve(summary, fine, quarter=False), sigma_y0)

@@ -36,13 +36,6 @@ def cell_type(params: dict, kind: str) -> str:
     return "triangle"
 
 
-def helix_edge_angle_deg(params: dict) -> float:
-    """The angle [deg] of the helical pattern's edges to the axis."""
-    half_division = math.radians(params["sector"]) / params["n_around"] / 2
-    return math.degrees(math.atan(params["radius"] * half_division
-                                  * params["n_along"] / params["length"]))
-
-
 def ring_angles(params: dict, turned: bool) -> np.ndarray:
     """Node angles [rad] of one ring, in increasing order (sector rings include both edges)."""
     m, sector = params["n_around"], math.radians(params["sector"])
@@ -54,7 +47,8 @@ def ring_angles(params: dict, turned: bool) -> np.ndarray:
     return angles if closed else np.concatenate([[0.0], angles, [sector]])
 
 
-def band(lower: np.ndarray, upper: np.ndarray, closed: bool) -> list[tuple[int, int, int]]:
+def band(lower: list[tuple[float, int]], upper: list[tuple[float, int]],
+         closed: bool) -> list[tuple[int, int, int]]:
     """Triangles between two rings given as (angle, node id) sorted by angle: advancing along
     whichever ring's next node comes first (a sweep), each triangle has one edge on a ring."""
     cells = []
