@@ -39,10 +39,10 @@ from mpi4py import MPI
 
 from fibre_dolfinx.analysis import iterations_to_machine_precision, nodal_field
 from fibre_dolfinx.demo import command_line, say
-from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.output import plot_field_map, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.supports import rotation_matrix
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "bias_extension_plastic_rotation.toml"

@@ -8,7 +8,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import _compat
-from .loads import nearest_node, node_marker
+from .locations import nearest_node, node_marker
 from .output import deformed_cell_corners
 
 

@@ -10,11 +10,16 @@ exception on one rank aborts the whole MPI job instead, so that no rank waits fo
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import traceback
 from pathlib import Path
 
+from mpi4py import MPI
+
 from .errors import SceneError, StepFailure
+from .runner import Simulation
+from .scene import DEFAULT_SCENE, describe_schema, load_scene
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -48,27 +53,17 @@ def _petsc_options(items: list[str]) -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "schema":
-        from .scene import describe_schema
-
         print(describe_schema())
         return 0
-
-    import logging
-
-    from mpi4py import MPI
 
     # the JIT's C compiler build reports through INFO logging (set up by setuptools when it
     # compiles): keep the output to progress lines unless --verbose
     if not getattr(args, "verbose", False):
         logging.disable(logging.INFO)
 
-    from .scene import DEFAULT_SCENE, load_scene
-
     comm = MPI.COMM_WORLD
     try:
         scene = load_scene(args.scene, args.set)
-        from .runner import Simulation
-
         simulation = Simulation(scene, comm)       # mesh, problem, tags: no JIT yet
         if args.command == "check":
             if comm.rank == 0:

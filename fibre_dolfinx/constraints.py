@@ -18,6 +18,7 @@ from petsc4py import PETSc
 
 from . import _compat
 from .errors import SceneError
+from .sparse import csr_matrix
 
 
 class RigidLinks:
@@ -73,23 +74,13 @@ class RigidLinks:
         cols = self.reduced[:n].copy()
         slaves = np.flatnonzero(self.slave[:n])
         cols[slaves] = [self.master_reduced[int(self.master_global[i])] for i in slaves]
-        return self._matrix((n, self.size), np.arange(n), cols, np.ones(n))
+        return csr_matrix(self.comm, (n, self.size), np.arange(n), cols, np.ones(n))
 
     def _restriction(self) -> PETSc.Mat:
         """L: reduced ← full (q = u at the kept dofs); L·T = I."""
         keep = np.flatnonzero(~self.slave[:self.n_owned])
-        return self._matrix((self.size, self.n_owned), self.local_start[keep],
+        return csr_matrix(self.comm, (self.size, self.n_owned), self.local_start[keep],
                             self.full_global[keep], np.ones(len(keep)))
-
-    def _matrix(self, shape, rows, cols, vals) -> PETSc.Mat:
-        order = np.lexsort((cols, rows))
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=shape[0]))])
-        csr = (indptr.astype(PETSc.IntType), np.asarray(cols)[order].astype(PETSc.IntType),
-               np.asarray(vals)[order].astype(PETSc.ScalarType))
-        M = PETSc.Mat().createAIJ(((shape[0], None), (shape[1], None)), csr=csr,
-                                  comm=self.comm)
-        M.assemble()
-        return M
 
     def update(self, u: fem.Function) -> None:
         """Translations only: the links do not depend on the configuration."""

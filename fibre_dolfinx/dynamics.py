@@ -16,8 +16,14 @@ from dolfinx import fem
 
 from . import _compat
 from .kinematics import Kinematics
+from .spec import REQUIRED, Key, Spec, positive
 
 KG_PER_M3 = 1e-12           # t/mm³ per kg/m³
+
+DYNAMICS_SPEC: Spec = {
+    "density": Key(positive, REQUIRED, "mass density [kg/m^3]; time t = load factor x "
+                   "steps.duration, integrated by backward Euler (fibre_dolfinx.dynamics)"),
+}
 
 
 class Inertia:

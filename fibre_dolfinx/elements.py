@@ -27,8 +27,19 @@ import numpy as np
 import ufl
 
 from .errors import SceneError
+from .spec import Key, Spec, integer, matrix, row, string
 
 PLANE_AND_MEMBRANE = ("plane_stress", "plane_strain", "membrane")
+
+ELEMENT_SPEC: Spec = {
+    "type": Key(string, "auto", "element technology (see fibre_dolfinx.elements); auto: LTR on "
+                "triangles, QUAD on quadrilaterals, TET4/HEX8 in 3D"),
+    "quadrature_degree": Key(integer(0), None, "override the full-integration degree"),
+    "quadrature_points": Key(matrix, None, "a custom full-integration rule: its points in the "
+                             "reference cell (with quadrature_weights)"),
+    "quadrature_weights": Key(row, None, "weights of the custom "
+                              "rule (they sum to the reference cell's size)"),
+}
 
 
 @dataclass(frozen=True)
@@ -90,7 +101,7 @@ AUTO = {"triangle": "LTR", "quadrilateral": "QUAD", "tetrahedron": "TET4", "hexa
 
 
 def element_technology(scene: dict) -> str:
-    """Check element.type against the kinematics (and the cell type, once it is known)."""
+    """Check element.type against the kinematics and the cell type, and a custom rule."""
     name = scene["element"]["type"]
     if name != "auto" and name not in TECHNOLOGIES:
         raise SceneError("element.type", name, f"unknown element (known: auto, "
@@ -99,18 +110,6 @@ def element_technology(scene: dict) -> str:
     if name != "auto" and kind not in TECHNOLOGIES[name].kinds:
         raise SceneError("element.type", name, f"not available for {kind} kinematics (only "
                          f"{', '.join(TECHNOLOGIES[name].kinds)})")
-    if name != "auto" and TECHNOLOGIES[name].assumed_fibre_strain \
-            and scene["solver"]["tangent"] != "ufl":
-        raise SceneError("solver.tangent", scene["solver"]["tangent"],
-                         f"{name} takes its Jacobian from UFL (tangent = \"ufl\")")
-    if name != "auto" and TECHNOLOGIES[name].assumed_fibre_strain:
-        from .materials import LAWS
-
-        for i, fraction in enumerate(scene["material"]):
-            law = LAWS[fraction["law"]]
-            if law.kind == "fibre" and fraction["volume_fraction"] > 0 and not law.assumed_strain:
-                raise SceneError(f"material[{i}].law", fraction["law"], f"{name} needs fibre "
-                                 "laws that take an assumed fibre strain (elastic_fibre)")
     cell = scene["mesh"].get("cell_type")
     if cell is not None:
         resolve(name, cell)

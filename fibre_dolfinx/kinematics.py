@@ -19,7 +19,20 @@ from dataclasses import dataclass
 import numpy as np
 import ufl
 
+from .spec import REQUIRED, Key, Spec, choice, positive
+
 VARYING_THICKNESS = ("plane_stress", "membrane")   # kinds whose thickness h = h0/(area ratio)
+PLANE = ("plane_stress", "plane_strain")          # kinds with a 2D displacement
+
+KINEMATICS_SPEC: Spec = {
+    "kind": Key(choice("plane_stress", "plane_strain", "membrane", "solid"), REQUIRED,
+                "plane_stress: 2D, constant volume (thickness h = h0/det F); plane_strain; "
+                "membrane: triangles in 3D, constant volume; solid: 3D"),
+    "thickness": Key(positive, 1.0, "initial thickness h0 [mm] (plane and membrane kinds)"),
+    "density_change": Key(choice("consistent", "neglected"), "consistent",
+                          "plane_strain/solid: rho = rho0/J (consistent) or rho = rho0 "
+                          "(neglected, as appendix C.4: non-symmetric consistent tangent)"),
+}
 
 
 @dataclass

@@ -20,15 +20,38 @@ from mpi4py import MPI
 
 from . import _compat
 from .errors import SceneError
-from .scene import REPO_ROOT, exactly_one, validate_table
+from .gmsh_model import GMSH_CELL, add_discrete_mesh
+from .spec import (
+    Key,
+    Spec,
+    choice,
+    exactly_one,
+    free_table,
+    index_matrix,
+    integer,
+    matrix,
+    string,
+    validate_table,
+)
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
 MESH_DIR = REPO_ROOT / "meshes"
-GMSH_CELL = {"triangle": (2, 2, 3), "quadrilateral": (2, 3, 4), "tetrahedron": (3, 4, 4),
-             "hexahedron": (3, 5, 8)}            # name: (tdim, gmsh element type, nodes)
-GMSH_FACET = {1: (1, 2), 2: (2, 3)}              # facet dim: (gmsh type of 2-node line,
-                                                 #             3-node triangle)
 CELL_BY_NODES = {(2, 3): "triangle", (2, 4): "quadrilateral", (3, 4): "tetrahedron",
                  (3, 8): "hexahedron"}
+
+
+MESH_SPEC: Spec = {
+    "geometry": Key(string, None, "gmsh builder in meshes/ (file name without .py)"),
+    "params": Key(free_table, {}, "parameters of the geometry builder"),
+    "file": Key(string, None, "a .msh file (relative to the scene file or the repository)"),
+    "nodes": Key(matrix, None, "inline mesh: node coordinates [[x, y(, z)], ...]"),
+    "cells": Key(index_matrix, None, "inline mesh: node indices per cell, in gmsh order "
+                 "(counter-clockwise for quadrilaterals)"),
+    "cell_type": Key(choice("triangle", "quadrilateral", "tetrahedron", "hexahedron"), None,
+                     "inline mesh: cell type (default: from the nodes per cell)"),
+    "gdim": Key(integer(2), None, "geometric dimension of a file/geometry mesh (default: 2 for "
+                "plane kinematics, 3 otherwise)"),
+}
 
 
 @dataclass
@@ -76,6 +99,12 @@ def load_builder(path: str, name: str) -> ModuleType:
     return module
 
 
+def builder_specs() -> dict[str, dict]:
+    """PARAMS of every geometry builder in meshes/, by name (for `fibre-dolfinx schema`)."""
+    return {file.stem: load_builder("mesh.geometry", file.stem).PARAMS
+            for file in sorted(MESH_DIR.glob("[!_]*.py"))}
+
+
 def _resolve_file(path: str, name: str, base_dir: Path) -> Path:
     for candidate in (Path(name), base_dir / name, REPO_ROOT / name, MESH_DIR / name):
         if candidate.is_file():
@@ -120,31 +149,6 @@ def validate_mesh_source(scene: dict, base_dir: Path) -> None:
                              f"cells have {cells.shape[1]} nodes")
         if plane and nodes.shape[1] == 3 and np.any(nodes[:, 2] != 0.0):
             raise SceneError("mesh.nodes", "z != 0", "plane kinematics need z = 0")
-
-
-def add_discrete_mesh(model, points: np.ndarray, cells: np.ndarray, cell_type: str,
-                      facet_groups: dict[str, tuple[int, np.ndarray]] | None = None,
-                      cell_tag: int = 1, cell_name: str = "blank") -> None:
-    """Put raw arrays into a gmsh model as a discrete entity with physical groups.
-
-    facet_groups maps a physical name to (tag number, facets as node-index rows)."""
-    tdim, gmsh_type, _ = GMSH_CELL[cell_type]
-    points = np.column_stack([points, np.zeros((len(points), 3 - points.shape[1]))])
-    entity = model.addDiscreteEntity(tdim)
-    model.mesh.addNodes(tdim, entity, np.arange(1, len(points) + 1), points.ravel())
-    model.mesh.addElementsByType(entity, gmsh_type, [], (np.asarray(cells) + 1).ravel())
-    model.addPhysicalGroup(tdim, [entity], cell_tag)
-    model.setPhysicalName(tdim, cell_tag, cell_name)
-    for name, (number, facets) in (facet_groups or {}).items():
-        facets = np.asarray(facets)
-        if len(facets) == 0:
-            continue
-        fdim = tdim - 1
-        line = model.addDiscreteEntity(fdim)
-        facet_type = GMSH_FACET[fdim][0] if facets.shape[1] == 2 else GMSH_FACET[fdim][1]
-        model.mesh.addElementsByType(line, facet_type, [], (facets + 1).ravel())
-        model.addPhysicalGroup(fdim, [line], number)
-        model.setPhysicalName(fdim, number, name)
 
 
 def _physical_names(model) -> dict[str, int]:

@@ -22,6 +22,13 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from . import _compat
+from .spec import Key, Spec, boolean, integer
+
+OUTPUT_SPEC: Spec = {
+    "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
+    "plots": Key(boolean, True, "write PNG plots"),
+    "every": Key(integer(1), 1, "write fields every k-th converged step (and the last)"),
+}
 
 
 class FieldOutput:

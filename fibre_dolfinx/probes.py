@@ -5,28 +5,45 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from . import _compat
+from . import _compat, materials
 from .errors import SceneError
-from .loads import locate_dofs, nearest_node, node_marker
-from .scene import COMPONENTS, PROBE_SPEC, validate_table
+from .kinematics import VARYING_THICKNESS
+from .locations import locate_dofs, nearest_node, node_marker
+from .spec import (
+    COMPONENTS,
+    REQUIRED,
+    Key,
+    Spec,
+    choice,
+    predicate,
+    string,
+    tag,
+    validate_table,
+    vector,
+)
+
+PROBE_SPEC: Spec = {
+    "name": Key(string, REQUIRED, "key in the JSON summary"),
+    "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
+                       "pressure", "volume"),
+                REQUIRED, "displacement (at, component), reaction (tag|where, component), "
+                "field_max/field_min (field), frame_force (the crosshead force of the "
+                "picture_frame bc, by virtual work), pressure (of the first pressure load "
+                "[MPa]), volume (enclosed by a membrane [mm³])"),
+    "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
+    "component": Key(choice(*COMPONENTS), None, "displacement/reaction component"),
+    "tag": Key(tag, None, "reaction probe: physical tag"),
+    "where": Key(predicate, None, "reaction probe: coordinate predicate"),
+    "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
+                 "fibre_stress_2, shear_angle, thickness"),
+}
 
 
 def scalar_field_names(scene: dict) -> list[str]:
     """Scalar output fields the scene's fractions provide (valid for field_max/field_min)."""
-    from .kinematics import VARYING_THICKNESS
-    from .materials import LAWS
-
-    names, family = [], 0
-    if scene["kinematics"]["kind"] in VARYING_THICKNESS:
-        names.append("thickness")
-    for params in scene["material"]:
-        cls = LAWS[params["law"]]
-        if cls.kind == "fibre":
-            family += 1
-            names += [f"fibre_strain_{family}", f"fibre_stretch_{family}",
-                      f"fibre_stress_{family}"]
-            names += [n.format(k=family) for n in getattr(cls, "EXTRA_FIELDS", ())]
-    if family >= 2:
+    names = ["thickness"] if scene["kinematics"]["kind"] in VARYING_THICKNESS else []
+    names += materials.field_names(scene["material"])
+    if sum(1 for f in scene["material"] if materials.LAWS[f["law"]].kind == "fibre") >= 2:
         names += ["fibre_angle", "shear_angle"]
     return names
 

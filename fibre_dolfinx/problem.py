@@ -33,10 +33,11 @@ from .dynamics import Inertia
 from .elements import custom_rule, resolve
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
-from .loads import PointLoads, Pressures, Supports, VolumeControl
-from .materials import create_laws
+from .loads import PointLoads, Pressures, VolumeControl
+from .materials import Setting, create_laws
 from .mesh import MeshData
 from .semi_quadratic import SemiQuadratic
+from .supports import Supports
 
 BASIX_CELL = {"triangle": basix.CellType.triangle, "quadrilateral": basix.CellType.quadrilateral,
               "tetrahedron": basix.CellType.tetrahedron,
@@ -62,7 +63,7 @@ class MechanicsProblem:
         self.prolongation = SemiQuadratic(self.V) if self.technology.semi_quadratic else None
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
-        self.laws = create_laws(scene)
+        self.laws = create_laws(scene["material"], Setting.of(scene))
         for _, law in self.laws:
             law.bind(self.u, self.measure(law).metadata()["quadrature_degree"])
         self.neglected_density = (kin_spec["density_change"] == "neglected"

@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from . import __version__, _compat
 from .errors import StepFailure
-from .loads import validate_locations
+from .locations import validate_locations
 from .mesh import build_mesh
 from .output import FieldOutput, plot_convergence, plot_field_map, plot_probes, write_json
 from .probes import Probes

@@ -1,414 +1,60 @@
 """Scene files: the TOML that says what to simulate, validated before any JIT compilation.
 
-A scene is read into a plain nested dict with every default filled in. Each value is checked
-where it enters: the structure (keys, types, required fields) here, law parameters by the law
-(:mod:`fibre_dolfinx.materials`), geometry parameters by the builder in ``meshes/``, tags against
-the mesh (:mod:`fibre_dolfinx.mesh`). Every failure is a :class:`SceneError` naming the field.
-``python3 -m fibre_dolfinx schema`` prints the format below with its defaults.
+A scene is read into a plain nested dict with every default filled in. Each part declares the
+spec of its own table where it lives (the mesh in :mod:`~fibre_dolfinx.mesh`, supports in
+:mod:`~fibre_dolfinx.supports`, loads in :mod:`~fibre_dolfinx.loads`, probes in
+:mod:`~fibre_dolfinx.probes`, ...), in the vocabulary of :mod:`~fibre_dolfinx.spec`; law
+parameters are checked by the law, geometry parameters by the builder in ``meshes/``, tags
+against the mesh (:mod:`~fibre_dolfinx.locations`). This module sits above all of them: it
+assembles the scene from their specs and checks what involves two parts at once (an element
+against the laws, a predictor against the clamps). Every failure is a :class:`SceneError`
+naming the field. ``fibre-dolfinx schema`` prints the format with its defaults.
 """
 
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from . import (
+    dynamics,
+    elements,
+    kinematics,
+    loads,
+    materials,
+    mesh,
+    output,
+    probes,
+    solver,
+    stepping,
+    supports,
+)
 from .errors import SceneError
-from .expressions import CoordinatePredicate
+from .spec import Key, Spec, array_of_tables, defaults, describe, nested, string, validate_table
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
 DEFAULT_SCENE = SCENE_DIR / "bias_extension.toml"
-COMPONENTS = ("x", "y", "z")
-REQUIRED = object()
-
-
-# -- validators: (path, value) -> normalised value ---------------------------------------------
-
-Validator = Callable[[str, Any], Any]
-
-
-def _number(path: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SceneError(path, value, "must be a finite number")
-    return float(value)
-
-
-def positive(path: str, value: Any) -> float:
-    value = _number(path, value)
-    if value <= 0.0:
-        raise SceneError(path, value, "must be positive")
-    return value
-
-
-def non_negative(path: str, value: Any) -> float:
-    value = _number(path, value)
-    if value < 0.0:
-        raise SceneError(path, value, "must not be negative")
-    return value
-
-
-def number(path: str, value: Any) -> float:
-    return _number(path, value)
-
-
-def integer(minimum: int) -> Validator:
-    def check(path: str, value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise SceneError(path, value, f"must be an integer >= {minimum}")
-        return value
-    return check
-
-
-def fraction(path: str, value: Any) -> float:
-    value = _number(path, value)
-    if not 0.0 <= value <= 1.0:
-        raise SceneError(path, value, "volume fraction must lie in [0, 1]")
-    return value
-
-
-def boolean(path: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise SceneError(path, value, "must be true or false")
-    return value
-
-
-def string(path: str, value: Any) -> str:
-    if not isinstance(value, str):
-        raise SceneError(path, value, "must be a string")
-    return value
-
-
-def choice(*options: str) -> Validator:
-    def check(path: str, value: Any) -> str:
-        if value not in options:
-            raise SceneError(path, value, f"must be one of {', '.join(options)}")
-        return value
-    return check
-
-
-def vector(length: tuple[int, ...] = (2, 3), nonzero: bool = False) -> Validator:
-    def check(path: str, value: Any) -> list[float]:
-        if not isinstance(value, list) or len(value) not in length:
-            raise SceneError(path, value, f"must be a list of {' or '.join(map(str, length))} "
-                             "numbers")
-        out = [_number(f"{path}[{i}]", v) for i, v in enumerate(value)]
-        if nonzero and math.hypot(*out) == 0.0:
-            raise SceneError(path, value, "must not be the zero vector")
-        return out
-    return check
-
-
-def matrix(path: str, value: Any) -> list[list[float]]:
-    if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
-        raise SceneError(path, value, "must be a non-empty list of lists of numbers")
-    width = len(value[0])
-    rows = []
-    for i, row in enumerate(value):
-        if len(row) != width:
-            raise SceneError(f"{path}[{i}]", row, f"all rows must have {width} entries")
-        rows.append([_number(f"{path}[{i}][{j}]", v) for j, v in enumerate(row)])
-    return rows
-
-
-def index_matrix(path: str, value: Any) -> list[list[int]]:
-    rows = matrix(path, value)
-    for i, row in enumerate(rows):
-        for j, v in enumerate(row):
-            if v != int(v) or v < 0:
-                raise SceneError(f"{path}[{i}][{j}]", v, "must be a node index >= 0")
-    return [[int(v) for v in row] for row in rows]
-
-
-def components(path: str, value: Any) -> list[str]:
-    if isinstance(value, str):
-        value = [value]
-    if not isinstance(value, list) or not value:
-        raise SceneError(path, value, 'must be a component or a list of them ("x", "y", "z")')
-    for v in value:
-        if v not in COMPONENTS:
-            raise SceneError(path, v, 'components are "x", "y", "z"')
-    return list(dict.fromkeys(value))
-
-
-def component_values(path: str, value: Any) -> dict[str, float]:
-    if not isinstance(value, dict) or not value:
-        raise SceneError(path, value, 'must be a table of components, e.g. { x = 1.0 }')
-    out = {}
-    for key, v in value.items():
-        if key not in COMPONENTS:
-            raise SceneError(f"{path}.{key}", v, 'components are "x", "y", "z"')
-        out[key] = _number(f"{path}.{key}", v)
-    return out
-
-
-def tag(path: str, value: Any) -> int | str:
-    if isinstance(value, bool) or not isinstance(value, (int, str)):
-        raise SceneError(path, value, "must be a physical tag number or name")
-    return value
-
-
-def free_table(path: str, value: Any) -> dict:
-    if not isinstance(value, dict):
-        raise SceneError(path, value, "must be a table")
-    return dict(value)
-
-
-def petsc_options(path: str, value: Any) -> dict[str, str]:
-    if not isinstance(value, dict):
-        raise SceneError(path, value, "must be a table of PETSc options (without prefix)")
-    out = {}
-    for key, v in value.items():
-        if not isinstance(v, (str, int, float, bool)):
-            raise SceneError(f"{path}.{key}", v, "PETSc option values are scalars")
-        out[key.lstrip("-")] = "" if v is True else str(v)
-    return out
-
-
-def ramp(path: str, value: Any) -> list[list[float]]:
-    """A load curve [[load factor, amplitude], ...]: piecewise linear, from load factor 0 to 1,
-    strictly increasing load factors (e.g. [[0, 0], [0.25, 1], [1, 1]]: full at 0.25, then held).
-    """
-    rows = matrix(path, value)
-    if len(rows) < 2 or len(rows[0]) != 2:
-        raise SceneError(path, value, "must be at least two [load factor, amplitude] pairs")
-    factors = [row[0] for row in rows]
-    rising = all(b > a for a, b in zip(factors[:-1], factors[1:], strict=True))
-    if factors[0] != 0.0 or factors[-1] != 1.0 or not rising:
-        raise SceneError(path, value, "load factors must increase strictly from 0 to 1")
-    return rows
-
-
-def predicate(path: str, value: Any) -> str:
-    value = string(path, value)
-    CoordinatePredicate(value, path)        # parse now: a bad expression fails before any JIT
-    return value
-
-
-# -- tables --------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Key:
-    check: Validator
-    default: Any = REQUIRED
-    doc: str = ""
-
-
-Spec = dict[str, Key]
-
-
-def validate_table(path: str, value: Any, spec: Spec) -> dict:
-    """Check a TOML table against a spec: unknown keys, missing required keys, each value."""
-    if not isinstance(value, dict):
-        raise SceneError(path, value, "must be a table")
-    for key in value:
-        if key not in spec:
-            raise SceneError(f"{path}.{key}" if path else key, value[key],
-                             f"unknown key (allowed: {', '.join(spec)})")
-    out = {}
-    for key, entry in spec.items():
-        where = f"{path}.{key}" if path else key
-        if key in value:
-            out[key] = entry.check(where, value[key])
-        elif entry.default is REQUIRED:
-            raise SceneError(where, None, "required field is missing")
-        else:
-            out[key] = copy.deepcopy(entry.default)
-    return out
-
-
-def exactly_one(path: str, table: dict, keys: tuple[str, ...]) -> str:
-    given = [k for k in keys if table.get(k) is not None]
-    if len(given) != 1:
-        raise SceneError(path, {k: table.get(k) for k in keys if table.get(k) is not None},
-                         f"give exactly one of {', '.join(keys)}")
-    return given[0]
-
-
-MESH_SPEC: Spec = {
-    "geometry": Key(string, None, "gmsh builder in meshes/ (file name without .py)"),
-    "params": Key(free_table, {}, "parameters of the geometry builder"),
-    "file": Key(string, None, "a .msh file (relative to the scene file or the repository)"),
-    "nodes": Key(matrix, None, "inline mesh: node coordinates [[x, y(, z)], ...]"),
-    "cells": Key(index_matrix, None, "inline mesh: node indices per cell, in gmsh order "
-                 "(counter-clockwise for quadrilaterals)"),
-    "cell_type": Key(choice("triangle", "quadrilateral", "tetrahedron", "hexahedron"), None,
-                     "inline mesh: cell type (default: from the nodes per cell)"),
-    "gdim": Key(integer(2), None, "geometric dimension of a file/geometry mesh (default: 2 for "
-                "plane kinematics, 3 otherwise)"),
-}
-
-KINEMATICS_SPEC: Spec = {
-    "kind": Key(choice("plane_stress", "plane_strain", "membrane", "solid"), REQUIRED,
-                "plane_stress: 2D, constant volume (thickness h = h0/det F); plane_strain; "
-                "membrane: triangles in 3D, constant volume; solid: 3D"),
-    "thickness": Key(positive, 1.0, "initial thickness h0 [mm] (plane and membrane kinds)"),
-    "density_change": Key(choice("consistent", "neglected"), "consistent",
-                          "plane_strain/solid: rho = rho0/J (consistent) or rho = rho0 "
-                          "(neglected, as appendix C.4: non-symmetric consistent tangent)"),
-}
-
-ELEMENT_SPEC: Spec = {
-    "type": Key(string, "auto", "element technology (see fibre_dolfinx.elements); auto: LTR on "
-                "triangles, QUAD on quadrilaterals, TET4/HEX8 in 3D"),
-    "quadrature_degree": Key(integer(0), None, "override the full-integration degree"),
-    "quadrature_points": Key(matrix, None, "a custom full-integration rule: its points in the "
-                             "reference cell (with quadrature_weights)"),
-    "quadrature_weights": Key(lambda p, v: matrix(p, [v])[0], None, "weights of the custom "
-                              "rule (they sum to the reference cell's size)"),
-}
-
-MATERIAL_SPEC_COMMON: Spec = {
-    "law": Key(string, REQUIRED, "material law (see fibre_dolfinx.materials.LAWS)"),
-    "volume_fraction": Key(fraction, REQUIRED, "nu_i of eq. 2.47; the fractions sum to one"),
-    "name": Key(string, None, "label used in outputs"),
-}
-
-BC_SPEC: Spec = {
-    "tag": Key(tag, None, "physical tag (number or name) of a boundary/facet group"),
-    "where": Key(predicate, None, 'coordinate predicate on nodes, e.g. "isclose(y, 0)"'),
-    "point": Key(vector(), None, "the node nearest to this point"),
-    "fix": Key(components, None, "components held at zero"),
-    "displacement": Key(component_values, None, "final prescribed displacement [mm], ramped"),
-    "ramp": Key(ramp, None, "load curve of the displacement: [[load factor, amplitude], ...], "
-                "piecewise linear (default: the load factor itself)"),
-    "rigid": Key(boolean, False, "the nodes move as one rigid body (translation) in the "
-                 "components neither fixed nor prescribed, e.g. a free rigid end cap"),
-    "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
-                    "ramped; with it, displacement is the rigid translation"),
-    "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
-                         "nodes follow a pin-jointed square frame { side, crosshead, hinge }"),
-}
-
-FRAME_SPEC: Spec = {
-    "side": Key(positive, REQUIRED, "frame side L [mm]; the arms start along x and y from the "
-                "hinge"),
-    "crosshead": Key(positive, REQUIRED, "final crosshead displacement d [mm] along the "
-                     "diagonal (1, 1) from the hinge, ramped (constant speed d / duration)"),
-    "hinge": Key(vector(), [0.0, 0.0], "the fixed corner of the frame [mm]"),
-}
-
-ROTATION_SPEC: Spec = {
-    "angle": Key(number, REQUIRED, "final rotation angle [deg], ramped with the load factor"),
-    "center": Key(vector(), REQUIRED, "centre of rotation [mm]"),
-    "axis": Key(vector(length=(3,), nonzero=True), [0.0, 0.0, 1.0], "rotation axis (3D)"),
-}
-
-LOAD_SPECS: dict[str, Spec] = {
-    "point_force": {
-        "type": Key(string, REQUIRED, "point_force: a nodal force at a location"),
-        "at": Key(vector(), REQUIRED, "the node nearest to this point receives the force"),
-        "force": Key(vector(), REQUIRED, "final force [N], ramped with the load factor"),
-        "ramp": Key(ramp, None, "load curve: [[load factor, amplitude], ...], piecewise linear "
-                    "(default: the load factor itself)"),
-    },
-    "pressure": {
-        "type": Key(string, REQUIRED, "pressure: a uniform pressure on the current surface "
-                    "(follower load, appendix G)"),
-        "pressure": Key(number, None, "final pressure [MPa], ramped; positive pushes along "
-                        "the normal (outwards for meshes/sphere.py and cylinder.py); with "
-                        "volume control the initial guess (default 0)"),
-        "tag": Key(tag, None, "facet tag it acts on (plane, solid); a membrane carries it "
-                   "on all its cells"),
-        "control": Key(choice("pressure", "volume"), "pressure", "pressure: the load factor "
-                       "ramps the pressure; volume: it ramps the enclosed volume of a membrane "
-                       "and the pressure is an unknown (passes pressure maxima)"),
-        "volume_ratio": Key(positive, None, "volume control: final enclosed volume / initial"),
-        "ramp": Key(ramp, None, "load curve of the pressure: [[load factor, amplitude], ...], "
-                    "piecewise linear (default: the load factor itself); e.g. pressurise "
-                    "first, then move a support"),
-    },
-}
-
-STEPS_SPEC: Spec = {
-    "count": Key(integer(1), 1, "number of equal load steps"),
-    "max_cutbacks": Key(integer(0), 6, "a failed step is halved, down to 1/2**max_cutbacks of "
-                        "the nominal step; failing there ends the run"),
-    "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
-    "predictor": Key(choice("none", "rigid_rotation", "extrapolate"), "none",
-                     "initial guess of a step: the last converged state (none), that state "
-                     "turned rigidly by the step's rotation of the rotating clamps (they must "
-                     "share centre, axis and angle), or the secant extrapolation of the last "
-                     "two converged states (extrapolate)"),
-}
-
-SOLVER_SPEC: Spec = {
-    "tangent": Key(choice("ufl", "thesis", "symmetric"), "ufl",
-                   "ufl: ufl.derivative of the residual; thesis: the hand-derived tangents; "
-                   "symmetric: eq. C.20 without the density-change term of C.26 (inconsistent "
-                   "when the density change is neglected: appendix C.4's slow case)"),
-    "line_search": Key(choice("basic", "bt", "l2", "cp"), "basic", "SNES line search"),
-    "eps_u": Key(non_negative, 1e-9, "unbalance norm tolerance, eq. 2.48"),
-    "eps_d": Key(non_negative, 1e-9, "displacement norm tolerance, eq. 2.48"),
-    "max_it": Key(integer(1), 25, "Newton iterations per step"),
-    "load_stiffness": Key(boolean, True, "include the linearisation of follower loads "
-                          "(eq. G.5-G.11); false: the material tangent only (table G.1)"),
-    "roundoff_stop": Key(boolean, True, "accept a step whose increments stagnate at round-off "
-                         "(eps_d < 1e-13 and no longer decreasing)"),
-    "linear_solver": Key(choice("mumps", "superlu_dist", "petsc"), "mumps", "LU package"),
-    "petsc_options": Key(petsc_options, {}, "extra PETSc options, e.g. { ksp_type = 'gmres' }"),
-}
-
-PROBE_SPEC: Spec = {
-    "name": Key(string, REQUIRED, "key in the JSON summary"),
-    "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
-                       "pressure", "volume"),
-                REQUIRED, "displacement (at, component), reaction (tag|where, component), "
-                "field_max/field_min (field), frame_force (the crosshead force of the "
-                "picture_frame bc, by virtual work), pressure (of the first pressure load "
-                "[MPa]), volume (enclosed by a membrane [mm³])"),
-    "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
-    "component": Key(choice(*COMPONENTS), None, "displacement/reaction component"),
-    "tag": Key(tag, None, "reaction probe: physical tag"),
-    "where": Key(predicate, None, "reaction probe: coordinate predicate"),
-    "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
-                 "fibre_stress_2, shear_angle, thickness"),
-}
-
-DYNAMICS_SPEC: Spec = {
-    "density": Key(positive, REQUIRED, "mass density [kg/m^3]; time t = load factor x "
-                   "steps.duration, integrated by backward Euler (fibre_dolfinx.dynamics)"),
-}
-
-OUTPUT_SPEC: Spec = {
-    "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
-    "plots": Key(boolean, True, "write PNG plots"),
-    "every": Key(integer(1), 1, "write fields every k-th converged step (and the last)"),
-}
 
 SCENE_SPEC: Spec = {
     "title": Key(string, "untitled scene", "short title"),
     "description": Key(string, "", "what the scene shows"),
-    "mesh": Key(lambda p, v: validate_table(p, v, MESH_SPEC), REQUIRED, "the blank"),
-    "kinematics": Key(lambda p, v: validate_table(p, v, KINEMATICS_SPEC), REQUIRED, ""),
-    "element": Key(lambda p, v: validate_table(p, v, ELEMENT_SPEC),
-                   {k: e.default for k, e in ELEMENT_SPEC.items()}, ""),
-    "material": Key(lambda p, v: v, REQUIRED, "array of material fractions [[material]]"),
-    "bc": Key(lambda p, v: v, [], "array of boundary conditions [[bc]]"),
-    "load": Key(lambda p, v: v, [], "array of loads [[load]]"),
-    "steps": Key(lambda p, v: validate_table(p, v, STEPS_SPEC),
-                 {k: e.default for k, e in STEPS_SPEC.items()}, ""),
-    "solver": Key(lambda p, v: validate_table(p, v, SOLVER_SPEC),
-                  {k: e.default for k, e in SOLVER_SPEC.items()}, ""),
-    "probe": Key(lambda p, v: v, [], "array of probes [[probe]]"),
-    "dynamics": Key(lambda p, v: validate_table(p, v, DYNAMICS_SPEC), None,
+    "mesh": Key(nested(mesh.MESH_SPEC), doc="the blank"),
+    "kinematics": Key(nested(kinematics.KINEMATICS_SPEC)),
+    "element": Key(nested(elements.ELEMENT_SPEC), defaults(elements.ELEMENT_SPEC)),
+    "material": Key(array_of_tables, doc="array of material fractions [[material]]"),
+    "bc": Key(array_of_tables, [], "array of boundary conditions [[bc]]"),
+    "load": Key(array_of_tables, [], "array of loads [[load]]"),
+    "steps": Key(nested(stepping.STEPS_SPEC), defaults(stepping.STEPS_SPEC)),
+    "solver": Key(nested(solver.SOLVER_SPEC), defaults(solver.SOLVER_SPEC)),
+    "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
+    "dynamics": Key(nested(dynamics.DYNAMICS_SPEC), None,
                     "inertia (optional): [dynamics] density = ..."),
-    "output": Key(lambda p, v: validate_table(p, v, OUTPUT_SPEC),
-                  {k: e.default for k, e in OUTPUT_SPEC.items()}, ""),
+    "output": Key(nested(output.OUTPUT_SPEC), defaults(output.OUTPUT_SPEC)),
 }
 
 
-def _array_of_tables(path: str, value: Any) -> list[dict]:
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise SceneError(path, value, f"must be an array of tables ([[{path}]])")
-    return value
-
-
-# -- the scene -------------------------------------------------------------------------------------
+# -- reading -------------------------------------------------------------------------------------
 
 def read_toml(path: Path) -> dict:
     try:
@@ -447,40 +93,81 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
     return raw
 
 
-def validate_scene(raw: dict, base_dir: Path) -> dict:
-    """Structure and values of a whole scene; law and geometry parameters are checked by
-    their owners (called from here so that every error surfaces before meshing and JIT)."""
-    from . import loads, materials, probes
-    from .elements import element_technology
-    from .mesh import validate_mesh_source
+# -- checks that involve two parts ---------------------------------------------------------------
 
+def _check_element_against_laws(scene: dict) -> None:
+    """Multi-field elements need fibre laws that take an assumed strain, and UFL's Jacobian."""
+    name = scene["element"]["type"]
+    technology = elements.TECHNOLOGIES.get(name)
+    if technology is None or not technology.assumed_fibre_strain:
+        return
+    if scene["solver"]["tangent"] != "ufl":
+        raise SceneError("solver.tangent", scene["solver"]["tangent"],
+                         f"{name} takes its Jacobian from UFL (tangent = \"ufl\")")
+    for i, fraction in enumerate(scene["material"]):
+        law = materials.LAWS[fraction["law"]]
+        if law.kind == "fibre" and fraction["volume_fraction"] > 0 and not law.assumed_strain:
+            raise SceneError(f"material[{i}].law", fraction["law"], f"{name} needs fibre laws "
+                             "that take an assumed fibre strain (elastic_fibre)")
+
+
+def _check_predictor(scene: dict) -> None:
+    """A rigid-rotation predictor needs rotating clamps that all turn the same way."""
+    if scene["steps"]["predictor"] != "rigid_rotation":
+        return
+    rotations = [bc["rotation"] for bc in scene["bc"] if bc["rotation"] is not None]
+    if not rotations:
+        raise SceneError("steps.predictor", "rigid_rotation", "the scene has no rotating clamp")
+    if any(r != rotations[0] for r in rotations):
+        raise SceneError("steps.predictor", "rigid_rotation", "the rotating clamps must share "
+                         "angle, center and axis")
+
+
+def _check_rigid_parts(scene: dict) -> None:
+    """Rigid parts are a prolongation of the displacement: one per problem, so not with the
+    semi-quadratic element (its own prolongation) nor with volume control (a bordered scalar)."""
+    if not any(bc["rigid"] for bc in scene["bc"]):
+        return
+    name = scene["element"]["type"]
+    if name in elements.TECHNOLOGIES and elements.TECHNOLOGIES[name].semi_quadratic:
+        raise SceneError("element.type", name, "rigid parts cannot be combined with SQTR")
+    if any(load.get("control") == "volume" for load in scene["load"]):
+        raise SceneError("load[*].control", "volume", "rigid parts cannot be combined with "
+                         "volume control")
+
+
+# -- the scene -------------------------------------------------------------------------------------
+
+def validate_scene(raw: dict, base_dir: Path) -> dict:
+    """Structure and values of a whole scene, every part by its owner's spec, so that every
+    error surfaces before meshing and JIT."""
     scene = validate_table("", raw, SCENE_SPEC)
     scene["base_dir"] = str(base_dir)
     kind = scene["kinematics"]["kind"]
-    dim = 2 if kind in ("plane_stress", "plane_strain") else 3
+    dim = 2 if kind in kinematics.PLANE else 3
     scene["dim"] = dim
-    validate_mesh_source(scene, base_dir)
+    mesh.validate_mesh_source(scene, base_dir)
 
-    fractions = _array_of_tables("material", scene["material"])
-    if not fractions:
+    if not scene["material"]:
         raise SceneError("material", [], "at least one material fraction is required")
-    scene["material"] = [materials.validate_fraction(f"material[{i}]", table, scene)
-                         for i, table in enumerate(fractions)]
+    setting = materials.Setting.of(scene)
+    scene["material"] = [materials.validate_fraction(f"material[{i}]", table, setting)
+                         for i, table in enumerate(scene["material"])]
     total = sum(f["volume_fraction"] for f in scene["material"])
     if abs(total - 1.0) > 1e-9:
         raise SceneError("material[*].volume_fraction",
                          [f["volume_fraction"] for f in scene["material"]],
                          f"volume fractions sum to {total:.12g}, not to one")
 
-    scene["element"]["technology"] = element_technology(scene)
-    scene["bc"] = [loads.validate_bc(f"bc[{i}]", t, dim)
-                   for i, t in enumerate(_array_of_tables("bc", scene["bc"]))]
-    loads.validate_predictor(scene)
+    scene["element"]["technology"] = elements.element_technology(scene)
+    _check_element_against_laws(scene)
+    scene["bc"] = [supports.validate_bc(f"bc[{i}]", t, dim) for i, t in enumerate(scene["bc"])]
+    _check_predictor(scene)
     scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
-                     for i, t in enumerate(_array_of_tables("load", scene["load"]))]
-    loads.validate_constraints(scene)
+                     for i, t in enumerate(scene["load"])]
+    _check_rigid_parts(scene)
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
-                      for i, t in enumerate(_array_of_tables("probe", scene["probe"]))]
+                      for i, t in enumerate(scene["probe"])]
     names = [p["name"] for p in scene["probe"]]
     if len(set(names)) != len(names):
         raise SceneError("probe[*].name", names, "probe names must be unique")
@@ -501,34 +188,21 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
 
 
 def describe_schema() -> str:
-    """The scene format with defaults, as printed by `fibre_dolfinx schema`."""
-    from .elements import TECHNOLOGIES
-    from .materials import LAWS
-
+    """The scene format with defaults, as printed by `fibre-dolfinx schema`."""
     lines = []
-
-    def table(name: str, spec: Spec) -> None:
-        lines.append(f"[{name}]")
-        for key, entry in spec.items():
-            default = "required" if entry.default is REQUIRED else f"default {entry.default!r}"
-            lines.append(f"  {key:18s} {default:28s} {entry.doc}")
-        lines.append("")
-
-    for name, spec in [("mesh", MESH_SPEC), ("kinematics", KINEMATICS_SPEC),
-                       ("element", ELEMENT_SPEC), ("[material] (common)", MATERIAL_SPEC_COMMON)]:
-        table(name, spec)
-    from .mesh import MESH_DIR, load_builder
-
-    for file in sorted(MESH_DIR.glob("[!_]*.py")):
-        table(f"mesh.params, geometry = \"{file.stem}\"",
-              load_builder("mesh.geometry", file.stem).PARAMS)
-    for law, cls in LAWS.items():
-        table(f"[material] law = \"{law}\"", cls.PARAMS)
-    specs = [("[bc]", BC_SPEC), ("bc.rotation", ROTATION_SPEC), ("bc.picture_frame", FRAME_SPEC)]
-    specs += [(f'[load] type = "{name}"', spec) for name, spec in LOAD_SPECS.items()]
-    specs += [("steps", STEPS_SPEC), ("solver", SOLVER_SPEC), ("[probe]", PROBE_SPEC),
-              ("dynamics", DYNAMICS_SPEC), ("output", OUTPUT_SPEC)]
-    for name, spec in specs:
-        table(name, spec)
-    lines.append("element types: " + ", ".join(TECHNOLOGIES))
+    tables = [("mesh", mesh.MESH_SPEC), ("kinematics", kinematics.KINEMATICS_SPEC),
+              ("element", elements.ELEMENT_SPEC),
+              ("[material] (common)", materials.MATERIAL_SPEC_COMMON)]
+    tables += [(f"mesh.params, geometry = \"{name}\"", spec)
+               for name, spec in mesh.builder_specs().items()]
+    tables += [(f"[material] law = \"{law}\"", cls.PARAMS) for law, cls in materials.LAWS.items()]
+    tables += [("[bc]", supports.BC_SPEC), ("bc.rotation", supports.ROTATION_SPEC),
+               ("bc.picture_frame", supports.FRAME_SPEC)]
+    tables += [(f'[load] type = "{name}"', spec) for name, spec in loads.LOAD_SPECS.items()]
+    tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
+               ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
+               ("output", output.OUTPUT_SPEC)]
+    for name, spec in tables:
+        lines += describe(name, spec)
+    lines.append("element types: " + ", ".join(elements.TECHNOLOGIES))
     return "\n".join(lines)

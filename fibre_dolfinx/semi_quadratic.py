@@ -44,6 +44,7 @@ from petsc4py import PETSc
 
 from . import _compat
 from .errors import SceneError
+from .sparse import csr_matrix
 
 EDGE_VERTICES = ((1, 2), (0, 2), (0, 1))   # basix P2 triangle: local dof 3 + e sits on edge e
 
@@ -149,7 +150,8 @@ class SemiQuadratic:
             cols += [start[corner] + c, start[i] + c, start[j] + c, start[mid]]
             vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5),
                      self.normal[mid, c]]
-        return self._matrix((self.n_owned * bs, self.size), rows, cols, vals)
+        return csr_matrix(self.comm, (self.n_owned * bs, self.size),
+                          *(np.concatenate(a) for a in (rows, cols, vals)))
 
     def _restriction(self) -> PETSc.Mat:
         """L: rows = owned reduced unknowns, columns = full dofs; L·T = I."""
@@ -163,19 +165,8 @@ class SemiQuadratic:
             rows += [first[corner] + c] + [first[mid]] * 3
             cols += [g[corner] * bs + c, g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
             vals += [np.ones(len(corner)), n, -0.5 * n, -0.5 * n]
-        return self._matrix((self.size, self.n_owned * bs), rows, cols, vals)
-
-    def _matrix(self, local_shape, rows: list, cols: list, vals: list) -> PETSc.Mat:
-        """An AIJ matrix from (local row, global column, value) triplets of owned rows."""
-        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
-        order = np.lexsort((cols, rows))
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=local_shape[0]))])
-        csr = (indptr.astype(PETSc.IntType), cols[order].astype(PETSc.IntType),
-               vals[order].astype(PETSc.ScalarType))
-        M = PETSc.Mat().createAIJ(((local_shape[0], None), (local_shape[1], None)), csr=csr,
-                                  comm=self.comm)
-        M.assemble()
-        return M
+        return csr_matrix(self.comm, (self.size, self.n_owned * bs),
+                          *(np.concatenate(a) for a in (rows, cols, vals)))
 
     # -- supports ------------------------------------------------------------------------------
     def dirichlet(self, bcs: list) -> ReducedDirichlet:

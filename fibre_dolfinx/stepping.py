@@ -13,8 +13,21 @@ import time
 from collections.abc import Callable
 
 from .errors import NonConvergence, StepFailure
+from .spec import Key, Spec, choice, integer, positive
 
 LAMBDA_TOL = 1e-12
+
+STEPS_SPEC: Spec = {
+    "count": Key(integer(1), 1, "number of equal load steps"),
+    "max_cutbacks": Key(integer(0), 6, "a failed step is halved, down to 1/2**max_cutbacks of "
+                        "the nominal step; failing there ends the run"),
+    "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
+    "predictor": Key(choice("none", "rigid_rotation", "extrapolate"), "none",
+                     "initial guess of a step: the last converged state (none), that state "
+                     "turned rigidly by the step's rotation of the rotating clamps (they must "
+                     "share centre, axis and angle), or the secant extrapolation of the last "
+                     "two converged states (extrapolate)"),
+}
 
 
 def run_load_path(problem, solver, count: int, max_cutbacks: int,

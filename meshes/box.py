@@ -11,7 +11,7 @@ pattern:
 import numpy as np
 
 from fibre_dolfinx.errors import SceneError
-from fibre_dolfinx.scene import Key, choice, integer, positive
+from fibre_dolfinx.spec import Key, choice, integer, positive
 
 PARAMS = {
     "lx": Key(positive, 1.0, "extent in x [mm]"),

@@ -11,11 +11,11 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 from util import COMM
 
-from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.mesh import build_mesh
 from fibre_dolfinx.problem import MechanicsProblem
 from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.solver import SNESSolver
+from fibre_dolfinx.supports import rotation_matrix
 
 ELEMENTS = ["LTR", "QTR", "QTR_SRI", "QTR_CMF", "QUAD", "QUAD_SRI", "QUAD_CMF",
             "SQTR", "SQTR_SRI", "SQTR_CMF"]

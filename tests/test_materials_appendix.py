@@ -74,11 +74,14 @@ def test_table_d2(tangent, shared_tmp):
     assert round(2.0 * plastic, 2) >= 0.99                  # ℓ*²/ℓ0² − 1: the thesis "0.99"
 
 
-def test_d3_hardening_formula(shared_tmp):
-    """Nadai's law entered as formulas in the plastic strain (any UFL-expressible hardening
-    law with its derivative) gives the same Newton iterates with the D.26 tangent."""
+@pytest.mark.parametrize("derivative", [', derivative = "60*(5e-5 + ep)**(-0.4)"', ""],
+                         ids=["explicit", "derived"])
+def test_d3_hardening_formula(shared_tmp, derivative):
+    """Nadai's law entered as a formula in the plastic strain (any UFL-expressible hardening
+    law), with its derivative written out or left to UFL, gives the same Newton iterates with
+    the D.26 tangent (which uses dσ_y/dε_p) as the numpy model."""
     formula = ('material.0.hardening={ type = "expression", sigma_y = "30 + 100*(5e-5 + ep)**0.6"'
-               ', derivative = "60*(5e-5 + ep)**(-0.4)" }')
+               f'{derivative} }}')
     summary = run_raw(demo_raw("appendix_d3_elastoplastic.toml"), shared_tmp / "formula",
                       [formula, "solver.tangent=thesis"])
     u = np.array([value for _, value, _ in iterates(summary, "u_top")])

@@ -23,9 +23,9 @@ from fibre_dolfinx.analysis import (
     nodal_field,
     smallest_element_angle,
 )
-from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.supports import rotation_matrix
 
 UNROTATED = ["bc.0.rotation.angle=0", "bc.1.rotation.angle=0", "bc.1.displacement.x=0",
              "bc.1.displacement.y=61", "steps.predictor=none"]

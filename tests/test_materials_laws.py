@@ -18,9 +18,9 @@ from util import make_problem, set_affine, set_displacement, stress_probe
 
 from fibre_dolfinx.analysis import tangent_agreement
 from fibre_dolfinx.errors import SceneError
-from fibre_dolfinx.loads import rotation_matrix
 from fibre_dolfinx.materials.mooney_rivlin import from_c10_c01, to_c10_c01
 from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.supports import rotation_matrix
 
 TRIANGLE = {"nodes": [[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]], "cells": [[0, 1, 2]]}
 TET = {"nodes": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], "cells": [[0, 1, 2, 3]]}
@@ -375,6 +375,8 @@ BAD = [
     ("plane_stress", {**PLASTIC, "angle": 0.0, "hardening": {
         "type": "expression", "sigma_y": "30 - 10*ep", "derivative": "-10"}},
      "material[0].hardening"),
+    ("plane_stress", {**PLASTIC, "angle": 0.0, "hardening": {     # softening, slope derived
+        "type": "expression", "sigma_y": "30 - 10*ep"}}, "material[0].hardening"),
     ("plane_stress", {**PLASTIC, "angle": 0.0, "hardening": {
         "type": "expression", "sigma_y": "30 + 100*(5e-5 + ep)**0.6",
         "derivative": "100*(5e-5 + ep)**(-0.4)"}}, "material[0].hardening.derivative"),

@@ -55,7 +55,7 @@ def test_mesh_from_msh_file_equals_the_builder(shared_tmp):
         gmsh.initialize()
         gmsh.option.setNumber("General.Terminal", 0)
         builder = load_builder("mesh.geometry", "rectangle")
-        from fibre_dolfinx.scene import validate_table
+        from fibre_dolfinx.spec import validate_table
 
         builder.build(gmsh, validate_table("p", raw["mesh"]["params"], builder.PARAMS), 2)
         gmsh.write(str(path))

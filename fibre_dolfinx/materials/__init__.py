@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 from ..errors import SceneError
-from ..scene import MATERIAL_SPEC_COMMON, validate_table
+from ..spec import REQUIRED, Key, Spec, fraction, string, validate_table
 from .anisotropic import ElasticAnisotropic, ElasticIsotropic, ElasticOrthotropic
-from .base import MaterialLaw
+from .base import FibreLaw, MaterialLaw, Setting
 from .elastic_fibre import ElasticFibre
 from .elastoplastic_fibre import ElastoplasticFibre
 from .mooney_rivlin import MooneyRivlin
 from .viscous_cross import ViscousCross
+
+MATERIAL_SPEC_COMMON: Spec = {
+    "law": Key(string, REQUIRED, "material law (see fibre_dolfinx.materials.LAWS)"),
+    "volume_fraction": Key(fraction, REQUIRED, "nu_i of eq. 2.47; the fractions sum to one"),
+    "name": Key(string, None, "label used in outputs"),
+}
 
 LAWS: dict[str, type[MaterialLaw]] = {
     "elastic_fibre": ElasticFibre,
@@ -29,23 +35,23 @@ def law_class(path: str, table: dict) -> type[MaterialLaw]:
     return LAWS[name]
 
 
-def validate_fraction(path: str, table: dict, scene: dict) -> dict:
+def validate_fraction(path: str, table: dict, setting: Setting) -> dict:
     """Keys of the fraction's law and their values (the law checks values where they enter)."""
     if not isinstance(table, dict):
         raise SceneError(path, table, "must be a table")
     cls = law_class(path, table)
     params = validate_table(path, table, {**MATERIAL_SPEC_COMMON, **cls.PARAMS})
-    cls(path, params, scene)
+    cls(path, params, setting)
     return params
 
 
-def create_laws(scene: dict) -> list[tuple[float, MaterialLaw]]:
-    """(ν_i, law_i) of every fraction; fibre families numbered 1, 2, ... in order.
+def create_laws(fractions: list[dict], setting: Setting) -> list[tuple[float, MaterialLaw]]:
+    """(ν_i, law_i) of every validated fraction; fibre families numbered 1, 2, ... in order.
 
     A fraction with ν_i = 0 adds no stiffness but keeps its output fields (a tracer yarn)."""
     laws, family = [], 0
-    for i, params in enumerate(scene["material"]):
-        law = LAWS[params["law"]](f"material[{i}]", params, scene)
+    for i, params in enumerate(fractions):
+        law = LAWS[params["law"]](f"material[{i}]", params, setting)
         if law.kind == "fibre":
             family += 1
             law.family = family
@@ -53,5 +59,16 @@ def create_laws(scene: dict) -> list[tuple[float, MaterialLaw]]:
     return laws
 
 
-def fibre_family_count(scene: dict) -> int:
-    return sum(1 for params in scene["material"] if LAWS[params["law"]].kind == "fibre")
+def field_names(fractions: list[dict]) -> list[str]:
+    """The scalar output fields of the fractions' laws, fibre families numbered in order."""
+    names, family = [], 0
+    for params in fractions:
+        cls = LAWS[params["law"]]
+        if cls.kind == "fibre":
+            family += 1
+        names += cls.field_names(family)
+    return names
+
+
+__all__ = ["LAWS", "MATERIAL_SPEC_COMMON", "FibreLaw", "MaterialLaw", "Setting", "create_laws",
+           "field_names", "law_class", "validate_fraction"]

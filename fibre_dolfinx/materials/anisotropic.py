@@ -32,8 +32,8 @@ import ufl
 
 from ..errors import SceneError
 from ..kinematics import Kinematics, perpendicular, tangent_direction, unit_vector
-from ..scene import REQUIRED, Key, matrix, number, positive, vector
-from .base import MaterialLaw
+from ..spec import REQUIRED, Key, matrix, number, positive, vector
+from .base import MaterialLaw, Setting
 from .elastic_fibre import initial_direction
 
 Stiffness = Callable[[ufl.core.expr.Expr, ufl.core.expr.Expr], ufl.core.expr.Expr]
@@ -141,8 +141,8 @@ class ElasticIsotropic(GeneralisedElastic):
         "poisson": Key(number, 0.0, "Poisson's ratio ν"),
     }
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         nu = params["poisson"]
         upper = 1.0 if self.scene_kind in ("plane_stress", "membrane") else 0.5
         if not -1.0 < nu < upper:
@@ -166,11 +166,11 @@ AXES_PARAMS = {
 class AnisotropicAxes(GeneralisedElastic):
     """A constant Voigt matrix in material axes attached to the reference configuration."""
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         if params["angle"] is None and params["direction"] is None:
             params = {**params, "angle": 0.0}
-        self.axis1 = initial_direction(path, params, scene["dim"])
+        self.axis1 = initial_direction(path, params, setting.dim)
         self.axis2 = None
         if params["direction2"] is not None:
             if self.scene_kind != "solid":
@@ -221,8 +221,8 @@ class ElasticOrthotropic(AnisotropicAxes):
         **AXES_PARAMS,
     }
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         plane_stress = self.scene_kind in ("plane_stress", "membrane")
         needed = self.PLANE if plane_stress else self.SOLID
         for key in self.SOLID:
@@ -242,7 +242,7 @@ class ElasticOrthotropic(AnisotropicAxes):
                                 " (check the Poisson's ratios)")
         stiffness = np.linalg.inv(compliance)
         # plane strain: ε33 = ε13 = ε23 = 0 keeps the in-plane rows and columns of the 3D ⁴E
-        self.voigt = stiffness[np.ix_(PLANE_OF_3D, PLANE_OF_3D)] if scene["dim"] == 2 \
+        self.voigt = stiffness[np.ix_(PLANE_OF_3D, PLANE_OF_3D)] if setting.dim == 2 \
             else stiffness
 
 
@@ -256,8 +256,8 @@ class ElasticAnisotropic(AnisotropicAxes):
         **AXES_PARAMS,
     }
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         if params["stiffness"] is None:
             raise SceneError(f"{path}.stiffness", None, "required field is missing")
         D = np.array(params["stiffness"], dtype=float)

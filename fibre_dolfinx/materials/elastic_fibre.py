@@ -21,8 +21,8 @@ from ..kinematics import (
     tangent_direction,
     unit_vector,
 )
-from ..scene import REQUIRED, Key, free_table, number, positive, validate_table, vector
-from .base import MaterialLaw
+from ..spec import REQUIRED, Key, free_table, number, positive, validate_table, vector
+from .base import FibreLaw, Setting
 
 
 def local_stress(E: float, fibre: FibreKinematics, rho_ratio, strain=None):
@@ -73,7 +73,7 @@ def initial_direction(path: str, params: dict, dim: int) -> np.ndarray | dict:
     return unit_vector([math.cos(theta), math.sin(theta)] + [0.0] * (dim - 2))
 
 
-class ElasticFibre(MaterialLaw):
+class ElasticFibre(FibreLaw):
     """A family of linearly elastic fibres along a0 (one family per fraction)."""
 
     PARAMS = {
@@ -84,15 +84,13 @@ class ElasticFibre(MaterialLaw):
         "helix": Key(free_table, None, "a direction field instead: { axis, angle [deg], "
                      "origin } winds the fibres at `angle` to the axis (a McKibben braid)"),
     }
-    kind = "fibre"
     thesis_equations = "C.2, C.3, C.20"
     assumed_strain = True
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         self.E = params["modulus"]
-        self.a0 = initial_direction(path, params, scene["dim"])
-        self.family = 0          # set by the problem: 1, 2, ... in order of the fibre fractions
+        self.a0 = initial_direction(path, params, setting.dim)
 
     def reference_direction(self, kin: Kinematics):
         """a0 as seen by the kinematics: constant, or the helix field; tangent on a membrane."""

@@ -44,7 +44,8 @@ from dolfinx import fem
 from .. import _compat
 from ..errors import SceneError
 from ..kinematics import FibreKinematics, Kinematics
-from ..scene import Key, free_table
+from ..spec import Key, free_table
+from .base import Setting
 from .elastic_fibre import ElasticFibre, cauchy_stress, fibre_tangent
 from .hardening import Hardening, hardening_law
 
@@ -94,14 +95,18 @@ class ElastoplasticFibre(ElasticFibre):
     thesis_equations = "D.2-D.9, D.25, D.26"
     has_state = True
     assumed_strain = False       # ℓ* follows the displacement's strain, not an assumed one
-    EXTRA_FIELDS = ("plastic_strain_{k}", "plastic_stretch_{k}")
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    @classmethod
+    def field_names(cls, family: int) -> list[str]:
+        return super().field_names(family) + [f"plastic_strain_{family}",
+                                              f"plastic_stretch_{family}"]
+
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         self.hardening = hardening_law(f"{path}.hardening", params["hardening"])
-        kin = scene["kinematics"]
-        if self.scene_kind in ("plane_strain", "solid") and kin["density_change"] != "neglected":
-            raise SceneError("kinematics.density_change", kin["density_change"],
+        if self.scene_kind in ("plane_strain", "solid") \
+                and setting.density_change != "neglected":
+            raise SceneError("kinematics.density_change", setting.density_change,
                              f"the elasto-plastic fibre ({path}) needs ρ = ρ0: plane_stress, "
                              "membrane, or density_change = \"neglected\"")
         self.state: dict = {}

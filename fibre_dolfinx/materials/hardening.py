@@ -4,9 +4,11 @@ Each law gives the yield stress and its slope dσ_y/dε_p as expressions of the 
 that work on UFL expressions (the forms) and on numpy arrays (the checks below) alike:
   nadai       σ_y = σ0 + C (ε0 + ε_p)^n, slope n C (ε0 + ε_p)^(n−1)   (eq. 2.49, D.27, D.28)
   linear      σ_y = σ0 + H ε_p, slope H (H = 0: perfectly plastic)
-  expression  any σ_y(ep) and its derivative as formulas in `ep`, e.g.
-              { type = "expression", sigma_y = "30 + 100*(5e-5 + ep)**0.6",
-                derivative = "60*(5e-5 + ep)**(-0.4)" }
+  expression  any σ_y(ep) as a formula in `ep`, e.g.
+              { type = "expression", sigma_y = "30 + 100*(5e-5 + ep)**0.6" }; its derivative
+              comes from UFL (ufl.diff on a variable) in the forms and from the complex-step
+              derivative (exact to round-off) in numpy, unless an explicit
+              derivative = "60*(5e-5 + ep)**(-0.4)" is given (then checked against it)
 Every law is checked on 0 ≤ ε_p ≤ 10 before use: a positive initial yield stress, a yield
 stress that never decreases (the return mapping needs dσ_y/dε_p ≥ 0: one root per step), and
 for expressions a derivative that matches the formula.
@@ -21,9 +23,10 @@ import ufl
 
 from ..errors import SceneError
 from ..expressions import SafeExpression
-from ..scene import Key, choice, non_negative, number, positive, string, validate_table
+from ..spec import Key, choice, non_negative, number, positive, string, validate_table
 
 CHECK_STRAINS = np.concatenate([[0.0], np.geomspace(1e-9, 10.0, 400)])
+COMPLEX_STEP = 1e-30
 
 
 def _function(numpy_f: Callable, ufl_f: Callable) -> Callable:
@@ -46,6 +49,8 @@ class Formula(SafeExpression):
 
 class Hardening:
     """σ_y(ε_p) [MPa] and dσ_y/dε_p [MPa] of UFL or numpy plastic strains."""
+
+    OPTIONAL: tuple[str, ...] = ()      # keys of SPEC that may stay unset
 
     def yield_stress(self, ep):
         raise NotImplementedError
@@ -87,11 +92,30 @@ class Linear(Hardening):
 class FormulaHardening(Hardening):
     SPEC = {"type": Key(string, "expression", ""),
             "sigma_y": Key(string, None, "σ_y [MPa] as a formula in ep"),
-            "derivative": Key(string, None, "dσ_y/dε_p [MPa] as a formula in ep")}
+            "derivative": Key(string, None, "dσ_y/dε_p [MPa] as a formula in ep (optional: "
+                              "by default differentiated exactly)")}
+    OPTIONAL = ("derivative",)
 
     def __init__(self, p: dict, path: str):
         self.yield_stress = Formula(p["sigma_y"], f"{path}.sigma_y")
-        self.slope = Formula(p["derivative"], f"{path}.derivative")
+        self.derivative = (Formula(p["derivative"], f"{path}.derivative")
+                           if p["derivative"] is not None else None)
+
+    def slope(self, ep):
+        """dσ_y/dε_p: the explicit formula, else UFL's derivative (UFL) or the complex-step
+        derivative Im σ_y(ε_p + ih)/h, h = 1e-30, exact to round-off for analytic formulas."""
+        if self.derivative is not None:
+            return self.derivative(ep)
+        if isinstance(ep, ufl.core.expr.Expr):
+            variable = ufl.variable(ep)
+            return ufl.diff(self.yield_stress(variable), variable)
+        return complex_step(self.yield_stress, ep)
+
+
+def complex_step(f: Callable, x) -> np.ndarray:
+    """df/dx of a real-analytic numpy function by the complex step (no cancellation)."""
+    with np.errstate(all="ignore"):
+        return np.imag(f(np.asarray(x, dtype=float) + COMPLEX_STEP * 1j)) / COMPLEX_STEP
 
 
 TYPES = {"nadai": Nadai, "linear": Linear, "expression": FormulaHardening}
@@ -107,7 +131,7 @@ def hardening_law(path: str, table: dict | None) -> Hardening:
     kind = choice(*TYPES)(f"{path}.type", table.get("type"))
     params = validate_table(path, table, TYPES[kind].SPEC)
     for key, value in params.items():
-        if value is None:
+        if value is None and key not in TYPES[kind].OPTIONAL:
             raise SceneError(f"{path}.{key}", None, f"required for {kind} hardening")
     law = FormulaHardening(params, path) if kind == "expression" else TYPES[kind](params)
     check_hardening(path, table, law)
@@ -131,9 +155,8 @@ def check_hardening(path: str, table: dict, law: Hardening) -> None:
         raise SceneError(path, table, "the yield stress decreases with plastic strain "
                          f"(dσ_y/dε_p = {slope[worst]:.6g} MPa at ε_p = {ep[worst]:.3g}): "
                          "softening is not supported")
-    if isinstance(law, FormulaHardening):
-        with np.errstate(all="ignore"):
-            exact = np.imag(law.yield_stress(ep + 1e-30j)) / 1e-30
+    if isinstance(law, FormulaHardening) and law.derivative is not None:
+        exact = complex_step(law.yield_stress, ep)
         wrong = np.abs(exact - slope) > 1e-8 * np.maximum(np.abs(exact), 1e-9 * np.abs(sy))
         if np.any(wrong):
             at = float(ep[np.argmax(wrong)])

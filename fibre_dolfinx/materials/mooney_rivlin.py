@@ -24,8 +24,8 @@ import ufl
 
 from ..errors import SceneError
 from ..kinematics import Kinematics
-from ..scene import Key, number
-from .base import MaterialLaw
+from ..spec import Key, number
+from .base import MaterialLaw, Setting
 
 
 def from_c10_c01(C10: float, C01: float) -> tuple[float, float]:
@@ -107,8 +107,8 @@ class MooneyRivlin(MaterialLaw):
     }
     thesis_equations = "F.1, F.6, F.8, F.10"
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         g_form = params["g1"] is not None or params["g2"] is not None
         c_form = params["C10"] is not None or params["C01"] is not None
         if g_form == c_form:
@@ -137,7 +137,7 @@ class MooneyRivlin(MaterialLaw):
         if bulk <= 0.0:
             raise SceneError(f"{path}.g0", self.g0, "the initial bulk modulus g0 + 2(g1 − g2)/3 "
                              f"= {bulk:.6g} must be positive")
-        if scene["kinematics"]["density_change"] == "neglected":
+        if setting.density_change == "neglected":
             raise SceneError("kinematics.density_change", "neglected", "Mooney–Rivlin's stress "
                              "carries its own volume ratio J; use density_change = consistent")
 

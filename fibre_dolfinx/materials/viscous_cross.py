@@ -30,8 +30,8 @@ from dolfinx import fem
 from .. import _compat
 from ..errors import SceneError
 from ..kinematics import Kinematics, green_lagrange
-from ..scene import Key, positive
-from .base import MaterialLaw
+from ..spec import Key, positive
+from .base import MaterialLaw, Setting
 
 RATE_FLOOR = 1e-50      # γ̇_min [1/s]
 
@@ -46,8 +46,8 @@ class ViscousCross(MaterialLaw):
     }
     thesis_equations = "4.10, 4.11, 4.12"
 
-    def __init__(self, path: str, params: dict, scene: dict):
-        super().__init__(path, params, scene)
+    def __init__(self, path: str, params: dict, setting: Setting):
+        super().__init__(path, params, setting)
         for key in self.PARAMS:
             if params[key] is None:
                 raise SceneError(f"{path}.{key}", None, "required field is missing")

@@ -1,0 +1,78 @@
+"""Where a scene entry acts: physical tags, coordinate predicates and nearest nodes → dofs.
+
+One floor below everything that selects nodes (supports, loads, probes, tools): a location is
+given by `tag` (a physical facet group, by number or name), `where` (a coordinate predicate,
+see :mod:`fibre_dolfinx.expressions`) or `point` (the node nearest to it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat
+from .errors import SceneError
+from .expressions import CoordinatePredicate
+from .mesh import MeshData
+
+LOCATIONS = ("tag", "where", "point")
+
+
+def nearest_node(V: fem.FunctionSpace, point: list[float]) -> np.ndarray:
+    """Coordinates (3,) of the node of V nearest to `point`, the same on every rank."""
+    comm = V.mesh.comm
+    x = _compat.node_coordinates(V)
+    p = np.zeros(3)
+    p[:len(point)] = point
+    if len(x):
+        d = np.linalg.norm(x - p, axis=1)
+        i = int(np.argmin(d))
+        local = (float(d[i]), comm.rank, x[i])
+    else:
+        local = (math.inf, comm.rank, np.zeros(3))
+    best = min(comm.allgather(local), key=lambda t: (t[0], t[1]))
+    return best[2]
+
+
+def node_marker(node: np.ndarray):
+    """A marker (for locate_dofs_geometrical) selecting the node at `node` (to round-off)."""
+    tol = 1e-10 * (1.0 + float(np.linalg.norm(node)))
+    return lambda x: np.linalg.norm(x.T - node, axis=1) < tol
+
+
+def locate_dofs(path: str, spec: dict, V: fem.FunctionSpace, mesh_data: MeshData,
+                component: int | None) -> np.ndarray:
+    """Dofs at the location given by spec["tag"] | spec["where"] | spec["point"]; for one
+    component (sub-space numbering unrolled into V) or, with component None, V's blocks."""
+    if spec.get("tag") is not None:
+        number = mesh_data.facet_tag_number(f"{path}.tag", spec["tag"])
+        facets = mesh_data.facet_tags.indices[mesh_data.facet_tags.values == number]
+        fdim = mesh_data.mesh.topology.dim - 1
+        return _compat.locate_dofs_topological(V, component, fdim, facets)
+    if spec.get("where") is not None:
+        marker = CoordinatePredicate(spec["where"], f"{path}.where")
+    else:
+        marker = node_marker(nearest_node(V, spec["point"]))
+    return _compat.locate_dofs_geometrical(V, component, marker)
+
+
+def validate_locations(scene: dict, mesh_data: MeshData,
+                       sections: tuple[str, ...] = ("bc", "probe")) -> None:
+    """Tags and predicates of the entries of `sections` against the mesh, before any function
+    space exists (creating one JIT-compiles its element in 0.5.2): unknown tags and predicates
+    that select no mesh node are SceneErrors on every rank."""
+    x = mesh_data.mesh.geometry.x.T
+    for section in sections:
+        for i, spec in enumerate(scene[section]):
+            path = f"{section}[{i}]"
+            if spec.get("tag") is not None:
+                mesh_data.facet_tag_number(f"{path}.tag", spec["tag"])
+            if spec.get("where") is not None:
+                marker = CoordinatePredicate(spec["where"], f"{path}.where")
+                found = mesh_data.mesh.comm.allreduce(int(np.count_nonzero(marker(x))),
+                                                      op=MPI.SUM)
+                if found == 0:
+                    raise SceneError(f"{path}.where", spec["where"], "selects no mesh node")
