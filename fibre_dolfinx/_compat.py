@@ -10,7 +10,7 @@ import dolfinx.fem.petsc  # noqa: F401  (binds fem.petsc explicitly, required fr
 import numpy as np
 import ufl
 from dolfinx import cpp as _cpp
-from dolfinx import fem, io
+from dolfinx import fem, io, la
 from dolfinx import mesh as dmesh
 from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
 from petsc4py import PETSc
@@ -28,6 +28,11 @@ def vector_space(msh: dmesh.Mesh, family: str, degree: int, dim: int) -> fem.Fun
 
 def scalar_space(msh: dmesh.Mesh, family: str, degree: int) -> fem.FunctionSpace:
     return fem.FunctionSpace(msh, (family, degree))
+
+
+def tensor_space(msh: dmesh.Mesh, family: str, degree: int, shape: tuple) -> fem.FunctionSpace:
+    """Tensor-valued Lagrange space (0.7+: fem.functionspace(msh, (f, k, shape)))."""
+    return fem.TensorFunctionSpace(msh, (family, degree), shape=shape)
 
 
 def quadrature_space(msh: dmesh.Mesh, degree: int, shape: tuple = ()) -> fem.FunctionSpace:
@@ -215,6 +220,13 @@ def get_local_vectors(x: PETSc.Vec, maps: list) -> list[np.ndarray]:
 
 def scatter_local_vectors(x: PETSc.Vec, arrays: list, maps: list) -> None:
     _cpp.la.petsc.scatter_local_vectors(x, arrays, maps)
+
+
+def scatter_reverse_add(u: fem.Function) -> None:
+    """Sum the ghost entries of u's local array into their owners, then refresh the ghosts
+    (0.5.2: la.ScatterMode.add; 0.8+: la.InsertMode.add)."""
+    u.x.scatter_reverse(la.ScatterMode.add)
+    u.x.scatter_forward()
 
 
 def function_vector(u: fem.Function) -> PETSc.Vec:

@@ -76,6 +76,32 @@ class MeshData:
                 "vertices": vertices, "gdim": self.mesh.geometry.dim, "tdim": tdim,
                 "physical_names": self.names}
 
+    def element_size(self) -> float:
+        """The mean element size h_e [mm] of the reference mesh, the same on every rank: the
+        side of a square (cube) of the mean cell area (volume); for simplices the leg of the
+        right triangle (tetrahedron corner) of that size."""
+        msh = self.mesh
+        tdim = msh.topology.dim
+        owned = msh.topology.index_map(tdim).size_local
+        x = msh.geometry.x[_compat.geometry_dofmap(msh)[:owned]]      # (cells, nodes, 3)
+        cell = self.cell_type
+        if cell in ("triangle", "quadrilateral"):
+            a, b, c = x[:, 0], x[:, 1], x[:, 2]
+            size = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+            if cell == "quadrilateral":                 # dolfinx order: 0, 1, 3, 2 around
+                d = x[:, 3]
+                size += 0.5 * np.linalg.norm(np.cross(c - d, b - d), axis=1)
+        else:
+            a, b, c, d = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+            size = np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)) / 6.0
+            if cell == "hexahedron":
+                size = size * 6.0                       # an affine hexahedron's volume
+        total = msh.comm.allreduce(float(size.sum()), op=MPI.SUM)
+        count = msh.topology.index_map(tdim).size_global
+        mean = total / count
+        factor = {"triangle": 2.0, "quadrilateral": 1.0, "tetrahedron": 6.0, "hexahedron": 1.0}
+        return (factor[cell] * mean) ** (1.0 / tdim)
+
     def facet_tag_number(self, path: str, value: int | str) -> int:
         """A facet tag given by number or name, checked to exist somewhere in the mesh."""
         number = self.names.get(value) if isinstance(value, str) else value

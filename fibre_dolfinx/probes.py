@@ -25,13 +25,18 @@ from .spec import (
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
-                       "pressure", "volume"),
+                       "pressure", "volume", "tool_force", "penetration"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
-                "[MPa]), volume (enclosed by a membrane [mm³])"),
+                "[MPa]), volume (enclosed by a membrane [mm³]), tool_force (tool, component: "
+                "the force of the sheet on the tool [N]; component \"stroke\": against the "
+                "stroke direction, e.g. the punch force), penetration (tool: the largest "
+                "penetration of the sheet's contact face into it [mm])"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
-    "component": Key(choice(*COMPONENTS), None, "displacement/reaction component"),
+    "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
+                     "component"),
+    "tool": Key(string, None, "tool_force/penetration: the tool's name"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
     "where": Key(predicate, None, "reaction probe: coordinate predicate"),
     "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
@@ -66,6 +71,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
     elif kind == "volume":
         if scene["kinematics"]["kind"] != "membrane":
             raise SceneError(f"{path}.type", kind, "an enclosed volume needs a membrane")
+    elif kind in ("tool_force", "penetration"):
+        need("tool", *(["component"] if kind == "tool_force" else []))
+        if probe["tool"] not in [t.get("name") for t in scene["tool"]]:
+            raise SceneError(f"{path}.tool", probe["tool"], "no [[tool]] of that name")
     elif kind == "displacement":
         need("at", "component")
     elif kind == "reaction":
@@ -78,7 +87,9 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
         if probe["field"] not in known:
             raise SceneError(f"{path}.field", probe["field"],
                              f"unknown field for this scene (known: {', '.join(known)})")
-    if probe["component"] is not None and COMPONENTS.index(probe["component"]) >= dim:
+    if probe["component"] == "stroke" and kind != "tool_force":
+        raise SceneError(f"{path}.component", "stroke", "only for tool_force probes")
+    if probe["component"] not in (None, "stroke") and COMPONENTS.index(probe["component"]) >= dim:
         raise SceneError(f"{path}.component", probe["component"],
                          f"the kinematics have {dim} components")
     return probe
@@ -109,6 +120,12 @@ class Probes:
                 self._evaluators[spec["name"]] = self._reaction(dofs[dofs < n_owned])
             elif kind == "pressure":
                 self._evaluators[spec["name"]] = lambda: self.problem.pressures.pressure
+            elif kind == "tool_force":
+                self._evaluators[spec["name"]] = self._tool_force(spec["tool"],
+                                                                  spec["component"])
+            elif kind == "penetration":
+                contact = problem.contacts.by_name[spec["tool"]]
+                self._evaluators[spec["name"]] = contact.extreme_penetration
             elif kind == "volume":
                 self._evaluators[spec["name"]] = self._volume()
             else:
@@ -134,6 +151,12 @@ class Probes:
             power = float(np.dot(self.reaction_force[owned], velocity.x.array[owned]))
             return self.comm.allreduce(power, op=MPI.SUM)
         return evaluate
+
+    def _tool_force(self, name: str, component: str):
+        contact = self.problem.contacts.by_name[name]
+        direction = (-contact.tool.motion.direction if component == "stroke"
+                     else np.eye(3)[COMPONENTS.index(component)])
+        return lambda: float(np.dot(contact.force_on_tool(), direction))
 
     def _volume(self):
         """The enclosed volume (compiled at the first evaluation, after all checks)."""

@@ -29,6 +29,7 @@ from ufl.algorithms import expand_derivatives
 
 from . import _compat
 from .constraints import RigidLinks
+from .contact import ToolContacts
 from .dynamics import Inertia
 from .elements import custom_rule, resolve
 from .errors import SceneError
@@ -75,6 +76,9 @@ class MechanicsProblem:
         self.inertia = (Inertia(scene["dynamics"], self.V, self.u, self.kin,
                                 self.technology.measure(msh, "bulk", 2 * self.technology.degree))
                         if scene["dynamics"] else None)
+        self.contacts = ToolContacts(scene["tool"], self.u, self.kind == "membrane",
+                                     kin_spec["thickness"], mesh_data, self.penalty_scale(),
+                                     mesh_data.element_size())
         self.assumed_strain = self._assumed_fibre_strains()
         self.unknowns = [self.u, *self.assumed_strain.values()]
         self.residuals = [self.internal_virtual_work(), *self.fibre_strain_constraints()]
@@ -97,6 +101,15 @@ class MechanicsProblem:
         self._previous = None          # (load factor, state) before the last committed one
         tdim = msh.topology.dim
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
+
+    def penalty_scale(self) -> float:
+        """E_t / h_e² [N/mm³]: the membrane stiffness E_t = h0 Σ ν_i E_i [N/mm] (h_e Σ ν_i E_i
+        for a solid) over the element size squared; the default penalty is a factor times it
+        (README "Tools and contact": the rule and its study)."""
+        size = self.mesh_data.element_size()
+        modulus = sum(nu * law.modulus() for nu, law in self.laws)
+        thickness = size if self.kind == "solid" else self.scene["kinematics"]["thickness"]
+        return modulus * thickness / size ** 2
 
     def _assumed_fibre_strains(self) -> dict:
         """CMF: {fibre law: DG0 assumed-strain Function} for the stiff fibre families only."""
@@ -123,7 +136,11 @@ class MechanicsProblem:
         grad_w = self.kin.grad_x(w)
         work = sum(nu * ufl.inner(self.cauchy(law), grad_w) * self.kin.dV()
                    * self.measure(law) for nu, law in self.stiff)
-        return work + self.inertia.work(w) if self.inertia else work
+        if self.inertia:
+            work += self.inertia.work(w)
+        if self.contacts:
+            work += self.contacts.work(w)
+        return work
 
     def fibre_strain_constraints(self) -> list[ufl.Form]:
         """∫_V q (ε_f(u) − ε̄_f) dV per CMF family (eq. 3.3 weighted as in eq. 3.5), fully
@@ -162,6 +179,8 @@ class MechanicsProblem:
         form = -self.pressures.thesis_tangent(w, dv) if load_stiffness else 0
         if self.inertia:
             form += self.inertia.tangent(w, dv)
+        if self.contacts:                     # the contact terms' tangent comes from UFL
+            form += ufl.derivative(self.contacts.work(w), self.u, dv)
         for nu, law in self.stiff:
             sigma = law.cauchy(self.kin)
             k = law.tangent(self.kin, grad_w, grad_v) + ufl.inner(grad_w, grad_v * sigma)
@@ -196,32 +215,36 @@ class MechanicsProblem:
             law.set_time(lam * duration, dt)
         if self.inertia:
             self.inertia.set_time_step(dt)
+        self.contacts.set_time(self.committed_load_factor * duration, lam * duration)
 
     def predict(self) -> None:
         """Initial guess of the step to the current load factor (steps.predictor): the last
-        converged configuration turned rigidly with the rotating clamps, so that Newton's first
-        iteration does not linearise a finite rotation (which would stretch stiff fibres)."""
+        converged state (none), that state turned rigidly with the rotating clamps (so that
+        Newton's first iteration does not linearise a finite rotation, which would stretch
+        stiff fibres), or the secant extrapolation of the last two converged states."""
         predictor = self.scene["steps"]["predictor"]
-        if predictor == "extrapolate":
-            if self._previous is None:
-                return
+        if predictor == "extrapolate" and self._previous is not None:
             (lam_p, previous), lam_c = self._previous, self.committed_load_factor
             ratio = (self.load_factor - lam_c) / (lam_c - lam_p)
             for u, now, before in zip(self.unknowns, self._committed, previous, strict=True):
                 u.x.array[:] = now + ratio * (now - before)
-            return
-        if predictor != "rigid_rotation":
-            return
-        motion = self.supports.rigid_rotation(self.committed_load_factor, self.load_factor)
-        bs = self.V.dofmap.index_map_bs
-        X = self.V.tabulate_dof_coordinates()[:, :bs]
-        x = X + self._committed[0].reshape(-1, bs)
-        self.u.x.array[:] = (motion(x) - X).ravel()
+        elif predictor == "rigid_rotation":
+            motion = self.supports.rigid_rotation(self.committed_load_factor, self.load_factor)
+            bs = self.V.dofmap.index_map_bs
+            X = self.V.tabulate_dof_coordinates()[:, :bs]
+            x = X + self._committed[0].reshape(-1, bs)
+            self.u.x.array[:] = (motion(x) - X).ravel()
 
     def before_assembly(self) -> None:
-        """Local updates of the laws (return mappings) at the new iterate."""
+        """Local updates at the new iterate: the laws' return mappings, the tools' gaps."""
         for _, law in self.laws:
             law.update(self.kin)
+        self.contacts.update()
+
+    def admit(self) -> bool:
+        """Is the converged state admissible (the tools' penetration within its limit)? If not,
+        a penalty was raised and the step must be solved again."""
+        return self.contacts.admit()
 
     def commit(self) -> None:
         """The current state is converged: keep it (and the laws' state) for cut-backs."""
@@ -230,6 +253,7 @@ class MechanicsProblem:
         self._committed_pressure = self.pressures.pressure
         if self.inertia:
             self.inertia.commit()
+        self.contacts.commit()
         self.committed_load_factor = self.load_factor
         for _, law in self.laws:
             law.commit()

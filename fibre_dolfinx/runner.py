@@ -44,7 +44,7 @@ class Simulation:
     def __init__(self, scene: dict, comm: MPI.Comm = MPI.COMM_WORLD):
         self.scene, self.comm = scene, comm
         self.mesh_data = build_mesh(scene, comm)
-        validate_locations(scene, self.mesh_data)
+        validate_locations(scene, self.mesh_data, ("bc", "probe", "tool"))
         self.problem = MechanicsProblem(scene, self.mesh_data)
         self.probes = Probes(scene["probe"], self.problem)
         self.solver: SNESSolver | None = None
@@ -95,7 +95,7 @@ class Simulation:
 
         def label(record: dict) -> str:
             """'step k of N' while the plan holds; after a cut-back the count is open."""
-            if all(s["converged"] for s in summary["steps"]):
+            if not scene["steps"]["adaptive"] and all(s["converged"] for s in summary["steps"]):
                 return f"step {record['step']} of {count}"
             return f"step {record['step']} (increment {record['increment']:.3g})"
 
@@ -114,6 +114,10 @@ class Simulation:
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0
                                            or lam >= 1.0):
                     writer.write(lam)
+            elif record["reason"] == "PENALTY_RAISED":
+                self._say(f"{label(record)}  load factor {lam:.4f}  converged in {n_it} its, "
+                          "but a tool's penetration exceeds its tolerance: penalty raised, "
+                          "solving again")
             else:
                 self._say(f"{label(record)}  load factor {lam:.4f}  FAILED after {n_it} its "
                           f"({record['reason']}): cutting back")
@@ -125,7 +129,7 @@ class Simulation:
         # any other exception propagates at once, so that `python3 -m mpi4py` aborts all ranks
         # instead of hanging in a collective clean-up that the failed rank never reaches.
         try:
-            run_load_path(problem, solver, count, scene["steps"]["max_cutbacks"], on_step,
+            run_load_path(problem, solver, scene["steps"], on_step,
                           probes.evaluate if probes else None)
             summary["status"] = "completed"
         except StepFailure as exc:

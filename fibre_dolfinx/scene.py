@@ -20,6 +20,7 @@ from pathlib import Path
 from . import (
     dynamics,
     elements,
+    friction,
     kinematics,
     loads,
     materials,
@@ -29,6 +30,7 @@ from . import (
     solver,
     stepping,
     supports,
+    tools,
 )
 from .errors import SceneError
 from .spec import Key, Spec, array_of_tables, defaults, describe, nested, string, validate_table
@@ -47,6 +49,7 @@ SCENE_SPEC: Spec = {
     "load": Key(array_of_tables, [], "array of loads [[load]]"),
     "steps": Key(nested(stepping.STEPS_SPEC), defaults(stepping.STEPS_SPEC)),
     "solver": Key(nested(solver.SOLVER_SPEC), defaults(solver.SOLVER_SPEC)),
+    "tool": Key(array_of_tables, [], "array of rigid tools [[tool]] (contact, friction)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
     "dynamics": Key(nested(dynamics.DYNAMICS_SPEC), None,
                     "inertia (optional): [dynamics] density = ..."),
@@ -166,6 +169,13 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
                      for i, t in enumerate(scene["load"])]
     _check_rigid_parts(scene)
+    scene["tool"] = [tools.validate_tool(f"tool[{i}]", t, base_dir)
+                     for i, t in enumerate(scene["tool"])]
+    for i, tool in enumerate(scene["tool"]):
+        tool["friction"] = friction.validate_friction(f"tool[{i}].friction", tool["friction"])
+    names = [t["name"] for t in scene["tool"]]
+    if len(set(names)) != len(names):
+        raise SceneError("tool[*].name", names, "tool names must be unique")
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
                       for i, t in enumerate(scene["probe"])]
     names = [p["name"] for p in scene["probe"]]
@@ -199,6 +209,10 @@ def describe_schema() -> str:
     tables += [("[bc]", supports.BC_SPEC), ("bc.rotation", supports.ROTATION_SPEC),
                ("bc.picture_frame", supports.FRAME_SPEC)]
     tables += [(f'[load] type = "{name}"', spec) for name, spec in loads.LOAD_SPECS.items()]
+    tables += [("[tool]", tools.TOOL_SPEC)]
+    tables += [(f'tool.params, shape = "{name}"', spec) for name, spec in tools.SHAPES.items()]
+    tables += [(f'tool.friction, law = "{name}"', spec)
+               for name, spec in friction.FRICTION_SPECS.items()]
     tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
                ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
                ("output", output.OUTPUT_SPEC)]

@@ -1,10 +1,15 @@
-"""Load stepping with automatic cut-back.
+"""Load stepping with automatic cut-back, optional adaptive increments, and re-solves when a
+converged state is not admissible.
 
-The load factor λ goes from 0 to 1 in `count` equal steps. A step whose Newton solve fails is
-undone (the problem returns to its last converged state) and retried with half the increment;
-after a success the increment grows back (doubling) to the nominal one. The increment is never
-cut below nominal / 2**max_cutbacks: a failure at that size raises StepFailure, and the problem
-then holds the last converged state, whose outputs were written when it converged.
+The load factor λ goes from 0 to 1, nominally in `count` equal steps. A step whose Newton
+solve fails is undone (the problem returns to its last converged state) and retried with half
+the increment; the increment is never cut below nominal / 2**max_cutbacks: a failure at that
+size raises StepFailure, and the problem then holds the last converged state, whose outputs
+were written when it converged. After a success the increment grows back (doubling) to the
+nominal one; with `adaptive`, it follows the Newton iterations instead: times
+target_iterations / iterations, between ½ and 2 per step, up to max_increment — a stroke then
+runs without hand-tuned step counts. A converged state the problem does not admit (a tool's
+penetration beyond its tolerance: its penalty was raised) is solved again at the same λ.
 """
 
 from __future__ import annotations
@@ -13,31 +18,47 @@ import time
 from collections.abc import Callable
 
 from .errors import NonConvergence, StepFailure
-from .spec import Key, Spec, choice, integer, positive
+from .spec import Key, Spec, boolean, choice, integer, positive
 
 LAMBDA_TOL = 1e-12
+MAX_RESOLVES = 5            # re-solves of one step for admissibility before giving up on it
 
 STEPS_SPEC: Spec = {
-    "count": Key(integer(1), 1, "number of equal load steps"),
+    "count": Key(integer(1), 1, "number of equal load steps (adaptive: the first increment "
+                 "is 1/count)"),
     "max_cutbacks": Key(integer(0), 6, "a failed step is halved, down to 1/2**max_cutbacks of "
                         "the nominal step; failing there ends the run"),
-    "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws)"),
+    "duration": Key(positive, 1.0, "duration of the whole load path [s] (rate-dependent laws, "
+                    "inertia, tool strokes: time = load factor x duration)"),
     "predictor": Key(choice("none", "rigid_rotation", "extrapolate"), "none",
                      "initial guess of a step: the last converged state (none), that state "
                      "turned rigidly by the step's rotation of the rotating clamps (they must "
                      "share centre, axis and angle), or the secant extrapolation of the last "
                      "two converged states (extrapolate)"),
+    "adaptive": Key(boolean, False, "grow the increment after easy steps and cut it after hard "
+                    "ones (target_iterations / iterations, within 1/2 and 2 per step)"),
+    "target_iterations": Key(integer(1), 6, "adaptive: the Newton iterations a step aims at"),
+    "max_increment": Key(positive, 1.0, "adaptive: the largest load-factor increment"),
 }
 
 
-def run_load_path(problem, solver, count: int, max_cutbacks: int,
-                  on_step: Callable[[dict], None],
+def next_increment(increment: float, iterations: int, nominal: float, spec: dict) -> float:
+    """The increment after a converged step of `iterations` Newton iterations."""
+    if not spec.get("adaptive"):
+        return min(nominal, 2.0 * increment)
+    factor = min(2.0, max(0.5, spec["target_iterations"] / max(iterations, 1)))
+    return min(spec["max_increment"], factor * increment)
+
+
+def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
                   probes: Callable[[], dict] | None = None) -> list[dict]:
-    """Solve the load path; every attempt (converged or not) becomes a step record."""
-    nominal = 1.0 / count
-    smallest = nominal / 2 ** max_cutbacks
+    """Solve the load path of the [steps] table `spec`; every attempt (converged or not)
+    becomes a step record."""
+    nominal = 1.0 / spec["count"]
+    smallest = nominal / 2 ** spec["max_cutbacks"]
     lam, increment = 0.0, nominal
     steps: list[dict] = []
+    resolves = 0
     while lam < 1.0 - LAMBDA_TOL:
         target = lam + increment
         if target > 1.0 - LAMBDA_TOL:
@@ -61,9 +82,18 @@ def run_load_path(problem, solver, count: int, max_cutbacks: int,
                 raise StepFailure(lam, target - lam, exc) from None
             increment = max(0.5 * (target - lam), smallest)
             continue
+        if resolves < MAX_RESOLVES and not problem.admit():
+            resolves += 1
+            record.update(converged=False, reason="PENALTY_RAISED", iterations=iterations,
+                          probes={}, time_s=time.perf_counter() - t0)
+            steps.append(record)
+            on_step(record)
+            problem.restore()
+            continue
+        resolves = 0
         problem.commit()
         lam = target
-        increment = min(nominal, 2.0 * increment)
+        increment = next_increment(record["increment"], len(iterations) - 1, nominal, spec)
         record.update(converged=True, reason=solver.reason_name, iterations=iterations,
                       probes=probes() if probes is not None else {},
                       time_s=time.perf_counter() - t0)

@@ -153,6 +153,9 @@ class ElasticIsotropic(GeneralisedElastic):
     def stiffness(self, kin: Kinematics) -> Stiffness:
         return self._stiffness
 
+    def modulus(self) -> float:
+        return self.params["modulus"]
+
 
 AXES_PARAMS = {
     "angle": Key(number, None, "material axis 1: angle to the x-axis [deg] (default 0)"),
@@ -198,6 +201,11 @@ class AnisotropicAxes(GeneralisedElastic):
             b = np.cross([0.0, 0.0, 1.0], a)
             b = unit_vector(b if np.linalg.norm(b) > 1e-8 else [0.0, 1.0, 0.0])
         return [ufl.as_vector([float(c) for c in v]) for v in (a, b, np.cross(a, b))]
+
+    def modulus(self) -> float:
+        """The largest normal stiffness of the Voigt matrix in material axes."""
+        n = 2 if len(self.voigt) == 3 else 3
+        return float(max(np.diag(self.voigt)[:n]))
 
     def stiffness(self, kin: Kinematics) -> Stiffness:
         return voigt_stiffness(self.voigt, self.frame(kin))

@@ -39,6 +39,7 @@ class MaterialLaw(ABC):
                         commit/restore manage them)
       assumed_strain    whether cauchy(kin, strain=ε) accepts an assumed fibre strain (CMF)
       family            fibre families are numbered 1, 2, ... in scene order (set on creation)
+      modulus()         a representative Young's modulus [MPa] (scales the contact penalty)
       field_names(k)    the scalar output fields a fraction of family k provides; fields(kin)
                         returns them (and vectors) as UFL
     Subclasses validate their parameters in __init__ (raising SceneError with the field path).
@@ -72,6 +73,11 @@ class MaterialLaw(ABC):
     def tangent(self, kin: Kinematics, grad_w, grad_v) -> ufl.core.expr.Expr:
         """The material part of the thesis' hand-derived consistent tangent (the integrand of
         eq. B.3 without the common geometric term ∇w·v∇ : σ), per unit current volume."""
+
+    @abstractmethod
+    def modulus(self) -> float:
+        """A representative small-strain Young's modulus [MPa]: the scale of the fraction's
+        stiffness (the default contact penalty is proportional to Σ ν_i E_i)."""
 
     def fields(self, kin: Kinematics) -> dict[str, ufl.core.expr.Expr]:
         """Named output fields of this fraction (scalars or vectors)."""

@@ -103,6 +103,9 @@ class ElasticFibre(FibreLaw):
     def kinematics(self, kin: Kinematics) -> FibreKinematics:
         return fibre_kinematics(kin, self.reference_direction(kin))
 
+    def modulus(self) -> float:
+        return self.E
+
     def cauchy(self, kin: Kinematics, strain=None):
         fibre = self.kinematics(kin)
         return cauchy_stress(fibre.R, local_stress(self.E, fibre, kin.rho_ratio, strain))

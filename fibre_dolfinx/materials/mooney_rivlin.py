@@ -141,6 +141,10 @@ class MooneyRivlin(MaterialLaw):
             raise SceneError("kinematics.density_change", "neglected", "Mooney–Rivlin's stress "
                              "carries its own volume ratio J; use density_change = consistent")
 
+    def modulus(self) -> float:
+        """3 × the initial shear modulus g1 − g2 = 2 (C10 + C01) (incompressible)."""
+        return 3.0 * (self.g1 - self.g2)
+
     def cauchy(self, kin: Kinematics):
         if self.incompressible:
             return incompressible_stress(self.g1, self.g2, kin)

@@ -61,6 +61,10 @@ class ViscousCross(MaterialLaw):
         self.eta0, self.C, self.n = params["eta0"], params["C"], params["n"]
         self.u = self.u_n = self.dt = None
 
+    def modulus(self) -> float:
+        """No elastic stiffness: a viscous fraction adds nothing to the penalty's scale."""
+        return 0.0
+
     def bind(self, u: fem.Function, quadrature_degree: int) -> None:
         self.u = u
         self.u_n = fem.Function(u.function_space, name="displacement_last_converged")

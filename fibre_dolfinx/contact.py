@@ -1,0 +1,293 @@
+"""Node-wise penalty contact of the sheet with a rigid tool (section 3.4: "contact between the
+fabric and the tools is modelled using a penalty formulation"), and the tool-ply friction of
+:mod:`fibre_dolfinx.friction` on top of it.
+
+Gap. At every node of the sheet, at its current position x = X + u, the tool's signed distance
+d(x) (> 0 outside the tool body, :mod:`fibre_dolfinx.tool_surfaces`) less the offset of the
+sheet's contact face from its mid-surface (half the thickness of a membrane): g = d(x) − t/2.
+
+Penalty. Energy κ/2 ⟨−g⟩² per unit reference area, so the contact pressure is p = κ⟨−g⟩
+(penetration −g > 0) and the force on the sheet p ∇g per unit area. It is lumped at the nodes
+(a vertex quadrature rule, weights = the cell's area shared equally by its corners): contact
+is node-wise. Cookbook r11 measured what Newton then does: 31–38 iterations a step with the
+contact integrated at Gauss points (the contact front creeps one ring of points per iteration
+and points flip in and out) against 10–16 node-wise, 5–8 with a secant predictor.
+
+Consistent tangent. Before every residual assembly the geometry is evaluated in numpy at the
+nodes (g_k, n_k = ∇d, K_k = ∇∇d at u_k, the current iterate) and the gap enters UFL as the
+second-order Taylor form
+
+    g(u) = g_k + n_k·(u − u_k) + ½ (u − u_k)·K_k·(u − u_k),
+
+whose value, gradient and Hessian equal those of the exact gap at u = u_k. The residual
+term −∫ κ⟨−g⟩ ∇g·w dA0 and ufl.derivative of it are then exactly the penalty force and its
+consistent tangent κ H(−g) n⊗n − κ⟨−g⟩ K (the curvature term matters on a sphere or a die
+shoulder: without it the tangent is off by κ|g|/R). The tangent is non-smooth where a node
+enters or leaves contact (H jumps): UFL differentiates max_value piecewise, Newton sees the
+active set of the current iterate. See README "Tools and contact" for the measured behaviour.
+
+For membranes every node of the sheet may touch (a vertex rule over the cells); for plane
+and solid bodies the nodes of their boundary facets (a vertex rule over the facets, or those
+of one facet tag).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat, friction
+from .tools import Tool
+
+# corner points and weights of the reference cell (facet) of each cell type: node-wise rules
+VERTEX_RULES = {
+    "interval": ((0.0,), (1.0,)), "triangle": ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)),
+    "quadrilateral": ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)),
+    "tetrahedron": ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+}
+REFERENCE_SIZE = {"interval": 1.0, "triangle": 0.5, "quadrilateral": 1.0, "tetrahedron": 1 / 6}
+FACET_OF = {"triangle": "interval", "quadrilateral": "interval", "tetrahedron": "triangle",
+            "hexahedron": "quadrilateral"}
+
+
+def vertex_metadata(cell: str) -> dict:
+    """Measure metadata of the node-wise (lumped) rule on a reference cell or facet."""
+    points = VERTEX_RULES[cell]
+    weight = REFERENCE_SIZE[cell] / len(points)
+    return {"quadrature_rule": "custom", "quadrature_points": points,
+            "quadrature_weights": tuple([weight] * len(points)), "quadrature_degree": 1}
+
+
+def contact_pressure(gap, penalty: float, smoothing: float):
+    """p(g) [MPa]: κ⟨−g⟩, active with its stiffness κ from g = 0 on (a sheet lying on a tool
+    at g = 0 has the contact stiffness in its first tangent, not a singular one); with a
+    smoothing band s > 0, the C¹ penalty κ(s/2 − g) for g ≤ 0, κ(s − g)²/(2s) for 0 < g < s,
+    0 beyond: force and stiffness continuous, so Newton sees no jump where a node enters or
+    leaves (a node resting on the tool floats s/2 above the exact penalty's position)."""
+    if smoothing <= 0.0:
+        return penalty * ufl.conditional(ufl.le(gap, 0.0), -gap, 0.0)
+    s = smoothing
+    return penalty * ufl.conditional(ufl.le(gap, 0.0), 0.5 * s - gap,
+                                     ufl.conditional(ufl.lt(gap, s), (s - gap) ** 2 / (2 * s),
+                                                     0.0))
+
+
+def contact_measure(mesh, surface: bool, facet_tags=None, tag: int | None = None):
+    """The node-wise measure: over the cells of a membrane (`surface`), else over the boundary
+    facets (all, or those of `tag`)."""
+    cell = mesh.topology.cell_type.name
+    if surface:
+        return ufl.dx(domain=mesh, metadata=vertex_metadata(cell))
+    metadata = vertex_metadata(FACET_OF[cell])
+    if tag is None:
+        return ufl.ds(domain=mesh, metadata=metadata)
+    return ufl.ds(domain=mesh, subdomain_data=facet_tags, subdomain_id=tag, metadata=metadata)
+
+
+class NodalContact:
+    """The penalty contact of the sheet (displacement u in V) with one tool."""
+
+    def __init__(self, tool: Tool, u: fem.Function, penalty: float, offset: float, measure,
+                 smoothing: float = 0.0, max_penetration: float | None = None):
+        V = u.function_space
+        msh = V.mesh
+        self.tool, self.u, self.offset = tool, u, offset
+        self.smoothing, self.max_penetration = smoothing, max_penetration
+        self.kappa = fem.Constant(msh, _compat.ScalarType(penalty))   # raised by admit()
+        self.dim = V.dofmap.index_map_bs
+        scalar = _compat.scalar_space(msh, "Lagrange", 1)
+        vector = _compat.vector_space(msh, "Lagrange", 1, self.dim)
+        tensor = _compat.tensor_space(msh, "Lagrange", 1, (self.dim, self.dim))
+        self.gap_k = fem.Function(scalar, name=f"gap_{tool.name}")
+        self.normal_k = fem.Function(vector, name=f"normal_{tool.name}")
+        self.hessian_k = fem.Function(tensor, name=f"curvature_{tool.name}")
+        self.u_k = fem.Function(V, name=f"contact_iterate_{tool.name}")
+        self.measure = measure
+        du = u - self.u_k
+        self.gap = self.gap_k + ufl.dot(self.normal_k, du) + 0.5 * ufl.dot(du, self.hessian_k * du)
+        self.gradient = self.normal_k + self.hessian_k * du          # ∇g (unit at u = u_k)
+        self.pressure = contact_pressure(self.gap, self.kappa, smoothing)
+        self.in_contact = ufl.conditional(ufl.lt(self.gap, smoothing), 1.0, 0.0) \
+            if smoothing > 0.0 else ufl.conditional(ufl.le(self.gap, 0.0), 1.0, 0.0)
+        # nodes: the P1 dofs, their reference positions and the displacement dofs at them
+        self.reference = scalar.tabulate_dof_coordinates()
+        p1 = _compat.dofmap_array(scalar)
+        ncorners = p1.shape[1]                 # P1: one dof per corner; V lists them first
+        p1 = p1.ravel()
+        blocks = _compat.dofmap_array(V)[:, :ncorners].ravel()
+        self.node_block = np.zeros(len(self.reference), dtype=np.int64)
+        self.node_block[p1] = blocks
+        self.n_owned = scalar.dofmap.index_map.size_local
+        self.time = 0.0
+        self.comm = msh.comm
+        self._area = None
+
+    @property
+    def penalty(self) -> float:
+        return float(self.kappa.value)
+
+    def admit(self) -> bool:
+        """After a converged step: is the largest penetration within max_penetration? If not,
+        κ is raised so that the same pressure would penetrate half as far as allowed
+        (penetration ∝ 1/κ), and the step must be solved again."""
+        if self.max_penetration is None:
+            return True
+        worst = self.extreme_penetration()
+        if worst <= self.max_penetration:
+            return True
+        self.kappa.value = self.penalty * min(100.0, worst / (0.5 * self.max_penetration))
+        return False
+
+    def work(self, w) -> ufl.Form:
+        """−∫ p ∇g·w dA0: the contact force on the sheet (residual = internal − external)."""
+        return -self.pressure * ufl.dot(self.gradient, w) * self.measure
+
+    def set_time(self, time: float) -> None:
+        self.time = time
+
+    def positions(self) -> np.ndarray:
+        """Current positions (n, 3) of the nodes (local: owned and ghost)."""
+        u = self.u.x.array.reshape(-1, self.dim)[self.node_block]
+        x = self.reference.copy()
+        x[:, :self.dim] += u
+        return x
+
+    def update(self) -> None:
+        """g_k, n_k, K_k at the current iterate u_k = u (every local node)."""
+        closest = self.tool.surface(self.time).closest(self.positions())
+        d = self.dim
+        self.gap_k.x.array[:] = closest.gap - self.offset
+        self.normal_k.x.array[:] = closest.normal[:, :d].ravel()
+        self.hessian_k.x.array[:] = closest.hessian[:, :d, :d].ravel()
+        self.u_k.x.array[:] = self.u.x.array
+
+    # -- what the sheet exerts on the tool ---------------------------------------------------------
+    def nodal_area(self) -> np.ndarray:
+        """The reference area (length, volume) each node carries in the rule (local)."""
+        if self._area is None:
+            V = self.gap_k.function_space
+            area = fem.Function(V)
+            form = _compat.form(ufl.TestFunction(V) * self.measure)
+            _compat.assemble_vector_array(area.x.array, form)
+            _compat.scatter_reverse_add(area)
+            self._area = area.x.array.copy()
+        return self._area
+
+    def force_on_tool(self) -> np.ndarray:
+        """F = −Σ_nodes A p n (3,) [N]: the reaction of the sheet on the tool, the same on
+        every rank (the geometry as last updated, at the converged state)."""
+        p = self.nodal_pressure()
+        n = self.normal_k.x.array.reshape(-1, self.dim)
+        owned = slice(0, self.n_owned)
+        local = -(self.nodal_area()[owned, None] * p[owned, None] * n[owned]).sum(axis=0)
+        force = np.zeros(3)
+        force[:self.dim] = local
+        return self.comm.allreduce(force, op=MPI.SUM)
+
+    def nodal_pressure(self) -> np.ndarray:
+        """p at the nodes (local) from the geometry as last updated, as contact_pressure."""
+        g, s = self.gap_k.x.array, self.smoothing
+        if s <= 0.0:
+            return self.penalty * np.maximum(-g, 0.0)
+        return self.penalty * np.where(g <= 0.0, 0.5 * s - g,
+                                       np.where(g < s, (s - g) ** 2 / (2 * s), 0.0))
+
+    def extreme_penetration(self) -> float:
+        """max(−g) over the nodes [mm] (0 without contact), the same on every rank."""
+        owned = self.gap_k.x.array[:self.n_owned]
+        local = float(np.max(-owned)) if len(owned) else -np.inf
+        return max(0.0, self.comm.allreduce(local, op=MPI.MAX))
+
+    def contact_nodes(self) -> int:
+        owned = self.gap_k.x.array[:self.n_owned]
+        return self.comm.allreduce(int(np.count_nonzero(owned < 0.0)), op=MPI.SUM)
+
+
+class ToolFriction:
+    """Tool-ply friction where a NodalContact touches: the traction of a friction law
+    (:mod:`fibre_dolfinx.friction`) against the slip velocity of the sheet relative to the
+    tool, v = (u − u_n)/Δt − v_tool, tangential to the tool: v − (v·n̂) n̂ with n̂ = ∇g/|∇g|
+    (backward Euler over the step, as the viscous matrix; v_tool the tool's mean velocity
+    over the step)."""
+
+    def __init__(self, contact: NodalContact, params: dict):
+        self.contact, self.params = contact, params
+        u = contact.u
+        V = u.function_space
+        self.u_n = fem.Function(V, name=f"friction_previous_{contact.tool.name}")
+        self.dt = fem.Constant(V.mesh, _compat.ScalarType(1.0))
+        self.tool_velocity = fem.Constant(V.mesh, np.zeros(contact.dim))
+        velocity = (u - self.u_n) / self.dt - self.tool_velocity
+        normal = contact.gradient / ufl.sqrt(ufl.dot(contact.gradient, contact.gradient))
+        self.slip = velocity - ufl.dot(velocity, normal) * normal
+        self.traction = friction.traction(params, self.slip, contact.pressure)
+
+    def work(self, w) -> ufl.Form:
+        """−∫ H(−g) τ·w dA0: the friction force on the sheet where it touches."""
+        return -self.contact.in_contact * ufl.dot(self.traction, w) * self.contact.measure
+
+    def set_step(self, t0: float, t1: float) -> None:
+        if t1 > t0:
+            self.dt.value = t1 - t0
+            self.tool_velocity.value = self.contact.tool.velocity(t0, t1)[:self.contact.dim]
+
+    def commit(self) -> None:
+        self.u_n.x.array[:] = self.contact.u.x.array
+
+
+class ToolContacts:
+    """Every tool of a scene in contact with the sheet: the residual terms, the geometry
+    update before each assembly, the tools' time, and what they report."""
+
+    def __init__(self, specs: list[dict], u: fem.Function, membrane: bool, thickness: float,
+                 mesh_data, default_penalty: float, element_size: float):
+        self.tools, self.contacts, self.frictions = [], [], []
+        for i, spec in enumerate(specs):
+            tool = Tool(f"tool[{i}]", spec)
+            tag = (None if spec["tag"] is None else
+                   mesh_data.facet_tag_number(f"tool[{i}].tag", spec["tag"]))
+            measure = contact_measure(mesh_data.mesh, membrane, mesh_data.facet_tags, tag)
+            offset = spec["offset"] if spec["offset"] is not None else (
+                0.5 * thickness if membrane else 0.0)
+            penalty = spec["penalty"] or spec["penalty_factor"] * default_penalty
+            # the penetration allowed: a fraction of the thickness (a solid: of h_e) [mm]
+            scale = thickness if membrane else element_size
+            limit = None if spec["penalty"] is not None else \
+                spec["penetration_tolerance"] * scale
+            contact = NodalContact(tool, u, penalty, offset, measure, spec["smoothing"], limit)
+            self.tools.append(tool)
+            self.contacts.append(contact)
+            self.frictions.append(None if spec["friction"] is None
+                                  else ToolFriction(contact, spec["friction"]))
+        self.by_name = {c.tool.name: c for c in self.contacts}
+
+    def __bool__(self) -> bool:
+        return bool(self.contacts)
+
+    def work(self, w):
+        """The contact and friction forces on the sheet, as residual terms (0 without tools)."""
+        terms = [c.work(w) for c in self.contacts]
+        terms += [f.work(w) for f in self.frictions if f is not None]
+        return sum(terms[1:], terms[0]) if terms else None
+
+    def set_time(self, t_n: float, t: float) -> None:
+        """The tools at time t; friction over the step from the converged time t_n."""
+        for contact, fric in zip(self.contacts, self.frictions, strict=True):
+            contact.set_time(t)
+            if fric is not None:
+                fric.set_step(t_n, t)
+
+    def update(self) -> None:
+        for contact in self.contacts:
+            contact.update()
+
+    def admit(self) -> bool:
+        """Every tool's penetration within its limit (else its κ was raised: solve again)."""
+        return all([contact.admit() for contact in self.contacts])
+
+    def commit(self) -> None:
+        for fric in self.frictions:
+            if fric is not None:
+                fric.commit()
