@@ -243,11 +243,11 @@ def plot(runs: list[dict], path: Path) -> None:
         si = np.array(p["s"])
         ax.plot(si - p["shift"], p["final"], style, lw=1.2,
                 label=f"convected, shifted back by 3 ({r['cells']} cells, {r['steps']} steps)")
-    ax.set_xlim(0.0, 1.6)
+    ax.set_xlim(0.0, 2.6)                      # the shifted path ends at 4.38 − 3 = 1.38
     ax.set_xlabel("arc length along the path from x = 0 [mm]")
     ax.set_ylabel("f")
     ax.set_title("fig. 4.8: initial and convected bump")
-    ax.legend(fontsize=7, loc="upper right", bbox_to_anchor=(1.0, 0.75))
+    ax.legend(fontsize=7, loc="upper right")
     h = [r["h_mean"] for r in runs]
     for key, marker in (("l2_error", "o-"), ("peak_loss_path", "s-"), ("path_error_max", "^-")):
         bx.loglog(h, [max(r[key], 1e-16) for r in runs], marker, label=key.replace("_", " "))
@@ -272,7 +272,7 @@ def main(out: Path, short: bool = False) -> dict:
     results = {"thesis": cb.THESIS, "runs": [brief(r) for r in runs], "orders": orders}
     if not short:
         results["rules"] = rules(STUDY[1][1])
-        results["courant_sweep"] = courant_sweep((0.25, 0.95, 1.25), runs[1])
+        results["courant_sweep"] = courant_sweep((0.25, 0.95, 1.1, 1.25), runs[1])
     results["stability"] = stability(short)
     results["kernel"] = kernel_cost(STUDY[0][0] if short else STUDY[1][0], 5 if short else 20)
     results["profiles"] = [{"cells": r["cells"], **r["path"]} for r in runs]

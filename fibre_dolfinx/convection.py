@@ -36,15 +36,16 @@ limiter is needed:
   neighbours enter: on a distributed mesh with shared-facet ghosting each rank updates its owned
   cells and then refreshes its ghosts.
 * Where S_e reaches beyond the donor's old cell (near the edge's ends) the donor's linear field
-  is extrapolated; this is what limits its stability (C ≈ 1.2-1.4 below, measured in
-  ``demos/convection_bump.py``; exact intersections would need vertex neighbours).
+  is extrapolated; this is what limits its stability (C ≈ 1.15-1.4 below, measured; exact
+  intersections with the old cells would need vertex neighbours, not only edge neighbours).
 
 Boundaries: an edge with one cell sends outflow away (it leaves the mesh); inflow carries either
 a given constant state (``inflow=array``, e.g. the virgin state, or 0 for the bump of eq. 4.8)
 or, by default, the boundary cell's mean (the material that enters is like the material at the
 edge). The accuracy drops to first order in the inflow boundary layer only. Continuing the
 boundary cell's linear field, or its trace on the edge, outwards instead feeds its slope back
-into itself: unstable (random data on a square grew 10^7-fold in 300 steps at C = 0.95).
+into itself: unstable (random data on a square grew 10^8-fold, or 400-fold with the trace, in
+300 steps at C = 0.95).
 The net amount that entered is returned: ∫ new = ∫ old + inflow holds to round-off.
 
 Representation: ``data[c, g, :]`` holds k components at the three points of the 3-point Gauss
@@ -58,10 +59,12 @@ the point data (:func:`convect_rule`), as section 4.2.2 describes.
 
 Courant number: C_K = max_i |d_i| / r_K over the cell's vertices, r_K = 2|K| / perimeter the
 in-radius. This is the measure that reproduces the thesis' figure: for its step (3/200) on a
-gmsh mesh of eq. 4.7 with ~1400 cells it gives 0.46-0.47 where the thesis reports 0.49 (the
+gmsh mesh of eq. 4.7 with ~1400 cells it gives 0.45-0.47 where the thesis reports 0.49 (the
 smallest height h_K = 2|K| / longest edge, ``measure="height"``, gives 0.19-0.20; h = 3r on an
-equilateral triangle). Measured limit of stability (random data, closed spheres, planar and
-spherical patches): C ≈ 1.17-1.4 depending on the mesh, so the thesis' 0.95 is stable.
+equilateral triangle). Measured limit of stability (random data, no growth of the L2 norm
+over 300 steps; closed icospheres, planar and spherical patches): C = 1.15-1.4 depending on
+the mesh (1.15-1.17 on the eq. 4.7 meshes, 1.17-1.21 on icospheres), so the thesis' 0.95 is
+stable with a margin of about 20 %.
 Units: any consistent length; data components are carried as they are.
 """
 
