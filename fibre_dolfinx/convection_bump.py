@@ -31,7 +31,7 @@ from . import _compat
 from .convection import RULES, _geometry, courant, evaluate, fit_linear
 from .mesh import build_mesh, load_builder
 from .ply_remap import QUADRATURE_POINTS, PlyRemap, serial_copy
-from .scene import validate_table
+from .spec import validate_table
 
 RADIUS, CENTRE = 3.0, np.array([2.0, 0.0, 0.0])       # eq. 4.7 [mm]
 SLIP = 3.0                                            # total displacement along the path [mm]

@@ -38,6 +38,7 @@ from .convection import (
     gauss_from_corners,
     remap,
 )
+from .convection import courant as courant_numbers
 
 QUADRATURE_POINTS = {1: 1, 2: 3, 5: 7}     # quadrature degree → points (basix default rule)
 
@@ -160,9 +161,7 @@ class PlyRemap:
 
     def courant(self, displacement: fem.Function, measure: str = "inradius") -> float:
         """The largest Courant number over the mesh (collective)."""
-        from .convection import courant
-
-        c = courant(self.points, self.triangles[: self.n_owned],
+        c = courant_numbers(self.points, self.triangles[: self.n_owned],
                     self.local_displacement(displacement), measure)
         return self.comm.allreduce(float(c.max()) if len(c) else 0.0, op=MPI.MAX)
 

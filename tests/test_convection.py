@@ -22,7 +22,7 @@ from fibre_dolfinx import convection as cv
 from fibre_dolfinx import convection_bump as cb
 from fibre_dolfinx.mesh import load_builder
 from fibre_dolfinx.ply_remap import PlyRemap, serial_copy
-from fibre_dolfinx.scene import validate_table
+from fibre_dolfinx.spec import validate_table
 
 ROUND_OFF = 1e-13     # a few hundred operations of O(1) values in double precision
 # the same remap with cells and vertices renumbered differs by up to 1.8e-13 (values up to 5,
