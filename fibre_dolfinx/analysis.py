@@ -23,6 +23,46 @@ def assemble_matrix(problem, tangent: str) -> PETSc.Mat:
     return A
 
 
+def residual_vector(problem) -> PETSc.Vec:
+    """The displacement block's residual F_int − F_ext (follower loads; no nodal loads, no
+    supports) at the problem's current state, after its local updates (return mappings, the
+    tools' gaps)."""
+    problem.before_assembly()
+    residual = problem.residuals[0]
+    if problem.external[0] is not None:
+        residual = residual - problem.external[0]
+    forms = _compat.forms_by_rule(residual, problem.jit_options)
+    b = _compat.create_vector(forms[0])
+    for form in forms:
+        _compat.assemble_vector_into(b, form)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    return b
+
+
+def jacobian_error(problem, direction: fem.Function, step: float, tangent: str = "ufl") -> float:
+    """||(R(u + h v) − R(u − h v))/(2h) − K(u)·v|| / ||K(u)·v||: the central-difference check
+    of the tangent in direction v (error O(h²) for a consistent tangent). Leaves u as it was."""
+    u = problem.u
+    start = u.x.array.copy()
+    results = []
+    for sign in (1.0, -1.0):
+        u.x.array[:] = start + sign * step * direction.x.array
+        results.append(residual_vector(problem))
+    u.x.array[:] = start
+    problem.before_assembly()
+    K = assemble_matrix(problem, tangent)
+    Kv = K.createVecLeft()
+    K.mult(_compat.function_vector(direction), Kv)
+    difference = results[0]
+    difference.axpy(-1.0, results[1])
+    difference.scale(0.5 / step)
+    difference.axpy(-1.0, Kv)
+    error = difference.norm() / Kv.norm()
+    for obj in (*results, Kv, K):
+        obj.destroy()
+    return error
+
+
 def relative_difference(A: PETSc.Mat, B: PETSc.Mat) -> float:
     """||A − B||_F / ||A||_F (collective)."""
     norm = A.norm(PETSc.NormType.FROBENIUS)

@@ -122,7 +122,8 @@ class NodalContact:
         self.n_owned = scalar.dofmap.index_map.size_local
         self.time = 0.0
         self.comm = msh.comm
-        self._area = None
+        self.friction = None                      # a ToolFriction on this contact, if any
+        self._force_form = None
 
     @property
     def penalty(self) -> float:
@@ -164,26 +165,21 @@ class NodalContact:
         self.u_k.x.array[:] = self.u.x.array
 
     # -- what the sheet exerts on the tool ---------------------------------------------------------
-    def nodal_area(self) -> np.ndarray:
-        """The reference area (length, volume) each node carries in the rule (local)."""
-        if self._area is None:
-            V = self.gap_k.function_space
-            area = fem.Function(V)
-            form = _compat.form(ufl.TestFunction(V) * self.measure)
-            _compat.assemble_vector_array(area.x.array, form)
-            _compat.scatter_reverse_add(area)
-            self._area = area.x.array.copy()
-        return self._area
-
     def force_on_tool(self) -> np.ndarray:
-        """F = −Σ_nodes A p n (3,) [N]: the reaction of the sheet on the tool, the same on
-        every rank (the geometry as last updated, at the converged state)."""
-        p = self.nodal_pressure()
-        n = self.normal_k.x.array.reshape(-1, self.dim)
-        owned = slice(0, self.n_owned)
-        local = -(self.nodal_area()[owned, None] * p[owned, None] * n[owned]).sum(axis=0)
+        """F (3,) [N]: the force of the sheet on the tool, pressure and friction, as the sum
+        over the nodes of the contact residual (which is minus the force on the sheet), the
+        same on every rank. Each cell's share is assembled on one rank only, so the local
+        sums (owned and ghost entries) add up to the total once."""
+        if self._force_form is None:              # compiled at the first call, after checks
+            w = ufl.TestFunction(self.u.function_space)
+            work = self.work(w)
+            if self.friction is not None:
+                work = work + self.friction.work(w)
+            self._force_form = _compat.form(work)
+        local = np.zeros(len(self.u.x.array))
+        _compat.assemble_vector_array(local, self._force_form)
         force = np.zeros(3)
-        force[:self.dim] = local
+        force[:self.dim] = local.reshape(-1, self.dim).sum(axis=0)
         return self.comm.allreduce(force, op=MPI.SUM)
 
     def nodal_pressure(self) -> np.ndarray:
@@ -214,6 +210,7 @@ class ToolFriction:
 
     def __init__(self, contact: NodalContact, params: dict):
         self.contact, self.params = contact, params
+        contact.friction = self
         u = contact.u
         V = u.function_space
         self.u_n = fem.Function(V, name=f"friction_previous_{contact.tool.name}")

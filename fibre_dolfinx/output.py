@@ -23,6 +23,7 @@ from mpi4py import MPI
 
 from . import _compat
 from .spec import Key, Spec, boolean, integer
+from .tool_output import ToolOutput
 
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
@@ -47,6 +48,9 @@ class FieldOutput:
             path = out_dir / "displacement.pvd"
             self.displacement = _compat.vtk_file(self.comm, str(path))
         self.files["displacement"] = str(path)
+        self.tools = ToolOutput(problem, out_dir) if problem.contacts else None
+        if self.tools is not None:
+            self.files.update(self.tools.files)
 
         t0 = time.perf_counter()
         fields = problem.fields()
@@ -102,6 +106,8 @@ class FieldOutput:
 
     def write(self, t: float) -> None:
         self.displacement.write_function(self.problem.u, t)
+        if self.tools is not None:
+            self.tools.write(t)
         if self.functions:
             self.update_fields()
             for f in self.functions:
@@ -109,6 +115,8 @@ class FieldOutput:
 
     def close(self) -> None:
         self.displacement.close()
+        if self.tools is not None:
+            self.tools.close()
         if self.functions:
             self.cell_file.close()
 

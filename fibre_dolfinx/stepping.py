@@ -91,12 +91,13 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
             problem.restore()
             continue
         resolves = 0
+        # probes first: rates (friction, inertia) are measured against the last converged state
+        record.update(converged=True, reason=solver.reason_name, iterations=iterations,
+                      probes=probes() if probes is not None else {})
         problem.commit()
         lam = target
         increment = next_increment(record["increment"], len(iterations) - 1, nominal, spec)
-        record.update(converged=True, reason=solver.reason_name, iterations=iterations,
-                      probes=probes() if probes is not None else {},
-                      time_s=time.perf_counter() - t0)
+        record["time_s"] = time.perf_counter() - t0
         steps.append(record)
         on_step(record)
     return steps

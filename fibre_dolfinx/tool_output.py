@@ -1,0 +1,84 @@
+"""Outputs of the tools for ParaView: the gap and contact pressure at the sheet's nodes
+(``contact.xdmf``, one P1 field pair per tool) and the tool surfaces themselves, moving with
+their strokes (``tools/<name>.pvd``, a VTU per written step, written on rank 0 with meshio).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import meshio
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat
+
+EXTENT_MARGIN = 1.25        # unbounded tool parts are drawn to this times the blank's reach
+
+
+class ToolOutput:
+    """Contact fields and tool surfaces at the converged steps the fields are written at."""
+
+    def __init__(self, problem, out_dir: Path):
+        self.problem, self.comm = problem, problem.comm
+        self.contacts = problem.contacts.contacts
+        self.duration = problem.scene["steps"]["duration"]
+        self.files: dict[str, str] = {}
+        path = out_dir / "contact.xdmf"
+        self.xdmf = _compat.xdmf_file(self.comm, str(path))
+        self.xdmf.write_mesh(problem.mesh)
+        self.files["contact"] = str(path)
+        self.pressures = [fem.Function(c.gap_k.function_space, name=f"pressure_{c.tool.name}")
+                          for c in self.contacts]
+        # each tool triangulated once in its own frame, about as fine as the sheet
+        x = problem.mesh.geometry.x
+        size = problem.mesh_data.element_size()
+        self.surfaces, self.series = [], []
+        self.folder = out_dir / "tools"
+        for contact in self.contacts:
+            tool = contact.tool
+            local_reach = np.linalg.norm(x - tool.position, axis=1).max(initial=0.0)
+            reach = self.comm.allreduce(float(local_reach), op=MPI.MAX)
+            self.surfaces.append(tool.local.triangulate(0.5 * size, EXTENT_MARGIN * reach)
+                                 if self.comm.rank == 0 else None)
+            self.series.append([])
+            self.files[f"tool_{tool.name}"] = str(self.folder / f"{tool.name}.pvd")
+        if self.comm.rank == 0:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        self.count = 0
+
+    def write(self, lam: float) -> None:
+        time = lam * self.duration
+        for contact, pressure in zip(self.contacts, self.pressures, strict=True):
+            pressure.x.array[:] = contact.nodal_pressure()
+            self.xdmf.write_function(contact.gap_k, lam)
+            self.xdmf.write_function(pressure, lam)
+        if self.comm.rank == 0:
+            for contact, surface, series in zip(self.contacts, self.surfaces, self.series,
+                                                strict=True):
+                tool = contact.tool
+                points, triangles = surface
+                offset = tool.position + tool.motion.translation(time)
+                placed = points @ tool.rotation.T + offset
+                name = f"{tool.name}_{self.count:05d}.vtu"
+                meshio.vtu.write(str(self.folder / name),
+                                 meshio.Mesh(placed, [("triangle", triangles)]), binary=True)
+                series.append((lam, name))
+                self._collection(tool.name, series)
+        self.count += 1
+
+    def _collection(self, name: str, series: list[tuple[float, str]]) -> None:
+        """The .pvd time series of one tool (rewritten each step: readable at any stop)."""
+        rows = "\n".join(f'    <DataSet timestep="{t!r}" file={quoteattr(file)}/>'
+                         for t, file in series)
+        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        path = self.folder / f"{name}.pvd"
+        tmp = path.with_suffix(".pvd.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+
+    def close(self) -> None:
+        self.xdmf.close()

@@ -1,0 +1,126 @@
+"""Rigid tools and node-wise penalty contact (fibre_dolfinx.contact, tools): closed forms, the
+consistent tangent, force balance, the penetration rule, and the same answer on 2 ranks."""
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from scipy.optimize import brentq
+from util import COMM, DEMOS, cli, demo_raw, make_problem, run_raw
+
+from fibre_dolfinx.analysis import jacobian_error
+
+SHEET = {
+    "mesh": {"geometry": "rectangle", "gdim": 3,
+             "params": {"width": 10.0, "height": 10.0, "nx": 2, "ny": 2, "pattern": "crossed"}},
+    "kinematics": {"kind": "membrane", "thickness": 1.0},
+    "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 10.0,
+                  "poisson": 0.3}],
+}
+
+
+def test_membrane_pressed_on_a_plane(shared_tmp):
+    """A pressure p pushes a flat membrane (in-plane fixed) onto a plane tool: with the
+    node-wise penalty every node penetrates p/κ exactly (the lumped contact and the pressure's
+    nodal loads share the weights), and the tool carries p·A. The sheet's contact face is
+    half the thickness below its mid-surface: the plane at z = −0.5 touches it at the start."""
+    raw = copy.deepcopy(SHEET)
+    raw.update(
+        bc=[{"where": "x > -1", "fix": ["x", "y"]}],
+        load=[{"type": "pressure", "pressure": -0.01}],
+        tool=[{"name": "table", "shape": "plane", "position": [0.0, 0.0, -0.5],
+               "penalty": 100.0}],
+        probe=[{"name": "force", "type": "tool_force", "tool": "table", "component": "z"},
+               {"name": "penetration", "type": "penetration", "tool": "table"}])
+    probes = run_raw(raw, shared_tmp)["steps"][-1]["probes"]
+    # round-off of a 2-iteration Newton solve on O(1) numbers
+    assert probes["penetration"] == pytest.approx(0.01 / 100.0, rel=1e-10)
+    assert probes["force"] == pytest.approx(-0.01 * 100.0, rel=1e-10)
+
+
+# demos/contact_strip_cylinder.toml: a strip (200 x 10 mm, ν = 0) clamped at both ends,
+# stretched by 0.2 mm, then pushed up in its middle by a cylinder of radius R = 100 mm (axis
+# along the width) by 20 mm, frictionless.
+STRIP = "contact_strip_cylinder.toml"
+STRIP_E, STRIP_R, STRIP_LIFT, STRETCH = 1000.0, 100.0, 20.0, 0.2
+
+
+def strip_closed_form() -> float:
+    """The strip wraps the cylinder between two tangent points at ±θ and is straight (and
+    uniformly stretched: frictionless) beyond: L sin θ − z_c cos θ = R' for the half span L,
+    the centre height z_c and R' = R + h0/2 (the mid-surface rides half a thickness out);
+    length ℓ = 2(R'θ + √(L² + z_c² − R'²)), stretch λ = ℓ/200, SVK with ν = 0: the force per
+    reference width T = λ E (λ² − 1)/2 · h0 (first Piola–Kirchhoff), and the cylinder carries
+    2 T b sin θ."""
+    L, zc, Rp = 100.0 + 0.5 * STRETCH, -0.5 - STRIP_R + STRIP_LIFT, STRIP_R + 0.5
+    theta = brentq(lambda t: L * math.sin(t) - zc * math.cos(t) - Rp, 0.0, 1.5)
+    length = 2.0 * (Rp * theta + math.sqrt(L ** 2 + zc ** 2 - Rp ** 2))
+    stretch = length / 200.0
+    tension = stretch * STRIP_E * (stretch ** 2 - 1.0) / 2.0
+    return 2.0 * tension * 10.0 * math.sin(theta)
+
+
+def test_strip_over_a_cylinder(shared_tmp):
+    """Against the closed form, to the discretisation error: the wrapped arc is a polygon of
+    nodes 2.5 mm apart on R = 100 mm (about 0.1 % of the force, measured: 0.05 % at 80
+    elements, 0.5 % at 40, so 0.2 % bounds the 80-element run); the tool force balances the
+    clamps' reactions to solver tolerance; the default penalty rule keeps the penetration
+    below 1 % of the thickness."""
+    probes = run_raw(demo_raw(STRIP), shared_tmp)["steps"][-1]["probes"]
+    exact = strip_closed_form()
+    assert -probes["force"] == pytest.approx(exact, rel=2e-3)
+    assert probes["force"] == pytest.approx(probes["clamps"], rel=1e-8)
+    assert 0.0 < probes["penetration"] <= 0.01
+
+
+def test_contact_tangent_is_consistent(monkeypatch):
+    """The Taylor form of the gap makes ufl.derivative the exact tangent, curvature included:
+    central differences of the residual match K·v to O(h²) on a membrane pushed 0.25–0.9 mm
+    into a cylinder of radius 20 mm (every node in contact, away from the kink at g = 0).
+    The check has teeth: without the curvature term K the error stays at 4e-2 (measured),
+    whatever h."""
+    raw = copy.deepcopy(SHEET)
+    raw["tool"] = [{"name": "roller", "shape": "cylinder", "params": {"radius": 20.0},
+                    "axis": [0.0, 1.0, 0.0], "position": [5.0, 0.0, -19.6], "penalty": 50.0}]
+    problem = make_problem(raw)
+    problem.set_load_factor(0.0)
+    problem.u.interpolate(lambda x: np.array([0.01 * x[1], -0.02 * x[0], 0.0 * x[0]]))
+    direction = problem.u.copy()
+    direction.interpolate(lambda x: np.array([np.sin(x[0]), np.cos(x[1]), 0.3 + 0.1 * x[0]]))
+    contact = problem.contacts.contacts[0]
+    problem.before_assembly()
+    assert COMM.allreduce(float(contact.gap_k.x.array.max()), op=MPI.MAX) < -0.2
+    errors = [jacobian_error(problem, direction, h) for h in (1e-3, 5e-4)]
+    # O(h²): halving h divides the error by 4 (3 allows for round-off), and it is small
+    assert errors[0] / errors[1] > 3.0, errors
+    assert errors[1] < 1e-6, errors
+
+    update = type(contact).update
+
+    def without_curvature(self):
+        update(self)
+        self.hessian_k.x.array[:] = 0.0
+
+    monkeypatch.setattr(type(contact), "update", without_curvature)
+    inconsistent = jacobian_error(problem, direction, 5e-4)
+    assert inconsistent > 1e-2, inconsistent
+
+
+def test_strip_on_one_and_two_ranks(shared_tmp):
+    """The strip in this communicator and in a child MPI job of the other size: the probes
+    agree to the solver tolerance (ε_u ≤ 1e-9; 1e-8 relative allows for summation order)."""
+    overrides = ["output.fields=false", "output.plots=false", "mesh.params.nx=40"]
+    here = run_raw(demo_raw(STRIP), shared_tmp / "here", overrides)
+    other = 1 if COMM.size > 1 else 2
+    args = ["run", str(DEMOS / STRIP), "--out", str(shared_tmp / "other")]
+    for item in overrides:
+        args += ["--set", item]
+    result = cli(args, ranks=other)
+    assert result.returncode == 0, result.stderr[-2000:]
+    there = json.loads((shared_tmp / "other" / "summary.json").read_text())
+    mine, theirs = here["steps"][-1]["probes"], there["steps"][-1]["probes"]
+    for name in ("force", "clamps"):
+        assert mine[name] == pytest.approx(theirs[name], rel=1e-8), name
