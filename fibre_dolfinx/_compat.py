@@ -10,7 +10,7 @@ import dolfinx.fem.petsc  # noqa: F401  (binds fem.petsc explicitly, required fr
 import numpy as np
 import ufl
 from dolfinx import cpp as _cpp
-from dolfinx import fem, io, la
+from dolfinx import fem, geometry, io, la
 from dolfinx import mesh as dmesh
 from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
 from petsc4py import PETSc
@@ -297,6 +297,22 @@ def meshtags(msh: dmesh.Mesh, dim: int, entities: np.ndarray, values: np.ndarray
     order = np.argsort(entities)
     return dmesh.meshtags(msh, dim, entities[order].astype(np.int32),
                           values[order].astype(np.int32))
+
+
+def owned_cells_at(msh: dmesh.Mesh, points: np.ndarray) -> np.ndarray:
+    """For each point (n, 3) an owned cell of this rank containing it, or −1 (0.7+:
+    geometry.bb_tree; 0.5.2: BoundingBoxTree, compute_collisions, compute_colliding_cells)."""
+    tdim = msh.topology.dim
+    owned = msh.topology.index_map(tdim).size_local
+    tree = geometry.BoundingBoxTree(msh, tdim, np.arange(owned, dtype=np.int32))
+    candidates = geometry.compute_collisions(tree, points)
+    colliding = geometry.compute_colliding_cells(msh, candidates, points)
+    cells = np.full(len(points), -1, dtype=np.int32)
+    for i in range(len(points)):
+        found = colliding.links(i)
+        if len(found):
+            cells[i] = found[0]
+    return cells
 
 
 def original_cell_index(msh: dmesh.Mesh) -> np.ndarray:

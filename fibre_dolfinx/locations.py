@@ -59,6 +59,30 @@ def locate_dofs(path: str, spec: dict, V: fem.FunctionSpace, mesh_data: MeshData
     return _compat.locate_dofs_geometrical(V, component, marker)
 
 
+def polyline_samples(vertices: list[list[float]], samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """(arc length s (n,), points (n, 3)) evenly along the polyline through `vertices`."""
+    v = np.zeros((len(vertices), 3))
+    for i, vertex in enumerate(vertices):
+        v[i, :len(vertex)] = vertex
+    lengths = np.linalg.norm(np.diff(v, axis=0), axis=1)
+    at = np.concatenate([[0.0], np.cumsum(lengths)])
+    s = np.linspace(0.0, at[-1], samples)
+    points = np.column_stack([np.interp(s, at, v[:, k]) for k in range(3)])
+    return s, points
+
+
+def locate_points(path: str, mesh, points: np.ndarray) -> np.ndarray:
+    """The owned cell of this rank containing each point (−1 elsewhere); a point in no cell of
+    any rank is a SceneError naming it (checked before any function space exists)."""
+    cells = _compat.owned_cells_at(mesh, points)
+    found = mesh.comm.allreduce((cells >= 0).astype(np.int32), op=MPI.SUM)
+    if np.any(found == 0):
+        missing = points[int(np.argmin(found))]
+        raise SceneError(path, missing.round(6).tolist(), "a sample of the "
+                         "profile lies outside the (reference) blank")
+    return cells
+
+
 def validate_locations(scene: dict, mesh_data: MeshData,
                        sections: tuple[str, ...] = ("bc", "probe")) -> None:
     """Tags and predicates of the entries of `sections` against the mesh, before any function
@@ -76,3 +100,6 @@ def validate_locations(scene: dict, mesh_data: MeshData,
                                                       op=MPI.SUM)
                 if found == 0:
                     raise SceneError(f"{path}.where", spec["where"], "selects no mesh node")
+            if spec.get("type") == "profile":
+                locate_points(f"{path}.points", mesh_data.mesh,
+                              polyline_samples(spec["points"], spec["samples"])[1])

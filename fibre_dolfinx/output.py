@@ -66,7 +66,7 @@ class FieldOutput:
             # dolfinx 0.5.2's XDMF writes a blocked DG0 field at the vertices, losing the cells
             components = {name: expr} if expr.ufl_shape == () else {
                 f"{name}_{axis}": expr[i] for i, axis in enumerate("xyz"[:dim])}
-            rule = degree if has_quadrature_state(expr) else None
+            rule = state_rule(expr, degree)
             functions, parts = groups.setdefault(rule, ([], []))
             for component, part in components.items():
                 function = fem.Function(self.scalar_space, name=component)
@@ -75,8 +75,7 @@ class FieldOutput:
                 parts.append(part)
         self.groups = []          # (functions, compiled expression, points, values per point)
         for rule, (functions, parts) in groups.items():
-            points = _compat.interpolation_points(self.scalar_space) if rule is None else \
-                problem.quadrature_points(rule)
+            points = cell_value_points(problem, rule)
             self.groups.append((functions, _compat.expression(ufl.as_vector(parts), points,
                                                               jit_options),
                                 len(points), len(parts)))
@@ -119,6 +118,19 @@ class FieldOutput:
             self.tools.close()
         if self.functions:
             self.cell_file.close()
+
+
+def state_rule(expr, degree: int) -> int | None:
+    """The quadrature degree where a field is known (it holds quadrature-point state), or None
+    where it can be evaluated anywhere (then at the cell midpoint)."""
+    return degree if has_quadrature_state(expr) else None
+
+
+def cell_value_points(problem, rule: int | None) -> np.ndarray:
+    """Where a cell value is taken: the midpoint, or (state) the points of its rule, averaged."""
+    if rule is None:
+        return problem.midpoint()
+    return problem.quadrature_points(rule)
 
 
 def has_quadrature_state(expr) -> bool:

@@ -9,12 +9,15 @@ from . import _compat, materials
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS
 from .locations import locate_dofs, nearest_node, node_marker
+from .profiles import Profile
 from .spec import (
     COMPONENTS,
     REQUIRED,
     Key,
     Spec,
     choice,
+    integer,
+    matrix,
     predicate,
     string,
     tag,
@@ -25,18 +28,22 @@ from .spec import (
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
-                       "pressure", "volume", "tool_force", "penetration"),
+                       "pressure", "volume", "tool_force", "penetration", "profile"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
                 "[MPa]), volume (enclosed by a membrane [mm³]), tool_force (tool, component: "
                 "the force of the sheet on the tool [N]; component \"stroke\": against the "
                 "stroke direction, e.g. the punch force), penetration (tool: the largest "
-                "penetration of the sheet's contact face into it [mm])"),
+                "penetration of the sheet's contact face into it [mm]), profile (field along "
+                "points: a line probe, per converged step, in the JSON's steps[k].profiles)"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
                      "component"),
     "tool": Key(string, None, "tool_force/penetration: the tool's name"),
+    "points": Key(matrix, None, "profile: the polyline's vertices in the reference blank "
+                  "[[x, y(, z)], ...] [mm]"),
+    "samples": Key(integer(2), 50, "profile: points sampled evenly along the polyline"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
     "where": Key(predicate, None, "reaction probe: coordinate predicate"),
     "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
@@ -82,7 +89,7 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
         if (probe["tag"] is None) == (probe["where"] is None):
             raise SceneError(path, table, "a reaction probe needs exactly one of tag, where")
     else:
-        need("field")
+        need("field", *(["points"] if kind == "profile" else []))
         known = scalar_field_names(scene)
         if probe["field"] not in known:
             raise SceneError(f"{path}.field", probe["field"],
@@ -104,9 +111,13 @@ class Probes:
         V = problem.V
         n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self._evaluators = {}
+        self.profiles = {}                 # line probes: arrays per converged step
+        self.last_profiles: dict = {}
         for i, spec in enumerate(specs):
             path, kind = f"probe[{i}]", spec["type"]
-            if kind == "displacement":
+            if kind == "profile":
+                self.profiles[spec["name"]] = Profile(path, spec, problem)
+            elif kind == "displacement":
                 comp = COMPONENTS.index(spec["component"])
                 dofs = _compat.locate_dofs_geometrical(
                     V, comp, node_marker(nearest_node(V, spec["at"])))
@@ -186,5 +197,10 @@ class Probes:
     def evaluate(self) -> dict[str, float]:
         return {name: evaluate() for name, evaluate in self._evaluators.items()}
 
+    def at_step(self) -> dict[str, float]:
+        """The scalars of a converged step; its profiles are kept in last_profiles."""
+        self.last_profiles = {name: p.evaluate() for name, p in self.profiles.items()}
+        return self.evaluate()
+
     def __bool__(self) -> bool:
-        return bool(self._evaluators)
+        return bool(self._evaluators) or bool(self.profiles)

@@ -315,6 +315,11 @@ class MechanicsProblem:
             out["shear_angle"] = (angle - initial, degree)   # fig. 4.16: θ − θ0
         return out
 
+    def midpoint(self) -> np.ndarray:
+        """The reference cell's midpoint (1, tdim): where cell values of fields are taken."""
+        cell = BASIX_CELL[self.mesh_data.cell_type]
+        return basix.geometry(cell).mean(axis=0, keepdims=True)
+
     def quadrature_points(self, degree: int) -> np.ndarray:
         points, _ = basix.make_quadrature(BASIX_CELL[self.mesh_data.cell_type], degree)
         return points

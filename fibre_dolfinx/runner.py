@@ -106,6 +106,8 @@ class Simulation:
             n_it = max(0, len(record["iterations"]) - 1)
             last = record["iterations"][-1] if record["iterations"] else {}
             if record["converged"]:
+                if probes.profiles:
+                    record["profiles"] = probes.last_profiles
                 eta = elapsed / lam * (1.0 - lam) if lam > 0 else 0.0
                 self._say(f"{label(record)}  load factor {lam:.4f}  {n_it} Newton its  "
                           f"eps_u {_fmt(last.get('eps_u'))}  elapsed {elapsed:.1f} s  "
@@ -130,7 +132,7 @@ class Simulation:
         # instead of hanging in a collective clean-up that the failed rank never reaches.
         try:
             run_load_path(problem, solver, scene["steps"], on_step,
-                          probes.evaluate if probes else None)
+                          probes.at_step if probes else None)
             summary["status"] = "completed"
         except StepFailure as exc:
             summary["status"], summary["message"] = "failed", str(exc)
