@@ -103,21 +103,34 @@ def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> 
     """A block array of bilinear forms as a list of block arrays, one per quadrature rule,
     each holding its rule's part of every block (None where a block has no such integrals)."""
     parts: dict[tuple, dict] = {}
+    metadata: dict[tuple, dict] = {}
+    tests, trials = {}, {}                  # the arguments of every block row and column
     for i, row in enumerate(blocks):
         for j, block in enumerate(row):
             if block is None:
                 continue
+            test, trial = sorted(ufl.algorithms.extract_arguments(block),
+                                 key=lambda a: a.number())
+            tests[i], trials[j] = test, trial
             for part in split_by_quadrature(block):
                 key = _rule_key(part.integrals()[0].metadata())
-                parts.setdefault(key, {})[i, j] = form(part, jit_options)
-    shape = (len(blocks), len(blocks[0]))
-    arrays = [[[rule.get((i, j)) for j in range(shape[1])] for i in range(shape[0])]
-              for rule in parts.values()]
-    for array in arrays:      # dolfinx's block assembly needs every row and column reached
-        if any(all(a is None for a in row) for row in array) or any(
-                all(row[j] is None for row in array) for j in range(shape[1])):
-            raise NotImplementedError("a quadrature rule that misses a whole block row/column")
-    return arrays
+                metadata[key] = part.integrals()[0].metadata()
+                parts.setdefault(key, {})[i, j] = part
+    n = len(blocks)
+    for key, rule in parts.items():
+        # dolfinx's block assembly needs every row and column of a block array reached: a
+        # rule that misses one (a contact rule on the displacement only) gets a zero diagonal
+        # block there, with a Constant 0 that UFL cannot simplify away
+        for i in range(n):
+            if all(rule.get((i, j)) is None for j in range(n)) or all(
+                    rule.get((k, i)) is None for k in range(n)):
+                mesh = tests[i].ufl_function_space().mesh
+                zero = fem.Constant(mesh, ScalarType(0.0))
+                dx = ufl.dx(domain=mesh, metadata=metadata[key])
+                rule[i, i] = zero * ufl.inner(trials[i], tests[i]) * dx if (i, i) not in rule \
+                    else rule[i, i]
+    return [[[None if (i, j) not in rule else form(rule[i, j], jit_options)
+              for j in range(n)] for i in range(n)] for rule in parts.values()]
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:
@@ -297,6 +310,11 @@ def meshtags(msh: dmesh.Mesh, dim: int, entities: np.ndarray, values: np.ndarray
     order = np.argsort(entities)
     return dmesh.meshtags(msh, dim, entities[order].astype(np.int32),
                           values[order].astype(np.int32))
+
+
+def cell_midpoints(msh: dmesh.Mesh) -> np.ndarray:
+    """The mean of each local cell's vertex coordinates (cells, 3) (owned and ghost)."""
+    return msh.geometry.x[geometry_dofmap(msh)].mean(axis=1)
 
 
 def owned_cells_at(msh: dmesh.Mesh, points: np.ndarray) -> np.ndarray:

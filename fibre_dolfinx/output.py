@@ -51,6 +51,8 @@ class FieldOutput:
         self.tools = ToolOutput(problem, out_dir) if problem.contacts else None
         if self.tools is not None:
             self.files.update(self.tools.files)
+        if problem.kinematic is not None:
+            self.files["kinematic_drape"] = problem.kinematic.write(out_dir, self.comm)
 
         t0 = time.perf_counter()
         fields = problem.fields()
@@ -148,6 +150,33 @@ def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
             json.dump(data, f, indent=1, default=_json_default)
         os.replace(tmp, path)
     comm.barrier()
+
+
+class StepJournal:
+    """``steps.jsonl``: every step record appended as one JSON line and flushed as it ends
+    (rank 0), so that no step is lost whatever stops the run, at a cost proportional to the
+    step, while the whole summary (which grows with the run: rewriting it after every step is
+    quadratic in the number of steps) is rewritten at most every `interval` seconds."""
+
+    def __init__(self, path: Path, comm: MPI.Comm, interval: float = 5.0):
+        self.path, self.comm, self.interval = path, comm, interval
+        self.last = -float("inf")
+        if comm.rank == 0:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("")
+
+    def append(self, record: dict) -> None:
+        if self.comm.rank == 0:
+            with open(self.path, "a") as f:
+                f.write(json.dumps(record, default=_json_default) + "\n")
+
+    def due(self) -> bool:
+        """Whether the summary should be rewritten now (the same answer on every rank)."""
+        now = time.perf_counter()
+        due = self.comm.bcast(now - self.last >= self.interval, root=0)
+        if due:
+            self.last = now
+        return due
 
 
 def _json_default(value):
@@ -272,4 +301,52 @@ def plot_field_map(problem, values: np.ndarray, name: str, path: Path, title: st
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def mirrored(polys: np.ndarray, values: np.ndarray, planes: tuple[str, ...]):
+    """A quarter (half) model's cells reflected in its symmetry planes x = 0 and/or y = 0."""
+    for axis in planes:
+        k = "xy".index(axis)
+        reflected = polys.copy()
+        reflected[..., k] *= -1.0
+        polys = np.concatenate([polys, reflected])
+        values = np.concatenate([values, values])
+    return polys, values
+
+
+def plot_top_views(panels: list[tuple[str, tuple]], label: str, path: Path, title: str,
+                   symmetry: tuple[str, ...] = (), circles: tuple[float, ...] = (),
+                   limits: tuple[float, float] | None = None) -> None:
+    """Top views of formed parts side by side (fig. 3.9), one shared colour scale: each panel
+    (label, (polygons projected on xy, cell values)) as gathered by gather_deformed_cells,
+    reflected in its symmetry planes; `circles` are drawn as tool outlines (radii [mm])."""
+    from matplotlib.collections import PolyCollection
+
+    plt = pyplot()
+    shown = [(name, mirrored(*data, symmetry)) for name, data in panels if data is not None]
+    if not shown:
+        return
+    values = np.concatenate([v for _, (_, v) in shown])
+    vmin, vmax = limits if limits is not None else (float(values.min()), float(values.max()))
+    cols = min(4, len(shown))
+    rows = -(-len(shown) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols + 0.8, 3.3 * rows),
+                             squeeze=False, constrained_layout=True)
+    for ax, (name, (polys, vals)) in zip(axes.ravel(), shown, strict=False):
+        coll = PolyCollection(polys, array=vals, cmap="viridis", edgecolors="k",
+                              linewidths=0.15, clim=(vmin, vmax))
+        ax.add_collection(coll)
+        for radius in circles:
+            t = np.linspace(0.0, 2.0 * np.pi, 200)
+            ax.plot(radius * np.cos(t), radius * np.sin(t), "w--", lw=0.7)
+        ax.autoscale_view()
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[len(shown):]:
+        ax.axis("off")
+    fig.colorbar(coll, ax=axes, label=label, shrink=0.8)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -57,6 +57,8 @@ def scalar_field_names(scene: dict) -> list[str]:
     names += materials.field_names(scene["material"])
     if sum(1 for f in scene["material"] if materials.LAWS[f["law"]].kind == "fibre") >= 2:
         names += ["fibre_angle", "shear_angle"]
+    if scene.get("kinematic_drape") is not None:
+        names.append("kinematic_shear_angle")
     return names
 
 

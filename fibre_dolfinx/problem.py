@@ -30,6 +30,7 @@ from ufl.algorithms import expand_derivatives
 from . import _compat
 from .constraints import RigidLinks
 from .contact import ToolContacts
+from .drape_baseline import KinematicBaseline
 from .dynamics import Inertia
 from .elements import custom_rule, resolve
 from .errors import SceneError
@@ -79,6 +80,10 @@ class MechanicsProblem:
         self.contacts = ToolContacts(scene["tool"], self.u, self.kind == "membrane",
                                      kin_spec["thickness"], mesh_data, self.penalty_scale(),
                                      mesh_data.element_size())
+        self.kinematic = (KinematicBaseline(scene["kinematic_drape"], self.contacts.tools,
+                                            mesh_data, kin_spec["thickness"],
+                                            scene["steps"]["duration"])
+                          if scene["kinematic_drape"] else None)
         self.assumed_strain = self._assumed_fibre_strains()
         self.unknowns = [self.u, *self.assumed_strain.values()]
         self.residuals = [self.internal_virtual_work(), *self.fibre_strain_constraints()]
@@ -313,6 +318,8 @@ class MechanicsProblem:
                                law2.reference_direction(self.kin))
             out["fibre_angle"] = (angle, degree)
             out["shear_angle"] = (angle - initial, degree)   # fig. 4.16: θ − θ0
+        if self.kinematic is not None:                        # the net's, beside the FE's
+            out["kinematic_shear_angle"] = (self.kinematic.shear, 0)
         return out
 
     def midpoint(self) -> np.ndarray:

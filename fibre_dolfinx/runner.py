@@ -12,7 +12,14 @@ from . import __version__, _compat
 from .errors import StepFailure
 from .locations import validate_locations
 from .mesh import build_mesh
-from .output import FieldOutput, plot_convergence, plot_field_map, plot_probes, write_json
+from .output import (
+    FieldOutput,
+    StepJournal,
+    plot_convergence,
+    plot_field_map,
+    plot_probes,
+    write_json,
+)
 from .probes import Probes
 from .problem import MechanicsProblem
 from .solver import SNESSolver
@@ -92,6 +99,7 @@ class Simulation:
         }
         count = scene["steps"]["count"]
         converged = {"n": 0}
+        journal = StepJournal(out_dir / "steps.jsonl", comm)
 
         def label(record: dict) -> str:
             """'step k of N' while the plan holds; after a cut-back the count is open."""
@@ -124,7 +132,9 @@ class Simulation:
                 self._say(f"{label(record)}  load factor {lam:.4f}  FAILED after {n_it} its "
                           f"({record['reason']}): cutting back")
             self._timing(writer, t_start)
-            write_json(json_path, summary, comm)
+            journal.append(record)
+            if journal.due():
+                write_json(json_path, summary, comm)
 
         initial = probes.evaluate() if probes else {}
         # Only a StepFailure (reached collectively) finalises the outputs before re-raising;

@@ -18,6 +18,7 @@ import tomllib
 from pathlib import Path
 
 from . import (
+    drape_baseline,
     dynamics,
     elements,
     friction,
@@ -50,6 +51,8 @@ SCENE_SPEC: Spec = {
     "steps": Key(nested(stepping.STEPS_SPEC), defaults(stepping.STEPS_SPEC)),
     "solver": Key(nested(solver.SOLVER_SPEC), defaults(solver.SOLVER_SPEC)),
     "tool": Key(array_of_tables, [], "array of rigid tools [[tool]] (contact, friction)"),
+    "kinematic_drape": Key(nested(drape_baseline.KINEMATIC_SPEC), None, "the pin-jointed net "
+                           "of a tool's surface beside the FE (optional)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
     "dynamics": Key(nested(dynamics.DYNAMICS_SPEC), None,
                     "inertia (optional): [dynamics] density = ..."),
@@ -176,6 +179,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     names = [t["name"] for t in scene["tool"]]
     if len(set(names)) != len(names):
         raise SceneError("tool[*].name", names, "tool names must be unique")
+    drape_baseline.validate_kinematic(scene["kinematic_drape"], scene)
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
                       for i, t in enumerate(scene["probe"])]
     names = [p["name"] for p in scene["probe"]]
@@ -213,6 +217,7 @@ def describe_schema() -> str:
     tables += [(f'tool.params, shape = "{name}"', spec) for name, spec in tools.SHAPES.items()]
     tables += [(f'tool.friction, law = "{name}"', spec)
                for name, spec in friction.FRICTION_SPECS.items()]
+    tables += [("kinematic_drape", drape_baseline.KINEMATIC_SPEC)]
     tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
                ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
                ("output", output.OUTPUT_SPEC)]

@@ -59,13 +59,18 @@ class ToolOutput:
             for contact, surface, series in zip(self.contacts, self.surfaces, self.series,
                                                 strict=True):
                 tool = contact.tool
-                points, triangles = surface
-                offset = tool.position + tool.motion.translation(time)
-                placed = points @ tool.rotation.T + offset
-                name = f"{tool.name}_{self.count:05d}.vtu"
-                meshio.vtu.write(str(self.folder / name),
-                                 meshio.Mesh(placed, [("triangle", triangles)]), binary=True)
-                series.append((lam, name))
+                if series and not np.any(tool.motion.displacements):
+                    series.append((lam, series[-1][1]))       # a fixed tool: one file
+                else:
+                    points, triangles = surface
+                    offset = tool.position + tool.motion.translation(time)
+                    placed = points @ tool.rotation.T + offset
+                    name = f"{tool.name}_{self.count:05d}.vtu"
+                    # uncompressed: zlib took 90 % of a drape run's output time
+                    meshio.vtu.write(str(self.folder / name),
+                                     meshio.Mesh(placed, [("triangle", triangles)]),
+                                     binary=True, compression=None)
+                    series.append((lam, name))
                 self._collection(tool.name, series)
         self.count += 1
 

@@ -1,0 +1,218 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Section 3.4: a 3D drape of a biaxial fabric into a hemispherical die (figs. 3.9–3.11)
+#
+# A 400 x 400 x 1 mm fabric (fibres 0/90°, fibre/bulk stiffness 1e4, table 3.2) is drawn by a
+# hemispherical punch into a die (opening 100 mm, shoulder 20 mm), frictionless penalty contact,
+# 10 mm/s with mass scaling 1e4. Fig. 3.8 is lost: our punch radius, blank holder and stroke
+# are in `hemisphere_drape.toml` (one quarter, symmetry on the axes, 20 mm elements). The thesis
+# compares six element/mesh variants (LTR and QUAD on aligned meshes; SQTR_SRI, SQTR_CMF,
+# QUAD_SRI, QUAD_CMF on unaligned ones) and shows unaligned LTR to illustrate locking:
+# * fig. 3.9, top views: the aligned LTR and the SQTR meshes nearly identical, unaligned QUAD
+#   with irregular, poorly shaped elements;
+# * fig. 3.10, the maximum fibre stress (unaligned QUAD > 5 x aligned LTR; SQTR close to the
+#   aligned mesh) and the average punch travel per increment (multi-field about 2 x SRI);
+# * fig. 3.11, the punch force (SQTR below the aligned elements; unaligned LTR ~1000 x too high);
+# * CMF costs 10–15 % more per increment than SRI, ~40 % less in total.
+# We run the seven variants to the full stroke with adaptive increments (the same Newton target
+# for all), and compare the FE shear along the bias line with the kinematic (pin-jointed net)
+# drape of the punch. Findings are printed and written to hemisphere_drape.json.
+#
+# Run: `python3 demos/hemisphere_drape.py [--out DIR] [--short]` (or under `mpirun -n 2`).
+
+# %%
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fibre_dolfinx import tool_surfaces as ts
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.kinematic_drape import Circle, drape
+from fibre_dolfinx.output import gather_deformed_cells, plot_top_views, pyplot, write_json
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene, read_toml
+
+HERE = Path(__file__).resolve().parent
+SCENE = HERE / "hemisphere_drape.toml"
+STROKE = 100.0                            # mm: 10 mm/s for the scene's 10 s
+TRIANGLES = {"pattern": "unstructured", "cell": "triangle", "elements": 200}
+QUADS = {"pattern": "unstructured", "cell": "quadrilateral", "elements": 100}
+VARIANTS = {                              # name: (element, mesh parameters)
+    "LTR aligned": ("LTR", {"pattern": "right"}),
+    "QUAD aligned": ("QUAD", {"pattern": "quad"}),
+    "SQTR_SRI": ("SQTR_SRI", TRIANGLES),
+    "SQTR_CMF": ("SQTR_CMF", TRIANGLES),
+    "QUAD_SRI": ("QUAD_SRI", QUADS),
+    "QUAD_CMF": ("QUAD_CMF", QUADS),
+    "LTR unaligned": ("LTR", TRIANGLES),
+}
+
+
+def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float = 1.0) -> dict:
+    """One variant to the stroke: its curves, maxima, increments, cost and final top view."""
+    element, mesh = VARIANTS[name]
+    raw = copy.deepcopy(raw)
+    raw["element"]["type"] = element
+    raw["mesh"]["params"].update(mesh)
+    raw["steps"]["duration"] *= stroke_fraction
+    for tool in raw["tool"]:                    # the same speed over a shorter stroke
+        if "velocity" in tool:
+            tool["velocity"] = [[t * stroke_fraction, v] for t, v in tool["velocity"]]
+    t0 = time.perf_counter()
+    simulation = Simulation(load_scene(SCENE, raw=raw))
+    summary = simulation.run(out / name.replace(" ", "_"), quiet=True)
+    wall = time.perf_counter() - t0
+    steps = [s for s in summary["steps"] if s["converged"]]
+    probes = [s["probes"] for s in steps]
+    stress = [max(p["fibre_stress_max_MPa"], p["fibre_stress_2_max_MPa"]) for p in probes]
+    attempts = len(summary["steps"])
+    iterations = sum(max(len(s["iterations"]) - 1, 0) for s in summary["steps"])
+    problem = simulation.problem
+    shear = problem.field_expression("shear_angle").eval(
+        np.arange(problem.num_owned_cells, dtype=np.int32)).mean(axis=1)
+    result = {
+        "element": element, "cells": summary["mesh"]["cells"], "dofs": summary["dofs"],
+        "stroke_mm": [STROKE * stroke_fraction * s["load_factor"] for s in steps],
+        "punch_force_N": [4.0 * p["punch_force_N"] for p in probes],   # the whole blank
+        "fibre_stress_max_MPa": float(max(stress)),
+        "penetration_max_mm": float(max(p["punch_penetration_mm"] for p in probes)),
+        "shear_min_deg": float(min(p["shear_angle_min_deg"] for p in probes)),
+        "increments": len(steps), "attempts": attempts, "newton_iterations": iterations,
+        "mean_increment_mm": STROKE * stroke_fraction / len(steps),
+        "iterations_per_increment": iterations / attempts,
+        "wall_s": wall, "time_per_increment_s": wall / attempts,
+        "bias_line": steps[-1]["profiles"]["bias_line"],
+    }
+    result["top_view"] = gather_deformed_cells(problem, shear)
+    return result
+
+
+def kinematic_bias_line(raw: dict, bias_line: dict, stroke: float) -> dict:
+    """The pin-jointed net of the punch's nose (offset by half the thickness, where the
+    fabric's mid-surface lies) from its pole, yarns along x and y, sampled at the FE bias
+    line's points in the flat blank; `on_punch` marks where the FE fabric touches the punch at
+    the end of the stroke (there the net is the reference; beyond, the fabric spans freely to
+    the die shoulder and the net has no meaning)."""
+    punch = next(t for t in raw["tool"] if t["name"] == "punch")
+    half = 0.5 * raw["kinematics"]["thickness"]
+    surface = ts.punch(punch["params"]["radius"])
+    reference = np.array(bias_line["reference"])
+    reach = float(np.linalg.norm(reference[-1, :2]))
+    net = drape(surface, [0.0, 0.0, 0.0], (0.0, 90.0), spacing=2.5,
+                extent=Circle(2.0 * reach + 10.0), offset=half)
+    values = net.shear_at(reference[:, :2])
+    placed = surface.translated(np.asarray(punch["position"]) + [0.0, 0.0, -stroke])
+    gap = placed.closest(np.array(bias_line["current"])).gap - half
+    # between its nodes the fabric's flat facets cut under the punch's sphere by up to the
+    # sagitta c²/8R of their diagonal c (1.05 mm for 20 mm elements on R = 95 mm)
+    size = raw["mesh"]["params"]["width"] / raw["mesh"]["params"]["nx"]
+    tolerance = 2.0 * size ** 2 / (8.0 * punch["params"]["radius"]) + 0.1
+    return {"s": bias_line["s"], "values": np.asarray(values).tolist(),
+            "on_punch": (np.abs(gap) < tolerance).tolist()}
+
+
+def plot_curves(results: dict, path: Path) -> None:
+    """Fig. 3.11: punch force against punch displacement; fig. 3.10: maxima and increments."""
+    plt = pyplot()
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(14.0, 4.2))
+    names = list(results)
+    for name in names:
+        r = results[name]
+        a.semilogy(r["stroke_mm"], np.maximum(r["punch_force_N"], 1e-3), label=name)
+    a.set(xlabel="punch displacement [mm]", ylabel="punch force (whole blank) [N]",
+          title="punch force (fig. 3.11)")
+    a.legend(fontsize=7)
+    a.grid(True, which="both", alpha=0.3)
+    b.bar(names, [results[n]["fibre_stress_max_MPa"] for n in names], color="C1")
+    b.set_yscale("log")
+    b.set(ylabel="maximum fibre stress [MPa]", title="maximum fibre stress (fig. 3.10)")
+    c.bar(names, [results[n]["mean_increment_mm"] for n in names], color="C2")
+    c.set(ylabel="mean punch travel per increment [mm]", title="increment size (fig. 3.10)")
+    for ax in (b, c):
+        ax.tick_params(axis="x", rotation=60, labelsize=7)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_bias_line(results: dict, kinematic: dict, path: Path) -> None:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for name, r in results.items():
+        ax.plot(r["bias_line"]["s"], r["bias_line"]["values"], label=f"FE, {name}", lw=1)
+    s, values = np.asarray(kinematic["s"]), np.asarray(kinematic["values"], dtype=float)
+    on = np.asarray(kinematic["on_punch"])
+    ax.plot(s, np.where(on, values, np.nan), "k--", lw=2,
+            label="kinematic drape of the punch (where the fabric touches it)")
+    ax.set(xlabel="distance along the bias line in the flat blank [mm]",
+           ylabel="shear angle [deg]", title="shear along the bias line after the stroke")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(out: Path, short: bool = False) -> dict:
+    out = Path(out)
+    raw = read_toml(SCENE)
+    names = ["LTR aligned", "SQTR_CMF"] if short else list(VARIANTS)
+    fraction = 0.3 if short else 1.0             # --short: the first 30 mm of the stroke
+    results = {}
+    for name in names:
+        results[name] = run_variant(raw, name, out, fraction)
+        r = results[name]
+        say(f"{name:14s} {r['cells']:4d} cells: max fibre stress {r['fibre_stress_max_MPa']:9.4g}"
+            f" MPa, final punch force {r['punch_force_N'][-1]:9.4g} N, {r['increments']:3d} "
+            f"increments (mean {r['mean_increment_mm']:.2f} mm, {r['attempts']} attempts), "
+            f"{r['iterations_per_increment']:.1f} its each, {r['wall_s']:.1f} s "
+            f"({r['time_per_increment_s'] * 1e3:.0f} ms/increment), shear min "
+            f"{r['shear_min_deg']:.1f} deg, penetration <= {r['penetration_max_mm']:.4f} mm")
+
+    # %% [markdown]
+    # ### Fig. 3.9: top views, the shear angle on the formed fabric (mirrored quarters)
+    # %%
+    panels = [(name, r.pop("top_view")) for name, r in results.items()]
+    die = raw["tool"][1]["params"]
+    plot_top_views(panels, "shear angle [deg]", out / "fig_3_9_top_views.png",
+                   "Hemisphere drape: top views after the stroke",
+                   symmetry=("x", "y"),
+                   circles=(die["opening_radius"], die["opening_radius"]
+                            + die["shoulder_radius"]))
+    plot_curves(results, out / "fig_3_10_3_11.png")
+
+    # %% [markdown]
+    # ### The FE against the kinematic drape along the bias line
+    # Where the fabric lies on the punch, a pin-jointed net of the nose is the reference the
+    # FE should approach for inextensible fibres and a soft bulk; beyond the punch the fabric
+    # spans freely to the die shoulder and the net has no meaning.
+    # %%
+    reference = results[names[0]]["bias_line"]
+    kinematic = kinematic_bias_line(raw, reference, results[names[0]]["stroke_mm"][-1])
+    plot_bias_line(results, kinematic, out / "bias_line_fe_vs_kinematic.png")
+    on = np.asarray(kinematic["on_punch"])
+    gap = np.abs(np.asarray(reference["values"]) - np.asarray(kinematic["values"]))[on]
+    extent = float(np.asarray(reference["s"])[on].max()) if on.any() else 0.0
+    say(f"bias line, FE ({names[0]}) against the kinematic drape where the fabric lies on the "
+        f"punch (the first {extent:.0f} mm): max difference {gap.max():.2f} deg, mean "
+        f"{gap.mean():.2f} deg")
+    summary = {"short": short, "variants": results, "kinematic_bias_line": kinematic,
+               "bias_line_difference_deg": {"max": float(gap.max()), "mean": float(gap.mean())}}
+    write_json(out / "hemisphere_drape.json", summary, MPI.COMM_WORLD)
+    return summary
+
+
+if __name__ == "__main__":
+    command_line(main, __doc__ or "Section 3.4: the hemisphere drape", Path("results/drape"))
