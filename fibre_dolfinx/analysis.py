@@ -206,3 +206,45 @@ def condition_number(problem, tangent: str = "ufl") -> float | None:
         kappa = float(sp.linalg.norm(K, 1) * onenormest(inverse, t=4))
         np.random.set_state(state)
     return comm.bcast(kappa, root=0)
+
+
+# -- a run's summary read back (summary["steps"], as Simulation.run returns it) ----------------
+
+def converged_steps(summary: dict) -> list[dict]:
+    """The converged step records of a run's summary (cut-back attempts left out)."""
+    return [s for s in summary["steps"] if s["converged"]]
+
+
+def newton_iterations(summary: dict) -> dict:
+    """Newton iterations per converged step ("per_step") and the number of failed, cut-back
+    attempts ("failed_attempts") of a run's summary."""
+    steps = converged_steps(summary)
+    return {"per_step": [len(s["iterations"]) - 1 for s in steps],
+            "failed_attempts": len(summary["steps"]) - len(steps)}
+
+
+def quadratic_constants(summary: dict, below: float = 1e-2, above: float = 1e-8) -> list[float]:
+    """C = ε_{k+1}/ε_k² (ε = ε_d) of the last pair of iterations of each converged step with
+    ε_k < `below` and ε_{k+1} > `above`: a bounded C is quadratic convergence, C measuring how
+    far from the solution it sets in (~ 1/C). `above` keeps round-off out: the floor of ε_d
+    lies near κ₁·ε_machine (1e-9 for the McKibben tangent's κ₁ ≈ 3e6, condition_number).
+    Steps without such a pair contribute nothing."""
+    constants = []
+    for step in converged_steps(summary):
+        eps = [r["eps_d"] for r in step["iterations"] if r["iteration"] > 0]
+        pairs = [(a, b) for a, b in zip(eps[:-1], eps[1:], strict=True)
+                 if a < below and b > above]
+        if pairs:
+            constants.append(pairs[-1][1] / pairs[-1][0] ** 2)
+    return constants
+
+
+def sampled_minimum(x: list[float], y: list[float]) -> dict:
+    """The smallest y of a sampled curve: the vertex of the parabola through the smallest
+    sample and its two neighbours ("at" in x's units, "value", "interior": True), or the
+    smallest sample itself when it is the first or the last ("interior": False)."""
+    k = int(np.argmin(y))
+    if 0 < k < len(y) - 1:
+        a, b, c = np.polyfit(x[k - 1:k + 2], y[k - 1:k + 2], 2)
+        return {"at": -b / (2 * a), "value": c - b * b / (4 * a), "interior": True}
+    return {"at": x[k], "value": y[k], "interior": False}

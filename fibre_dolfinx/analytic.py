@@ -74,6 +74,23 @@ def magic_angle_deg() -> float:
     return math.degrees(math.acos(1.0 / math.sqrt(3.0)))
 
 
+def helical_mesh_limit_angle_deg(n_around: int) -> float:
+    """The angle [deg] between the two helical edges of a triangle of the cylinder mesh with
+    pattern "helical" (rings of `n_around` nodes, every other one turned by half a division)
+    in the inextensible limit, when fibres run along those edges.
+
+    Rings of radius r, turned by α = π/N, a spacing h: an edge has the length ℓ² = c² + h²,
+    c = 2r sin(α/2), and the volume ∝ r²h is largest at fixed ℓ where c/h = √2, the magic
+    angle for the edges (as on the cylinder). The two edges of a triangle meet at the apex
+    from base nodes 2α apart, so their angle is not the cylinder's 2 x 54.74° but falls short
+    by O(α²): 108.97° for N = 20, 109.35° for N = 40."""
+    alpha = math.pi / n_around
+    r = math.sqrt(2.0) / (2.0 * math.sin(alpha / 2))          # h = 1
+    apex = np.array([r * math.cos(alpha), r * math.sin(alpha), 1.0])
+    e1, e2 = apex - [r, 0.0, 0.0], apex - [r * math.cos(2 * alpha), r * math.sin(2 * alpha), 0.0]
+    return math.degrees(math.acos(e1 @ e2 / np.linalg.norm(e1) / np.linalg.norm(e2)))
+
+
 def elastic_fibre_stress(modulus: float):
     """σ_f(ℓ) [MPa] of the linearly elastic fibre (eq. C.2, C.3, ρ = ρ0): the Cauchy stress
     along the fibre E ε ℓ²/ℓ0² with ε = (ℓ² − 1)/2 (ℓ0 = 1)."""
@@ -199,3 +216,14 @@ class BraidedTube:
                 "fibre_angle_deg": math.degrees(math.atan2(lt * math.sin(self.theta0),
                                                            lz * math.cos(self.theta0))),
                 "force": force, "wall_force": force + p * math.pi * (lt * self.r0) ** 2}
+
+    def length_minimum_pressure(self, bounds: tuple[float, float] = (0.05, 15.0)) -> float:
+        """The pressure [MPa] within `bounds` at which the free tube (F = 0) is shortest: with
+        extensible fibres the contraction towards the magic angle slows while the fibres'
+        stretch grows with the pressure, and beyond this pressure the tube lengthens again
+        (inextensible fibres have no minimum)."""
+        from scipy.optimize import minimize_scalar
+
+        result = minimize_scalar(lambda p: self.state(p)["axial_stretch"], bounds=bounds,
+                                 method="bounded", options={"xatol": 1e-7})
+        return result.x

@@ -150,6 +150,29 @@ def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
     comm.barrier()
 
 
+def read_snapshot(out_dir: Path, field: str, load_factor: float | None,
+                  comm: MPI.Comm = MPI.COMM_WORLD) -> tuple[np.ndarray, np.ndarray] | None:
+    """Read a written step of a run back from its FieldOutput files (displacement.h5 and
+    fields.h5 in `out_dir`; vertex displacements, i.e. the XDMF case): the deformed cells'
+    corners (cells, corners, 3) [mm] and the cell values of `field` at the written step nearest
+    to `load_factor`; for None the undeformed mesh with the field's first written values. On
+    rank 0; None on the others (the files are whole, one read is enough)."""
+    if comm.rank != 0:
+        return None
+    import h5py
+
+    with h5py.File(out_dir / "displacement.h5", "r") as d, \
+            h5py.File(out_dir / "fields.h5", "r") as f:
+        X, cells = d["Mesh/mesh/geometry"][:], d["Mesh/mesh/topology"][:]
+        # 0.5.2 names a step by its time with "_" for the decimal point ("0_5")
+        keys = sorted(d["Function/displacement"], key=lambda k: float(k.replace("_", ".")))
+        key = keys[0] if load_factor is None else min(
+            keys, key=lambda k: abs(float(k.replace("_", ".")) - load_factor))
+        x = X if load_factor is None else X + d[f"Function/displacement/{key}"][:]
+        values = f[f"Function/{field}/{key}"][:, 0]
+    return x[cells], values
+
+
 def _json_default(value):
     if isinstance(value, (np.floating, np.integer)):
         return value.item()

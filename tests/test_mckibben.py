@@ -1,9 +1,9 @@
-"""Section 2.6.2, the McKibben actuator (figs. 2.10–2.12): the demo's short run — the whole
-actuator on the thesis' mesh (2480 triangles, its edges along the braid), eighths of it on the
-alternating mesh at the same density (5 x 31 divisions of the 90° sector of half the length)
-and refined, a uniform slice without caps — against the closed forms of Gaylord and Klute and
-the uniform braided tube (fibre_dolfinx.analytic.BraidedTube). The demo runs once; every test
-reads its results."""
+"""Section 2.6.2, the McKibben actuator (figs. 2.10–2.12): the short runs of its three demos
+(mckibben_free, mckibben_force, mckibben_plastic) — the whole actuator on the thesis' mesh
+(2480 triangles, its edges along the braid), eighths of it on the alternating mesh at the same
+density (5 x 31 divisions of the 90° sector of half the length) and refined, a uniform slice
+without caps — against the closed forms of Gaylord and Klute and the uniform braided tube
+(fibre_dolfinx.analytic.BraidedTube). Each demo runs once; every test reads its results."""
 
 import math
 
@@ -17,12 +17,14 @@ R0, H0, THETA0 = 8.7, 2.4, math.radians(17.69)
 _RESULTS: dict = {}
 
 
-def results(tmp) -> dict:
-    """The demo's short run (about 35 s on 2 ranks with a warm JIT cache), made by the first
-    test that asks, inside its call so that an error on one rank aborts all (conftest)."""
-    if not _RESULTS:
-        _RESULTS.update(load_demo("mckibben").main(tmp / "mckibben", short=True))
-    return _RESULTS
+def results(tmp, study: str) -> dict:
+    """The short run of demos/mckibben_STUDY.py, STUDY free, force or plastic (about 100, 30
+    and 65 s on 2 ranks with a warm JIT cache), made by the first test that asks, inside its
+    call so that an error on one rank aborts all (conftest)."""
+    if study not in _RESULTS:
+        name = f"mckibben_{study}"
+        _RESULTS[study] = load_demo(name).main(tmp / name, short=True)
+    return _RESULTS[study]
 
 
 def _isobaric(curve: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -37,8 +39,9 @@ def test_uniform_slice_is_the_analytic_braided_tube(shared_tmp):
     and 1/100 stiffness; the same with plastic fibres, through yielding at L0 and elastic
     unloading about the stress-free length ℓ* while contracting. The yield onset agrees to
     0.01 bar (linear interpolation of the fibre stress over a 0.25 bar step)."""
-    r = results(shared_tmp)
-    curves = [*r["uniform_slice"].values(), r["plastic"]["uniform_slice"]]
+    r = results(shared_tmp, "plastic")
+    curves = [*results(shared_tmp, "force")["uniform_slice"].values(),
+              r["plastic"]["uniform_slice"]]
     for curve in curves:
         for key, tol in (("wall_force_N", 2e-3), ("mid_radius_mm", 1e-3)):
             fe = np.array(curve[key])
@@ -63,7 +66,7 @@ def test_force_lies_below_gaylord_and_tends_to_it_as_the_bladder_softens(shared_
       the mesh aligned with the braid (the thesis' mesh) and the semi-quadratic SQTR_SRI
       element on the alternating mesh, which agree with each other within 1.5 % at every λ
       (different discretisations of the same tube: 0.5–0.7 % measured)."""
-    r = results(shared_tmp)
+    r = results(shared_tmp, "force")
     gaps = []
     for curve in r["uniform_slice"].values():
         lam, force = np.array(curve["lambda"]), np.array(curve["force_N"])
@@ -105,7 +108,7 @@ def test_free_actuator_has_a_length_minimum_and_approaches_the_magic_angle(share
       (73 bar with 4 times the elements), the gap to the tube shrinking by a factor between
       1.5 and 4, and is still further off than the aligned one. Not the thesis' 21.5 bar:
       that needs a braid about five times more extensible than its data give."""
-    r = results(shared_tmp)
+    r = results(shared_tmp, "free")
     exact = r["free_analytic"]["length_minimum"]
     exact_p, exact_angle = (np.array(r["free_analytic"][key]) for key in
                             ("pressure_bar", "fibre_angle_between_families_deg"))
@@ -154,7 +157,7 @@ def test_plastic_fibres_yield_from_the_tube_pressure_and_lower_the_force(shared_
     * The force at 5 bar and L0 drops by more than a quarter, on the aligned mesh and with the
       locking-free SQTR_SRI element on the alternating one; with the latter the plastic
       braid's force is lower at every contraction."""
-    r = results(shared_tmp)
+    r = results(shared_tmp, "plastic")
     plastic = r["plastic"]
     assert 140.0 < plastic["fibre_stress_5bar_elastic_analytic_MPa"] < 150.0
     sigma_y0 = plastic["initial_yield_stress_MPa"]
@@ -187,17 +190,17 @@ def test_newton_converges_quadratically_with_the_default_settings(shared_tmp):
       without a cut-back: at 2.5 bar the actuator is already 16 % shorter, which costs the
       first step at most 20 iterations; beyond 35 bar every step takes at most 4; C < 1e3
       (840 measured, in the first steps)."""
-    r = results(shared_tmp)
-    assert r["condition_number"] > 1e6
+    r = {study: results(shared_tmp, study) for study in ("free", "force", "plastic")}
+    assert r["force"]["condition_number"] > 1e6
     for name in ("force", "plastic"):
-        run = r["convergence"][name]
+        run = r[name]["convergence"][name]
         assert run["iterations"]["failed_attempts"] == 0
         assert max(run["iterations"]["per_step"]) <= 6
         assert run["quadratic_constants"] and max(run["quadratic_constants"]) < 100
-    free = r["convergence"]["free"]
+    free = r["free"]["convergence"]["free"]
     assert free["iterations"]["failed_attempts"] == 0
     assert max(free["iterations"]["per_step"]) <= 20
-    late = [n for n, p in zip(free["iterations"]["per_step"], r["free"]["pressure_bar"],
+    late = [n for n, p in zip(free["iterations"]["per_step"], r["free"]["free"]["pressure_bar"],
                               strict=True) if p > 35.0]
     assert max(late) <= 4 and max(free["quadratic_constants"]) < 1e3
 
@@ -206,7 +209,7 @@ def test_isobaric_load_curves(shared_tmp):
     """The ramps of mckibben_force.toml: the cap is held at L0 while the pressure rises in
     10 equal steps to 5 bar (load factor 0.5), then moves to 0.8 L0 in 10 equal steps at
     constant pressure (1e-12: round-off of the load factors)."""
-    curve = results(shared_tmp)["force_runs"]["LTR, aligned thesis mesh"]
+    curve = results(shared_tmp, "force")["force_runs"]["LTR, aligned thesis mesh"]
     p, lam = np.array(curve["pressure_MPa"]), np.array(curve["lambda"])
     k = np.arange(1, 11)
     assert np.allclose(p[:10], 0.05 * k, atol=1e-12, rtol=0) and np.all(lam[:10] == 1.0)
