@@ -37,7 +37,8 @@
 #   converges quadratically with the default settings and no cut-back: 4–6 iterations per
 #   step, ε_{k+1} ≤ C ε_k² with C ≤ 35 above round-off (κ₁·ε_machine).
 #
-# Full run: about 1.5 minutes on 2 ranks; `--short` about 35 s (2 ranks), 50 s (1 rank).
+# Full run: about 1 minute on 2 ranks; `--short` about 10 s on 2 ranks, 8 s on 1 (a shared
+# 2-core machine under load; twice as long when it is busy).
 #
 # Run: `python3 demos/mckibben_force.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 

@@ -50,7 +50,8 @@
 #   the actuator is already 16 % shorter) takes 16 iterations, the ones beyond 35 bar 3;
 #   ε_{k+1} ≤ C ε_k² with C ≤ 840 above round-off, the largest in the first steps.
 #
-# Full run: about 4 minutes on 2 ranks; `--short` about 1.5 minutes (2 ranks), 2 (1 rank).
+# Full run: about 2.5 minutes on 2 ranks; `--short` about 40 s on 2 ranks, 25 s on 1 (a shared
+# 2-core machine under load; twice as long when it is busy).
 #
 # Run: `python3 demos/mckibben_free.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 

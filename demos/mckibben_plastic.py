@@ -30,7 +30,8 @@
 # * Newton converges quadratically with the default settings and no cut-back: 4–6 iterations
 #   per step, ε_{k+1} ≤ C ε_k² with C ≤ 38 above round-off.
 #
-# Full run: about 2.5 minutes on 2 ranks; `--short` about 1 minute (2 ranks), 1.5 (1 rank).
+# Full run: about 2.5 minutes on 2 ranks; `--short` about 25 s on 2 ranks, 20 s on 1 (a shared
+# 2-core machine under load; twice as long when it is busy).
 #
 # Run: `python3 demos/mckibben_plastic.py [--out DIR] [--short]` (or under `mpirun -n 2`).
 

@@ -18,8 +18,8 @@ _RESULTS: dict = {}
 
 
 def results(tmp, study: str) -> dict:
-    """The short run of demos/mckibben_STUDY.py, STUDY free, force or plastic (about 100, 30
-    and 65 s on 2 ranks with a warm JIT cache), made by the first test that asks, inside its
+    """The short run of demos/mckibben_STUDY.py, STUDY free, force or plastic (about 40, 10
+    and 25 s on 2 ranks with a warm JIT cache), made by the first test that asks, inside its
     call so that an error on one rank aborts all (conftest)."""
     if study not in _RESULTS:
         name = f"mckibben_{study}"
