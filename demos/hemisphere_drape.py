@@ -93,6 +93,12 @@ def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float = 1.0) -
         "iterations_per_increment": iterations / attempts,
         "wall_s": wall, "time_per_increment_s": wall / attempts,
         "bias_line": steps[-1]["profiles"]["bias_line"],
+        "fibre_strain_max": float(max(p["fibre_strain_max"] for p in probes)),
+        # Σ of the fabric's z-forces on the tools and its d'Alembert force, per step [N]: the
+        # internal forces of the fabric sum to zero and nothing else holds it in z
+        "z_balance_N": [p["punch_z_N"] + p["die_z_N"] + p["holder_z_N"] + p["inertia_z_N"]
+                        for p in probes],
+        "punch_z_N": [p["punch_z_N"] for p in probes],
     }
     result["top_view"] = gather_deformed_cells(problem, shear)
     return result
@@ -169,7 +175,7 @@ def main(out: Path, short: bool = False) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
     names = ["LTR aligned", "SQTR_CMF"] if short else list(VARIANTS)
-    fraction = 0.3 if short else 1.0             # --short: the first 30 mm of the stroke
+    fraction = 0.2 if short else 1.0             # --short: the first 20 mm of the stroke
     results = {}
     for name in names:
         results[name] = run_variant(raw, name, out, fraction)

@@ -28,15 +28,18 @@ from .spec import (
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
-                       "pressure", "volume", "tool_force", "penetration", "profile"),
+                       "pressure", "volume", "tool_force", "penetration", "profile",
+                       "inertia_force"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
                 "[MPa]), volume (enclosed by a membrane [mm³]), tool_force (tool, component: "
                 "the force of the sheet on the tool [N]; component \"stroke\": against the "
                 "stroke direction, e.g. the punch force), penetration (tool: the largest "
-                "penetration of the sheet's contact face into it [mm]), profile (field along "
-                "points: a line probe, per converged step, in the JSON's steps[k].profiles)"),
+                "penetration of the sheet's contact face into it [mm]), inertia_force "
+                "(component: the resultant ∫ρa dV0 of the d'Alembert forces [N]), profile "
+                "(field along points: a line probe, per converged step, in the JSON's "
+                "steps[k].profiles)"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
                      "component"),
@@ -80,6 +83,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
     elif kind == "volume":
         if scene["kinematics"]["kind"] != "membrane":
             raise SceneError(f"{path}.type", kind, "an enclosed volume needs a membrane")
+    elif kind == "inertia_force":
+        need("component")
+        if scene["dynamics"] is None:
+            raise SceneError(f"{path}.type", kind, "needs [dynamics]")
     elif kind in ("tool_force", "penetration"):
         need("tool", *(["component"] if kind == "tool_force" else []))
         if probe["tool"] not in [t.get("name") for t in scene["tool"]]:
@@ -141,6 +148,9 @@ class Probes:
                 self._evaluators[spec["name"]] = contact.extreme_penetration
             elif kind == "volume":
                 self._evaluators[spec["name"]] = self._volume()
+            elif kind == "inertia_force":
+                self._evaluators[spec["name"]] = self._inertia_force(
+                    COMPONENTS.index(spec["component"]))
             else:
                 reduce = np.max if kind == "field_max" else np.min
                 op = MPI.MAX if kind == "field_max" else MPI.MIN
@@ -170,6 +180,18 @@ class Probes:
         direction = (-contact.tool.motion.direction if component == "stroke"
                      else np.eye(3)[COMPONENTS.index(component)])
         return lambda: float(np.dot(contact.force_on_tool(), direction))
+
+    def _inertia_force(self, component: int):
+        """∫ ρ a_c dV0 [N] over the sheet (compiled at the first evaluation)."""
+        compiled = []
+
+        def evaluate() -> float:
+            if not compiled:
+                inertia = self.problem.inertia
+                compiled.append(_compat.form(inertia.density * inertia.acceleration[component]
+                                             * inertia.measure))
+            return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
+        return evaluate
 
     def _volume(self):
         """The enclosed volume (compiled at the first evaluation, after all checks)."""
