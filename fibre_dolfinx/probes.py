@@ -215,6 +215,8 @@ class Probes:
             if not compiled:
                 compiled.append(self.problem.field_expression(name))
             values = compiled[0].eval(cells) if len(cells) else np.array([empty])
+            # NaN (the kinematic drape where its net does not reach) takes no part
+            values = np.where(np.isnan(values), empty, values)
             return self.comm.allreduce(float(reduce(values)), op=op)
         return evaluate
 
