@@ -5,6 +5,7 @@ import copy
 import json
 import math
 
+import gmsh
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -124,3 +125,34 @@ def test_strip_on_one_and_two_ranks(shared_tmp):
     mine, theirs = here["steps"][-1]["probes"], there["steps"][-1]["probes"]
     for name in ("force", "clamps"):
         assert mine[name] == pytest.approx(theirs[name], rel=1e-8), name
+
+
+def test_a_tool_meshed_by_gmsh(shared_tmp):
+    """A tool from a surface mesh file (shape = "mesh"): a flat square meshed by gmsh into
+    triangles, under the membrane of test_membrane_pressed_on_a_plane: the same answer as the
+    analytic plane (the closest-point search on flat facets is exact: penetration p/κ and the
+    force p·A to round-off)."""
+    path = shared_tmp / "table.msh"
+    if COMM.rank == 0:
+        gmsh.initialize()
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("table")
+        gmsh.model.occ.addRectangle(-5.0, -5.0, -0.5, 20.0, 20.0)
+        gmsh.model.occ.synchronize()
+        gmsh.model.addPhysicalGroup(2, [1], 1)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 4.0)
+        gmsh.model.mesh.generate(2)
+        gmsh.write(str(path))
+        gmsh.finalize()
+    COMM.barrier()
+    raw = copy.deepcopy(SHEET)
+    raw.update(
+        bc=[{"where": "x > -1", "fix": ["x", "y"]}],
+        load=[{"type": "pressure", "pressure": -0.01}],
+        tool=[{"name": "table", "shape": "mesh", "penalty": 100.0,
+               "params": {"file": str(path), "outside": [5.0, 5.0, 10.0]}}],
+        probe=[{"name": "force", "type": "tool_force", "tool": "table", "component": "z"},
+               {"name": "penetration", "type": "penetration", "tool": "table"}])
+    probes = run_raw(raw, shared_tmp / "run")["steps"][-1]["probes"]
+    assert probes["penetration"] == pytest.approx(0.01 / 100.0, rel=1e-10)
+    assert probes["force"] == pytest.approx(-0.01 * 100.0, rel=1e-10)

@@ -12,6 +12,7 @@ from util import COMM, cli_per_rank, demo_raw, run_raw
 from fibre_dolfinx.errors import StepFailure
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
+from fibre_dolfinx.stepping import next_increment
 
 LIMIT = 1.0 / (3.0 * math.sqrt(3.0))       # the SVK nominal-stress minimum, E = 1 MPa
 FORCE = 0.25                              # N on a unit cross-section: beyond the limit
@@ -71,3 +72,32 @@ def test_extrapolating_predictor_saves_iterations(shared_tmp):
     for name, value in runs["none"]["steps"][-1]["probes"].items():
         other = runs["extrapolate"]["steps"][-1]["probes"][name]
         assert abs(other - value) <= 1e-8 * max(1.0, abs(value)), name     # solver tolerance
+
+
+def test_adaptive_increments_follow_the_newton_iterations():
+    """target/iterations, bounded to ×½…×2 per step and by max_increment; without adaptive,
+    the increment regrows by doubling to the nominal one after a cut-back."""
+    spec = {"adaptive": True, "target_iterations": 6, "max_increment": 0.25}
+    assert next_increment(0.1, 3, 0.1, spec) == pytest.approx(0.2)     # easy: doubled
+    assert next_increment(0.1, 4, 0.1, spec) == pytest.approx(0.15)    # 6/4
+    assert next_increment(0.1, 24, 0.1, spec) == pytest.approx(0.05)   # hard: halved
+    assert next_increment(0.2, 1, 0.1, spec) == pytest.approx(0.25)    # capped
+    fixed = {"adaptive": False}
+    assert next_increment(0.025, 3, 0.1, fixed) == pytest.approx(0.05)
+    assert next_increment(0.1, 3, 0.1, fixed) == pytest.approx(0.1)
+
+
+def test_adaptive_stepping_takes_fewer_steps(shared_tmp):
+    """The default scene (a bias extension to 40 mm, 5–6 iterations a step at 8 steps)
+    started with 32 steps: with adaptive increments aiming at 8 iterations the run grows its
+    increments and needs fewer, larger steps for the same end state (clamp force to the
+    solver's tolerance, 1e-7 relative)."""
+    fixed = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "fixed",
+                    ["steps.count=32", "output.fields=false", "output.plots=false"])
+    adaptive = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "adaptive",
+                       ["steps.count=32", "steps.adaptive=true", "steps.target_iterations=8",
+                        "output.fields=false", "output.plots=false"])
+    steps = [len([s for s in r["steps"] if s["converged"]]) for r in (fixed, adaptive)]
+    assert steps[0] == 32 and steps[1] < 16, steps
+    forces = [r["steps"][-1]["probes"]["clamp_force_N"] for r in (fixed, adaptive)]
+    assert forces[1] == pytest.approx(forces[0], rel=1e-7)
