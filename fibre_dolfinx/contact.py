@@ -39,6 +39,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from . import _compat, friction
+from .curves import amplitude
 from .tools import Tool
 
 # corner points and weights of the reference cell (facet) of each cell type: node-wise rules
@@ -105,7 +106,12 @@ class NodalContact:
         self.hessian_k = fem.Function(tensor, name=f"curvature_{tool.name}")
         self.u_k = fem.Function(V, name=f"contact_iterate_{tool.name}")
         self.measure = measure
-        du = u - self.u_k
+        # a force-controlled tool's unknown extra stroke s along d moves it as the sheet
+        # moving by −s d would: every contact term depends on u − s d (ForceControl)
+        self.shift = fem.Constant(msh, _compat.ScalarType(0.0))
+        self.shift_k = fem.Constant(msh, _compat.ScalarType(0.0))
+        self.direction = ufl.as_vector([float(c) for c in tool.motion.direction[:self.dim]])
+        du = u - self.u_k - (self.shift - self.shift_k) * self.direction
         self.gap = self.gap_k + ufl.dot(self.normal_k, du) + 0.5 * ufl.dot(du, self.hessian_k * du)
         self.gradient = self.normal_k + self.hessian_k * du          # ∇g (unit at u = u_k)
         self.pressure = contact_pressure(self.gap, self.kappa, smoothing)
@@ -157,12 +163,14 @@ class NodalContact:
 
     def update(self) -> None:
         """g_k, n_k, K_k at the current iterate u_k = u (every local node)."""
-        closest = self.tool.surface(self.time).closest(self.positions())
+        closest = self.tool.surface(self.time, float(self.shift.value)).closest(
+            self.positions())
         d = self.dim
         self.gap_k.x.array[:] = closest.gap - self.offset
         self.normal_k.x.array[:] = closest.normal[:, :d].ravel()
         self.hessian_k.x.array[:] = closest.hessian[:, :d, :d].ravel()
         self.u_k.x.array[:] = self.u.x.array
+        self.shift_k.value = float(self.shift.value)
 
     # -- what the sheet exerts on the tool ---------------------------------------------------------
     def force_on_tool(self) -> np.ndarray:
@@ -216,7 +224,9 @@ class ToolFriction:
         self.u_n = fem.Function(V, name=f"friction_previous_{contact.tool.name}")
         self.dt = fem.Constant(V.mesh, _compat.ScalarType(1.0))
         self.tool_velocity = fem.Constant(V.mesh, np.zeros(contact.dim))
-        velocity = (u - self.u_n) / self.dt - self.tool_velocity
+        self.shift_n = fem.Constant(V.mesh, _compat.ScalarType(0.0))   # s at the last commit
+        moved = (contact.shift - self.shift_n) * contact.direction     # a force-controlled
+        velocity = (u - self.u_n - moved) / self.dt - self.tool_velocity   # tool's own motion
         normal = contact.gradient / ufl.sqrt(ufl.dot(contact.gradient, contact.gradient))
         self.slip = velocity - ufl.dot(velocity, normal) * normal
         self.traction = friction.traction(params, self.slip, contact.pressure)
@@ -232,7 +242,39 @@ class ToolFriction:
 
     def commit(self) -> None:
         self.u_n.x.array[:] = self.contact.u.x.array
+        self.shift_n.value = float(self.contact.shift.value)
 
+
+class ForceControl:
+    """A force-controlled tool (a blank holder under a prescribed force): the tool's extra
+    stroke s along its direction d is a global unknown (the bordered scalar of
+    :class:`fibre_dolfinx.layouts.Bordered`) with the equation
+
+        g(u, s) = ∫ p ∇g·d dA0 − F = 0,
+
+    the sheet's resistance along d equal to the prescribed force F [N]. Every contact term
+    depends on u − s d, so ∂/∂s = −∂/∂u in the direction d: the border column ∂R/∂s, the row
+    ∂g/∂u and the corner ∂g/∂s are all ufl.derivative's. The tool must touch the sheet (a tool
+    in the air has ∂g/∂s = 0: the step fails and is cut back)."""
+
+    def __init__(self, contact: NodalContact, force: float, curve: list | None):
+        self.contact, self.force, self.curve = contact, force, curve
+        u = contact.u
+        w = ufl.TestFunction(u.function_space)
+        d = contact.direction
+        self.constant = contact.shift
+        resistance = contact.pressure * ufl.dot(contact.gradient, d) * contact.measure
+        work = contact.work(w)
+        if contact.friction is not None:
+            work = work + contact.friction.work(w)
+        self.constraint = resistance
+        self.row = ufl.derivative(resistance, u, w)
+        self.column = -ufl.derivative(work, u, d)
+        self.diagonal = -ufl.derivative(resistance, u, d)
+        self.target = force if curve is None else 0.0
+
+    def set_load_factor(self, lam: float) -> None:
+        self.target = self.force * (1.0 if self.curve is None else amplitude(self.curve, lam))
 
 class ToolContacts:
     """Every tool of a scene in contact with the sheet: the residual terms, the geometry
@@ -259,6 +301,11 @@ class ToolContacts:
             self.frictions.append(None if spec["friction"] is None
                                   else ToolFriction(contact, spec["friction"]))
         self.by_name = {c.tool.name: c for c in self.contacts}
+        controlled = [(c, spec) for c, spec in zip(self.contacts, specs, strict=True)
+                      if spec["force"] is not None]
+        self.force_control = (ForceControl(controlled[0][0], controlled[0][1]["force"],
+                                           controlled[0][1]["force_ramp"])
+                              if controlled else None)
 
     def __bool__(self) -> bool:
         return bool(self.contacts)

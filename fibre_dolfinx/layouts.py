@@ -13,10 +13,11 @@ reactions (internal minus external nodal forces of the displacement) in `reactio
                 constrained dofs hold x − g.
   Bordered      Blocks plus one global scalar unknown s (rank 0 owns it: the 'Real' space
                 0.5.2 lacks) with its own equation g(u, s) = target:
-                    [ K   c ] [Δu]     [R(u, s)     ]      c = ∂R/∂s, r = ∂g/∂u (linear forms)
-                    [ rᵀ  0 ] [Δs] = − [g(u) − target]
-                e.g. the pressure under enclosed-volume control. Entries of c and r at supported
-                dofs are zero (the supports fix those increments).
+                    [ K   c ] [Δu]     [R(u, s)        ]    c = ∂R/∂s, r = ∂g/∂u (linear forms),
+                    [ rᵀ  d ] [Δs] = − [g(u, s) − target]   d = ∂g/∂s (a functional, or 0)
+                e.g. the pressure under enclosed-volume control (d = 0), the stroke of a
+                force-controlled tool. Entries of c and r at supported dofs are zero (the
+                supports fix those increments).
   Prolonged     reduced unknowns q of block 0 with u = u_n + T·Δq (the semi-quadratic triangle,
                 rigid parts): Newton on Pᵀ·R and Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...), T as
                 the prolongation holds it when the solve begins; supports are rows Δq_k − Δg_k;
@@ -141,6 +142,8 @@ class Bordered(Blocks):
         self.constraint = _compat.form(scalar.constraint, jit_options)
         self.column = _compat.forms_by_rule(scalar.column, jit_options)
         self.row = _compat.forms_by_rule(scalar.row, jit_options)
+        diagonal = getattr(scalar, "diagonal", None)     # ∂g/∂s, 0 unless given
+        self.diagonal = None if diagonal is None else _compat.form(diagonal, jit_options)
         super().__init__(assembly)
 
     def _extra_maps(self) -> list:
@@ -158,7 +161,7 @@ class Bordered(Blocks):
         self.fields = self.assembly.create_matrix()
         self.assembly.matrix(self.fields, [])      # entries (even zero) fix the pattern
         dense = np.ones(self.assembly.owned_sizes[0])  # a full border, so the pattern holds
-        return self._bordered(dense, dense)
+        return self._bordered(dense, dense, 0.0)
 
     def to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -177,7 +180,9 @@ class Bordered(Blocks):
     def jacobian(self, A: PETSc.Mat) -> None:
         self.assembly.matrix(self.fields, self.assembly.bcs)
         column, row = (self._border_vector(forms) for forms in (self.column, self.row))
-        self._bordered(column, row, out=A)
+        corner = 0.0 if self.diagonal is None else self.comm.allreduce(
+            _compat.assemble_scalar(self.diagonal), op=MPI.SUM)
+        self._bordered(column, row, corner, out=A)
 
     def _border_vector(self, forms: list) -> np.ndarray:
         """Owned block-0 entries of a linear form, zero at supported dofs."""
@@ -187,10 +192,12 @@ class Bordered(Blocks):
         values[~self.free[0]] = 0.0
         return values
 
-    def _bordered(self, column: np.ndarray, row: np.ndarray, out: PETSc.Mat | None = None):
-        """[[K, c], [rᵀ, 0]] (K = the field blocks) as one AIJ matrix for the LU, built from
-        K's CSR (0.5.2's block matrices crash MatConvert of a MatNest). Global numbering: rank
-        0's field rows, the scalar, then the other ranks' field rows (dolfinx's block layout).
+    def _bordered(self, column: np.ndarray, row: np.ndarray, corner: float,
+                  out: PETSc.Mat | None = None):
+        """[[K, c], [rᵀ, d]] (K = the field blocks, d = ∂g/∂s) as one AIJ matrix for the LU,
+        built from K's CSR (0.5.2's block matrices crash MatConvert of a MatNest). Global
+        numbering: rank 0's field rows, the scalar, then the other ranks' field rows (dolfinx's
+        block layout).
         c, r: owned block-0 entries (zero where supported)."""
         indptr, cols, vals = self.fields.getValuesCSR()
         ranges = np.asarray(self.fields.getOwnershipRangesColumn())
@@ -208,7 +215,7 @@ class Bordered(Blocks):
         gathered = self.comm.gather((block0, row), root=0)
         if self.comm.rank == 0:                          # the scalar's row, with its diagonal
             g_cols = np.concatenate([c for c, _ in gathered] + [[scalar]])
-            g_vals = np.concatenate([v for _, v in gathered] + [[0.0]])
+            g_vals = np.concatenate([v for _, v in gathered] + [[corner]])
             rows_all = np.concatenate([rows_all, np.full(len(g_cols), n_rows)])
             cols_all = np.concatenate([cols_all, g_cols])
             vals_all = np.concatenate([vals_all, g_vals])

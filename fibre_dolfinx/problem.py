@@ -93,8 +93,10 @@ class MechanicsProblem:
         tangent = scene["solver"]["tangent"]
         self.jacobian = (self.multi_field_jacobian() if self.assumed_strain
                          else [[self.tangent_form(tangent)]])
+        # a global scalar unknown (the bordered system): the pressure under volume control or
+        # a force-controlled tool's stroke (one per scene: validated)
         self.scalar = (VolumeControl(self.pressures, self.u, self.V)
-                       if self.pressures.controlled else None)
+                       if self.pressures.controlled else self.contacts.force_control)
 
         self.supports = Supports(scene["bc"], self.V, mesh_data)
         if self.supports.rigid_links:        # (not with SQTR or volume control: validated)
@@ -102,7 +104,7 @@ class MechanicsProblem:
         self.point_loads = PointLoads(scene["load"], self.V)
         self.load_factor = self.committed_load_factor = 0.0
         self._committed = [u.x.array.copy() for u in self.unknowns]
-        self._committed_pressure = self.pressures.pressure
+        self._committed_scalar = self._scalar_value()
         self._previous = None          # (load factor, state) before the last committed one
         tdim = msh.topology.dim
         self.num_owned_cells = msh.topology.index_map(tdim).size_local
@@ -246,6 +248,9 @@ class MechanicsProblem:
             law.update(self.kin)
         self.contacts.update()
 
+    def _scalar_value(self) -> float | None:
+        return None if self.scalar is None else float(self.scalar.constant.value)
+
     def admit(self) -> bool:
         """Is the converged state admissible (the tools' penetration within its limit)? If not,
         a penalty was raised and the step must be solved again."""
@@ -255,7 +260,7 @@ class MechanicsProblem:
         """The current state is converged: keep it (and the laws' state) for cut-backs."""
         self._previous = (self.committed_load_factor, self._committed)
         self._committed = [u.x.array.copy() for u in self.unknowns]
-        self._committed_pressure = self.pressures.pressure
+        self._committed_scalar = self._scalar_value()
         if self.inertia:
             self.inertia.commit()
         self.contacts.commit()
@@ -282,8 +287,8 @@ class MechanicsProblem:
     def restore(self) -> None:
         for u, saved in zip(self.unknowns, self._committed, strict=True):
             u.x.array[:] = saved
-        if self.scalar is not None:                 # the unknown pressure, too
-            self.scalar.constant.value = self._committed_pressure
+        if self.scalar is not None:                 # the scalar unknown, too
+            self.scalar.constant.value = self._committed_scalar
         for _, law in self.laws:
             law.restore()
 

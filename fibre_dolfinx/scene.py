@@ -142,6 +142,26 @@ def _check_rigid_parts(scene: dict) -> None:
                          "volume control")
 
 
+def _check_force_control(scene: dict) -> None:
+    """A force-controlled tool is the bordered scalar: one per scene, not with volume control
+    (the other bordered scalar) nor with a prolongation (SQTR, rigid parts)."""
+    controlled = [i for i, t in enumerate(scene["tool"]) if t["force"] is not None]
+    if not controlled:
+        return
+    path = f"tool[{controlled[0]}].force"
+    if len(controlled) > 1:
+        raise SceneError(f"tool[{controlled[1]}].force", scene["tool"][controlled[1]]["force"],
+                         "one force-controlled tool per scene")
+    if any(load.get("control") == "volume" for load in scene["load"]):
+        raise SceneError(path, scene["tool"][controlled[0]]["force"], "cannot be combined "
+                         "with volume control")
+    name = scene["element"]["type"]
+    if (name in elements.TECHNOLOGIES and elements.TECHNOLOGIES[name].semi_quadratic) or any(
+            bc["rigid"] for bc in scene["bc"]):
+        raise SceneError(path, scene["tool"][controlled[0]]["force"], "cannot be combined "
+                         "with SQTR or rigid parts (a prolongation): use QTR/QUAD/LTR")
+
+
 # -- the scene -------------------------------------------------------------------------------------
 
 def validate_scene(raw: dict, base_dir: Path) -> dict:
@@ -180,6 +200,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     if len(set(names)) != len(names):
         raise SceneError("tool[*].name", names, "tool names must be unique")
     drape_baseline.validate_kinematic(scene["kinematic_drape"], scene)
+    _check_force_control(scene)
     scene["probe"] = [probes.validate_probe(f"probe[{i}]", t, scene)
                       for i, t in enumerate(scene["probe"])]
     names = [p["name"] for p in scene["probe"]]

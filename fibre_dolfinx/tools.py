@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import tool_surfaces as ts
+from .curves import ramp
 from .errors import SceneError
 from .spec import (
     REQUIRED,
@@ -28,6 +29,7 @@ from .spec import (
     free_table,
     matrix,
     non_negative,
+    number,
     positive,
     string,
     tag,
@@ -88,6 +90,11 @@ TOOL_SPEC: Spec = {
                   "[[t [s], d [mm]], ...], piecewise linear (held after the last time)"),
     "velocity": Key(_time_curve, None, "instead of stroke: velocity [[t [s], v [mm/s]], ...], "
                     "piecewise linear, integrated exactly"),
+    "force": Key(number, None, "force control: the tool moves along direction (beyond its "
+                 "stroke, if any) so that the sheet resists with this force [N], e.g. a blank "
+                 "holder force; one such tool per scene (a bordered unknown)"),
+    "force_ramp": Key(ramp, None, "load curve of the force [[load factor, amplitude], ...] "
+                      "(default: the full force from the start)"),
     "penalty": Key(positive, None, "a fixed contact penalty κ [N/mm³] (per reference area and "
                    "mm of penetration); default: the rule below, raised when needed"),
     "penalty_factor": Key(positive, 0.01, "the rule's initial κ = c·E_t/h_e² (E_t the "
@@ -224,8 +231,11 @@ class Tool:
         self.position = np.asarray(spec["position"], dtype=float)
         self.motion = Motion(spec["direction"], spec["stroke"], spec["velocity"])
 
-    def surface(self, time: float) -> ts.Surface:
-        return Placed(self.local, self.rotation, self.position + self.motion.translation(time))
+    def surface(self, time: float, shift: float = 0.0) -> ts.Surface:
+        """The surface at time t, moved by a further `shift` [mm] along the stroke direction
+        (the unknown stroke of a force-controlled tool)."""
+        offset = self.position + self.motion.translation(time) + shift * self.motion.direction
+        return Placed(self.local, self.rotation, offset)
 
     def velocity(self, t0: float, t1: float) -> np.ndarray:
         """Mean velocity over [t0, t1] [mm/s] (the step's, for friction)."""
