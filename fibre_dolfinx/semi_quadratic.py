@@ -108,13 +108,20 @@ class SemiQuadratic:
         Only corner positions are used: the edges are the straight lines between corners."""
         cells = self.cells
         total = np.zeros_like(x)
+        first = np.zeros_like(x)            # o of the edge's first cell: a fold's fallback
         for e, (a, b) in enumerate(EDGE_VERTICES):
             m = cells[:, 3 + e]
             t = _unit(x[cells[:, b]] - x[cells[:, a]])
             away = 0.5 * (x[cells[:, a]] + x[cells[:, b]]) - x[cells[:, e]]   # e: opposite
             outward = _unit(away - np.einsum("ij,ij->i", away, t)[:, None] * t)
-            sign = np.where(self.first_cell[m] == np.arange(len(cells)), 1.0, -1.0)
+            mine = self.first_cell[m] == np.arange(len(cells))
+            sign = np.where(mine, 1.0, -1.0)
             np.add.at(total, m, sign[:, None] * outward)
+            first[m[mine]] = outward[mine]
+        # two cells folded flat onto each other (a wrinkle's crest in a drape) have o_1 = o_2:
+        # no bisecting plane; the first cell's in-plane normal keeps the element defined
+        folded = np.linalg.norm(total, axis=1) < 1e-6
+        total[folded] = first[folded]
         total[self.corner] = 1.0                                   # unused; avoids 0/0
         return _unit(total)
 

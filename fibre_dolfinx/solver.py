@@ -180,6 +180,10 @@ class SNESSolver:
                                    - (self.timing["assemble_s"] - assemble_before))
         reason = self.snes.getConvergedReason()
         if reason <= 0:
+            if reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
+                # a failed factorisation leaves the PC marked failed, and every later solve
+                # (the cut-back's too) would fail at once: start the linear solver afresh
+                self.snes.getKSP().reset()
             raise NonConvergence(reason, REASONS.get(reason, str(reason)),
                                  self.snes.getIterationNumber())
         return self.history
