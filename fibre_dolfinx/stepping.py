@@ -22,6 +22,7 @@ from .spec import Key, Spec, boolean, choice, integer, positive
 
 LAMBDA_TOL = 1e-12
 MAX_RESOLVES = 5            # re-solves of one step for admissibility before giving up on it
+TAIL = 0.25                 # a remainder below this fraction of the increment joins the step
 
 STEPS_SPEC: Spec = {
     "count": Key(integer(1), 1, "number of equal load steps (adaptive: the first increment "
@@ -61,7 +62,9 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
     resolves = 0
     while lam < 1.0 - LAMBDA_TOL:
         target = lam + increment
-        if target > 1.0 - LAMBDA_TOL:
+        # no sliver of a last step: within a quarter increment of the end, go to the end (a
+        # tiny Δt makes inertia dominate and ε_u stall at round-off)
+        if target > 1.0 - LAMBDA_TOL - TAIL * increment:
             target = 1.0
         problem.set_load_factor(target)
         problem.predict()
