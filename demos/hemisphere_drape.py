@@ -164,7 +164,7 @@ def plot_bias_line(results: dict, kinematic: dict, path: Path) -> None:
             label="kinematic drape of the punch (where the fabric touches it)")
     ax.set(xlabel="distance along the bias line in the flat blank [mm]",
            ylabel="shear angle [deg]", title="shear along the bias line after the stroke")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower left")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
