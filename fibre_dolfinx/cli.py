@@ -20,6 +20,7 @@ from mpi4py import MPI
 from .errors import SceneError, StepFailure
 from .runner import Simulation
 from .scene import DEFAULT_SCENE, describe_schema, load_scene
+from .study import run_study
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -37,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--petsc", action="append", default=[], metavar="KEY=VALUE",
                      help="PETSc option for the solver, without prefix, e.g. ksp_view=")
     sub.add_parser("schema", help="print the scene format with its defaults")
+    study = sub.add_parser("study", help="run (or resume) a parameter study of a scene")
+    study.add_argument("study", help="study TOML file (see fibre_dolfinx.study)")
+    study.add_argument("--out", default=None, help="output directory (default results/<study>)")
     return parser
 
 
@@ -54,6 +58,17 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "schema":
         print(describe_schema())
+        return 0
+    if args.command == "study":
+        if MPI.COMM_WORLD.size > 1:       # the cases run their own MPI jobs (study.ranks)
+            print("fibre-dolfinx: run a study on one process; give ranks = N in it",
+                  file=sys.stderr)
+            return 2
+        try:
+            run_study(Path(args.study), Path(args.out) if args.out else None)
+        except SceneError as exc:
+            print(f"fibre-dolfinx: study error: {exc}", file=sys.stderr, flush=True)
+            return exc.exit_status
         return 0
 
     # the JIT's C compiler build reports through INFO logging (set up by setuptools when it

@@ -74,6 +74,12 @@ def string(path: str, value: Any) -> str:
     return value
 
 
+def strings(path: str, value: Any) -> list[str]:
+    """A list of strings (a single string is a list of one)."""
+    items = value if isinstance(value, list) else [value]
+    return [string(f"{path}[{i}]", v) for i, v in enumerate(items)]
+
+
 def choice(*options: str) -> Validator:
     def check(path: str, value: Any) -> str:
         if value not in options:

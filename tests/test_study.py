@@ -1,0 +1,75 @@
+"""Parameter studies (fibre-dolfinx study, fibre_dolfinx.study): a grid of cases into one table,
+failed cases as rows, and a study that resumes after one case is removed from its output."""
+
+import json
+import shutil
+
+import pytest
+from util import COMM, cli
+
+from fibre_dolfinx.errors import SceneError
+from fibre_dolfinx.scene import DEFAULT_SCENE
+from fibre_dolfinx.study import read_study, validate_cases
+
+STUDY = f'''
+base = "{DEFAULT_SCENE}"
+probes = ["clamp_force_N"]
+set = ["output.fields=false", "output.plots=false"]
+
+[grid]
+"steps.count" = [2, 4]
+
+[[case]]
+name = "too few cut-backs"        # a case that fails: 1 step to 40 mm, no cut-back allowed
+set = {{ "steps.count" = 1, "steps.max_cutbacks" = 0, "solver.max_it" = 3 }}
+
+[[plot]]
+x = "steps.count"
+y = "iterations"
+'''
+
+
+def table(folder) -> dict:
+    data = json.loads((folder / "study.json").read_text())
+    return {r["case"]: r for r in data["rows"]}
+
+
+def test_a_study_runs_resumes_and_keeps_failures(shared_tmp):
+    """Three cases: the bias extension to 40 mm in 2 and 4 steps (elastic, so the same final
+    clamp force to the solver's tolerance, 1e-7 relative, with more Newton iterations for
+    fewer steps) and one that fails (a row with its reason). Removing one case's folder and
+    running again runs that case only; the others are kept."""
+    study = shared_tmp / "steps.toml"
+    if COMM.rank == 0:
+        study.write_text(STUDY)
+    COMM.barrier()
+    out = shared_tmp / "out"
+    first = cli(["study", str(study), "--out", str(out)], ranks=1)
+    assert first.returncode == 0, first.stderr[-2000:]
+    rows = table(out)
+    assert [rows[c]["status"] for c in ("count_2", "count_4", "too_few_cut-backs")] == [
+        "completed", "completed", "failed"]
+    assert "gave up" in rows["too_few_cut-backs"]["reason"]
+    assert rows["count_2"]["clamp_force_N"] == pytest.approx(rows["count_4"]["clamp_force_N"],
+                                                            rel=1e-7)
+    assert rows["count_2"]["iterations"] > 0 and rows["count_4"]["steps"] == 4
+    assert (out / "study.csv").is_file()
+    assert (out / "study_0_iterations_vs_steps.count.png").is_file()
+    if COMM.rank == 0:
+        shutil.rmtree(out / "count_4")
+    COMM.barrier()
+    again = cli(["study", str(study), "--out", str(out)], ranks=1)
+    assert again.returncode == 0, again.stderr[-2000:]
+    resumed = table(out)
+    assert resumed["count_2"]["resumed"] and not resumed["count_4"]["resumed"]
+    assert resumed["count_4"]["clamp_force_N"] == pytest.approx(rows["count_4"]["clamp_force_N"],
+                                                               rel=1e-12)
+
+
+def test_a_bad_case_is_named_before_anything_runs(shared_tmp):
+    study = shared_tmp / "bad.toml"
+    if COMM.rank == 0:
+        study.write_text(STUDY.replace('"steps.count" = [2, 4]', '"steps.count" = [2, -4]'))
+    COMM.barrier()
+    with pytest.raises(SceneError, match="case count_-4: steps.count"):
+        validate_cases(read_study(study))
