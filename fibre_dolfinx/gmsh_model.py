@@ -35,3 +35,38 @@ def add_discrete_mesh(model, points: np.ndarray, cells: np.ndarray, cell_type: s
         model.mesh.addElementsByType(line, facet_type, [], (facets + 1).ravel())
         model.addPhysicalGroup(fdim, [line], number)
         model.setPhysicalName(fdim, number, name)
+
+
+COUNT_TOLERANCE, SIZE_TRIALS = 0.1, 8
+
+
+def generate_unstructured(gmsh, surface: int, area: float, params: dict) -> None:
+    """Mesh a gmsh surface with Frontal-Delaunay triangles (or blossom-recombined
+    quadrilaterals, params["cell"] = "quadrilateral") of target size params["size"], or with
+    about params["elements"] cells: the size is adjusted until the count is within 10 %, else
+    the closest of 8 sizes is kept (coarse meshes come in steps)."""
+    gmsh.option.setNumber("Mesh.Algorithm", 6)     # 8 segfaults in gmsh 4.8.4 (cookbook r01)
+    quad = params.get("cell") == "quadrilateral"
+    if quad:
+        gmsh.option.setNumber("Mesh.RecombineAll", 1)
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
+    target = params.get("elements")
+    # a near-equilateral triangle of side s has area (√3/4) s², a recombined quad two of them
+    size = params.get("size") or np.sqrt(area / ((2.0 if quad else 1.0) * np.sqrt(3) / 4
+                                                 * target))
+    best = None                                   # (|count − target|, size)
+    for _ in range(SIZE_TRIALS):
+        count = _generate(gmsh, surface, size)
+        if target is None or abs(count - target) <= COUNT_TOLERANCE * target:
+            return
+        best = min(best or (abs(count - target), size), (abs(count - target), size))
+        size *= np.sqrt(count / target) * (1.0 + 0.05 * np.sign(count - target))
+        gmsh.model.mesh.clear()
+    _generate(gmsh, surface, best[1])
+
+
+def _generate(gmsh, surface: int, size: float) -> int:
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMax", size)
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMin", size)
+    gmsh.model.mesh.generate(2)
+    return sum(len(tags) for tags in gmsh.model.mesh.getElements(2, surface)[1])

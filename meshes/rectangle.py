@@ -17,7 +17,7 @@ pattern:
 import numpy as np
 
 from fibre_dolfinx.errors import SceneError
-from fibre_dolfinx.gmsh_model import add_discrete_mesh
+from fibre_dolfinx.gmsh_model import add_discrete_mesh, generate_unstructured
 from fibre_dolfinx.spec import Key, choice, integer, positive
 
 PARAMS = {
@@ -30,7 +30,6 @@ PARAMS = {
     "size": Key(positive, None, "target element size [mm] (unstructured)"),
     "elements": Key(integer(1), None, "target number of cells (unstructured, instead of size)"),
 }
-COUNT_TOLERANCE, SIZE_TRIALS = 0.1, 8
 EDGES = {"bottom": 1, "right": 2, "top": 3, "left": 4}
 
 
@@ -91,27 +90,4 @@ def build(gmsh, params: dict, gdim: int) -> None:
                 else "left" if np.isclose(cx, 0.0) else "right")
         gmsh.model.addPhysicalGroup(1, [curve], EDGES[name])
         gmsh.model.setPhysicalName(1, EDGES[name], name)
-    gmsh.option.setNumber("Mesh.Algorithm", 6)     # 8 segfaults in gmsh 4.8.4 (cookbook r01)
-    quad = params["cell"] == "quadrilateral"
-    if quad:
-        gmsh.option.setNumber("Mesh.RecombineAll", 1)
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
-    target = params["elements"]
-    # a near-equilateral triangle of side s has area (√3/4) s², a recombined quad two of them
-    size = params["size"] or np.sqrt(W * H / ((2.0 if quad else 1.0) * np.sqrt(3) / 4 * target))
-    best = None                                   # (|count − target|, size)
-    for _ in range(SIZE_TRIALS):
-        count = _generate(gmsh, surface, size)
-        if target is None or abs(count - target) <= COUNT_TOLERANCE * target:
-            return
-        best = min(best or (abs(count - target), size), (abs(count - target), size))
-        size *= np.sqrt(count / target) * (1.0 + 0.05 * np.sign(count - target))
-        gmsh.model.mesh.clear()
-    _generate(gmsh, surface, best[1])             # coarse meshes come in steps: the closest
-
-
-def _generate(gmsh, surface: int, size: float) -> int:
-    gmsh.option.setNumber("Mesh.CharacteristicLengthMax", size)
-    gmsh.option.setNumber("Mesh.CharacteristicLengthMin", size)
-    gmsh.model.mesh.generate(2)
-    return sum(len(tags) for tags in gmsh.model.mesh.getElements(2, surface)[1])
+    generate_unstructured(gmsh, surface, W * H, params)

@@ -1,0 +1,55 @@
+"""Circular blank of radius `radius` in z = 0, whole or one quarter (x, y >= 0), unstructured.
+
+Physical groups: surface 1 "blank"; edges 1 "rim" (the circumference), and for the quarter 2
+"x_axis" (y = 0) and 3 "y_axis" (x = 0), where symmetry conditions go. Frontal-Delaunay
+triangles (or blossom-recombined quadrilaterals with cell = "quadrilateral") of target size
+`size`, or about `elements` cells (the thesis' dome forming, section 4.4.2: one quarter of the
+217.5 mm blank in 392 elements).
+"""
+
+import math
+
+from fibre_dolfinx.errors import SceneError
+from fibre_dolfinx.gmsh_model import generate_unstructured
+from fibre_dolfinx.spec import Key, choice, integer, positive
+
+PARAMS = {
+    "radius": Key(positive, 108.75, "blank radius [mm] (thesis 4.4: 217.5 mm diameter)"),
+    "sector": Key(choice("quarter", "full"), "quarter", "the whole disc or one quarter"),
+    "cell": Key(choice("triangle", "quadrilateral"), "triangle", "cell type"),
+    "size": Key(positive, None, "target element size [mm]"),
+    "elements": Key(integer(1), None, "target number of cells (instead of size)"),
+}
+EDGES = {"rim": 1, "x_axis": 2, "y_axis": 3}
+
+
+def cell_type(params: dict, kind: str) -> str:
+    return params["cell"]
+
+
+def build(gmsh, params: dict, gdim: int) -> None:
+    if (params["size"] is None) == (params["elements"] is None):
+        raise SceneError("mesh.params", {k: params[k] for k in ("size", "elements")},
+                         "the disc needs exactly one of size, elements")
+    R = params["radius"]
+    occ = gmsh.model.occ
+    quarter = params["sector"] == "quarter"
+    surface = occ.addDisk(0.0, 0.0, 0.0, R, R)
+    if quarter:
+        box = occ.addRectangle(0.0, 0.0, 0.0, 2.0 * R, 2.0 * R)
+        surface = occ.intersect([(2, surface)], [(2, box)])[0][0][1]
+    occ.synchronize()
+    gmsh.model.addPhysicalGroup(2, [surface], 1)
+    gmsh.model.setPhysicalName(2, 1, "blank")
+    groups: dict[str, list[int]] = {name: [] for name in EDGES}
+    for _, curve in gmsh.model.getBoundary([(2, surface)], oriented=False):
+        cx, cy, _ = occ.getCenterOfMass(1, abs(curve))
+        name = ("x_axis" if abs(cy) < 1e-9 * R else "y_axis" if abs(cx) < 1e-9 * R
+                else "rim")
+        groups[name].append(abs(curve))
+    for name, curves in groups.items():
+        if curves:
+            gmsh.model.addPhysicalGroup(1, curves, EDGES[name])
+            gmsh.model.setPhysicalName(1, EDGES[name], name)
+    area = math.pi * R * R * (0.25 if quarter else 1.0)
+    generate_unstructured(gmsh, surface, area, params)
