@@ -22,13 +22,19 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from . import _compat
-from .spec import Key, Spec, boolean, integer
+from .spec import Key, Spec, boolean, integer, positive
 from .tool_output import ToolOutput
 
+INDICATORS = ("principal_stress_2", "principal_stretch_2", "locking_ratio")
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
     "plots": Key(boolean, True, "write PNG plots"),
     "every": Key(integer(1), 1, "write fields every k-th converged step (and the last)"),
+    "indicators": Key(boolean, False, "also write the wrinkling indicators principal_stress_2 "
+                      "(S2, section 4.5), principal_stretch_2 and locking_ratio as fields "
+                      "(probes can use them either way)"),
+    "locking_angle": Key(positive, 60.0, "the fabric's locking angle [deg]: the field "
+                         "locking_ratio = |shear angle| / locking angle (> 1: jammed yarns)"),
 }
 
 
@@ -55,7 +61,8 @@ class FieldOutput:
             self.files["kinematic_drape"] = problem.kinematic.write(out_dir, self.comm)
 
         t0 = time.perf_counter()
-        fields = problem.fields()
+        fields = {name: field for name, field in problem.fields().items()
+                  if problem.scene["output"]["indicators"] or name not in INDICATORS}
         self.functions: list[fem.Function] = []
         if not fields:                           # e.g. a rubber solid: displacement only
             self.jit_s = 0.0

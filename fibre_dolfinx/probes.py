@@ -59,7 +59,9 @@ def scalar_field_names(scene: dict) -> list[str]:
     names = ["thickness"] if scene["kinematics"]["kind"] in VARYING_THICKNESS else []
     names += materials.field_names(scene["material"])
     if sum(1 for f in scene["material"] if materials.LAWS[f["law"]].kind == "fibre") >= 2:
-        names += ["fibre_angle", "shear_angle"]
+        names += ["fibre_angle", "shear_angle", "locking_ratio"]
+    if scene["kinematics"]["kind"] != "solid":
+        names += ["principal_stress_2", "principal_stretch_2"]
     if scene.get("kinematic_drape") is not None:
         names.append("kinematic_shear_angle")
     return names

@@ -27,7 +27,7 @@ import ufl
 from dolfinx import fem
 from ufl.algorithms import expand_derivatives
 
-from . import _compat
+from . import _compat, indicators
 from .constraints import RigidLinks
 from .contact import ToolContacts
 from .drape_baseline import KinematicBaseline
@@ -323,8 +323,16 @@ class MechanicsProblem:
                                law2.reference_direction(self.kin))
             out["fibre_angle"] = (angle, degree)
             out["shear_angle"] = (angle - initial, degree)   # fig. 4.16: θ − θ0
+            out["locking_ratio"] = (indicators.locking_ratio(
+                angle - initial, self.scene["output"]["locking_angle"]), degree)
         if self.kinematic is not None:                        # the net's, beside the FE's
             out["kinematic_shear_angle"] = (self.kinematic.shear, 0)
+        if self.kind != "solid" and self.stiff:                 # wrinkling indicators (4.5)
+            sigma = sum(nu * self.cauchy(law) for nu, law in self.stiff)
+            out["principal_stress_2"] = (indicators.second_principal_stress(sigma),
+                                         self.quadrature)
+            out["principal_stretch_2"] = (indicators.second_principal_stretch(self.kin.F),
+                                          self.quadrature)
         return out
 
     def midpoint(self) -> np.ndarray:
