@@ -97,7 +97,7 @@ def penalty_study(raw: dict, out: Path, short: bool) -> dict:
 def mass_study(raw: dict, out: Path, short: bool) -> dict:
     density = raw["dynamics"]["density"]
     scalings = [1e3, 1e4] if short else [1e3, 1e4, 1e5]
-    fixed = ["steps.adaptive=false", "steps.count=40" if short else "steps.count=100"]
+    fixed = ["steps.adaptive=false", "steps.count=10" if short else "steps.count=100"]
     rows = {s: outcome(raw, fixed + [f"dynamics.density={density * s / 1e4!r}"],
                        out / f"mass_{s:g}") for s in scalings}
     base = rows[1e4]
@@ -114,15 +114,16 @@ def mass_study(raw: dict, out: Path, short: bool) -> dict:
 
 
 def newton_study(raw: dict, out: Path, short: bool) -> dict:
-    fixed = ["steps.adaptive=false", "steps.count=40" if short else "steps.count=100"]
+    fixed = ["steps.adaptive=false", "steps.count=10" if short else "steps.count=100"]
     variants = {
         "last state, plain penalty": ["steps.predictor=none"],
         "secant, plain penalty": ["steps.predictor=extrapolate"],
         "secant, smoothed penalty s = 0.02 mm": ["steps.predictor=extrapolate",
                                                  *each_tool("smoothing", 0.02)],
     }
-    rows = {name: outcome(raw, fixed + extra, out / f"newton_{k}")
-            for k, (name, extra) in enumerate(variants.items())}
+    names = list(variants)[:2] if short else list(variants)
+    rows = {name: outcome(raw, fixed + variants[name], out / f"newton_{k}")
+            for k, name in enumerate(names)}
     say("Newton and contact (fixed increments):")
     for name, r in rows.items():
         say(f"  {name:38s} {r['iterations_per_attempt']:.1f} its/attempt, {r['failed']} failed "
@@ -160,7 +161,7 @@ def main(out: Path, short: bool = False) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
     if short:
-        raw = shortened(raw, 0.2)                # the first 20 mm of the stroke
+        raw = shortened(raw, 0.1)                # the first 10 mm of the stroke
     results = {"short": short, "penalty": penalty_study(raw, out, short),
                "mass": mass_study(raw, out, short), "newton": newton_study(raw, out, short)}
     if MPI.COMM_WORLD.rank == 0:

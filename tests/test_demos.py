@@ -92,6 +92,20 @@ def check_rubber_ball_inflation(results):
     assert far["converged"] and abs(far["radius_mm"][-1] - 75.7212) < 1e-3
 
 
+def check_hemisphere_drape_studies(results):
+    """The first 10 mm: a 100 x stiffer fixed penalty penetrates much less (not exactly 100 x:
+    the fabric's dynamics and contact zone change with κ; measured 37 x), the rule keeps the
+    penetration within 1 % of the thickness, and the predictor changes the path Newton takes,
+    not the converged states (the punch force to the solver's tolerance)."""
+    penalty = results["penalty"]
+    soft, stiff = (penalty[f"fixed {c} x E_t/h_e^2"]["penetration_max_mm"] for c in (0.01, 1.0))
+    assert soft / stiff > 10.0
+    assert penalty["rule"]["penetration_max_mm"] <= 0.01
+    newton = results["newton"]
+    assert newton["secant, plain penalty"]["punch_force_N"] == pytest.approx(
+        newton["last state, plain penalty"]["punch_force_N"], rel=1e-6)
+
+
 CHECKS = {"appendix_c_one_element": check_appendix_c,
           "appendix_d3_elastoplastic": check_appendix_d3,
           "appendix_e3_orthotropic": check_appendix_e3,
@@ -103,7 +117,8 @@ CHECKS = {"appendix_c_one_element": check_appendix_c,
           "locking_refinement": check_locking_refinement,
           "locking_speed_error": check_locking_speed_error,
           "locking_step_size": check_locking_step_size,
-          "rubber_ball_inflation": check_rubber_ball_inflation}
+          "rubber_ball_inflation": check_rubber_ball_inflation,
+          "hemisphere_drape_studies": check_hemisphere_drape_studies}
 # files a demo promises besides its JSON
 FILES = {"locking_fig34": ["fig34.png"], "locking_large_elongation": ["large_elongation.png"],
          "locking_refinement": ["refinement.png"], "locking_step_size": ["step_size.png"],
