@@ -91,11 +91,12 @@ class MeshData:
             if cell == "quadrilateral":                 # dolfinx order: 0, 1, 3, 2 around
                 d = x[:, 3]
                 size += 0.5 * np.linalg.norm(np.cross(c - d, b - d), axis=1)
-        else:
+        elif cell == "tetrahedron":
             a, b, c, d = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
             size = np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)) / 6.0
-            if cell == "hexahedron":
-                size = size * 6.0                       # an affine hexahedron's volume
+        else:                                           # hexahedron, tensor order: 0, 1, 2, 4
+            a, b, c, d = x[:, 0], x[:, 1], x[:, 2], x[:, 4]     # span its edges (affine)
+            size = np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a))
         total = msh.comm.allreduce(float(size.sum()), op=MPI.SUM)
         count = msh.topology.index_map(tdim).size_global
         mean = total / count

@@ -78,8 +78,9 @@ class MechanicsProblem:
                                 self.technology.measure(msh, "bulk", 2 * self.technology.degree))
                         if scene["dynamics"] else None)
         self.contacts = ToolContacts(scene["tool"], self.u, self.kind == "membrane",
-                                     kin_spec["thickness"], mesh_data, self.penalty_scale(),
-                                     mesh_data.element_size())
+                                     kin_spec["thickness"], mesh_data,
+                                     self.penalty_scale() if scene["tool"] else 0.0,
+                                     mesh_data.element_size() if scene["tool"] else 0.0)
         self.kinematic = (KinematicBaseline(scene["kinematic_drape"], self.contacts.tools,
                                             mesh_data, kin_spec["thickness"],
                                             scene["steps"]["duration"])

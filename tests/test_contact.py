@@ -13,6 +13,8 @@ from scipy.optimize import brentq
 from util import COMM, DEMOS, cli, demo_raw, make_problem, run_raw
 
 from fibre_dolfinx.analysis import jacobian_error
+from fibre_dolfinx.mesh import build_mesh
+from fibre_dolfinx.scene import load_scene
 
 SHEET = {
     "mesh": {"geometry": "rectangle", "gdim": 3,
@@ -180,3 +182,21 @@ def test_force_controlled_blank_holder(shared_tmp):
     assert probes["table"] == pytest.approx(-1.0, rel=1e-10)
     assert probes["pen_table"] == pytest.approx(1e-4, rel=1e-9)
     assert probes["pen_holder"] == pytest.approx(1e-4, rel=1e-9)
+
+
+@pytest.mark.parametrize("mesh, size", [
+    ({"geometry": "rectangle", "params": {"width": 200.0, "height": 100.0, "nx": 10, "ny": 5,
+                                          "pattern": "right"}}, 20.0),
+    ({"geometry": "rectangle", "params": {"width": 200.0, "height": 100.0, "nx": 10, "ny": 5,
+                                          "pattern": "quad"}}, 20.0),
+    ({"geometry": "box", "params": {"nx": 2, "ny": 2, "nz": 2, "pattern": "hex"}}, 0.5),
+])
+def test_element_size_of_the_penalty_rule(mesh, size):
+    """h_e: the side of the square (cube) of the mean cell area (volume), the leg of the right
+    triangle for triangles: 20 mm for 20 mm grid squares, split or not, and 0.5 for a unit
+    box in 2 x 2 x 2 hexahedra: exact (round-off)."""
+    kind = "solid" if mesh["geometry"] == "box" else "plane_stress"
+    raw = {"mesh": mesh, "kinematics": {"kind": kind},
+           "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0}]}
+    scene = load_scene(None, None, raw=raw)
+    assert build_mesh(scene, COMM).element_size() == pytest.approx(size, rel=1e-12)
