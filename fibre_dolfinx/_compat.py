@@ -106,13 +106,31 @@ def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> 
                 key = _rule_key(part.integrals()[0].metadata())
                 parts.setdefault(key, {})[i, j] = form(part, jit_options)
     shape = (len(blocks), len(blocks[0]))
+    for key, rule in parts.items():  # dolfinx's block assembly needs every row, column reached
+        for k in range(min(shape)):
+            if (all(rule.get((k, j)) is None for j in range(shape[1]))
+                    or all(rule.get((i, k)) is None for i in range(shape[0]))):
+                rule[k, k] = form(_zero_block(blocks, k, key), jit_options)
     arrays = [[[rule.get((i, j)) for j in range(shape[1])] for i in range(shape[0])]
               for rule in parts.values()]
-    for array in arrays:      # dolfinx's block assembly needs every row and column reached
+    for array in arrays:
         if any(all(a is None for a in row) for row in array) or any(
                 all(row[j] is None for row in array) for j in range(shape[1])):
             raise NotImplementedError("a quadrature rule that misses a whole block row/column")
     return arrays
+
+
+def _zero_block(blocks: list[list], k: int, key: tuple) -> ufl.Form:
+    """0·∫ v·w dx on the diagonal block k with the rule `key`: a rule present only in some
+    blocks (e.g. the mass of inertia in the displacement block of a multi-field element)
+    then still reaches every block row and column, adding nothing."""
+    test = next(b for b in blocks[k] if b is not None).arguments()[0]
+    trial = next(row[k] for row in blocks if row[k] is not None).arguments()[1]
+    space = test.ufl_function_space()
+    zero = fem.Constant(space.mesh, ScalarType(0.0))
+    measure = ufl.Measure("dx", domain=space.mesh, metadata=dict(key))
+    return zero * ufl.inner(ufl.TrialFunction(trial.ufl_function_space()),
+                            ufl.TestFunction(space)) * measure
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:

@@ -3,12 +3,19 @@
 * Asserts are collective by convention: tests assert on values that are identical on every rank
   (allreduced, or computed redundantly), so an AssertionError happens on all ranks at once and is
   reported normally. Any other exception on one rank would leave the others waiting in their next
-  collective call, so it is printed and the whole MPI job is aborted (no hang).
+  collective call, so it is printed and the whole MPI job is aborted (no hang). This holds for
+  the test call and for its fixtures (set-up and tear-down: a module fixture may run many
+  simulations).
 * After every test: garbage collection (PETSc objects are destroyed collectively) and a barrier.
-* `@pytest.mark.serial` tests run only on a single rank.
+* `@pytest.mark.serial` tests run only on a single rank. With more ranks they are skipped, and
+  rank 0 writes their node ids to the file named by $FIBRE_DOLFINX_SERIAL_IDS (if set), for
+  .ci/setup's serial pass to run exactly those on one rank.
+* tests/reference (independent numpy models of the thesis' examples) is importable as
+  `reference` (tests/ is on sys.path).
 """
 
 import gc
+import os
 import sys
 import tempfile
 import traceback
@@ -32,20 +39,44 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_call(item):
-    outcome = yield
+def pytest_collection_finish(session):
+    path = os.environ.get("FIBRE_DOLFINX_SERIAL_IDS")
+    if path and COMM.size > 1 and COMM.rank == 0:
+        ids = [item.nodeid for item in session.items if "serial" in item.keywords]
+        Path(path).write_text("".join(f"{nodeid}\n" for nodeid in ids))
+
+
+def _abort_unless_collective(item, outcome, phase: str) -> None:
+    """Abort the MPI job on an exception that need not have happened on every rank."""
     excinfo = outcome.excinfo
     if excinfo is None or COMM.size == 1:
         return
     error = excinfo[1]
     if isinstance(error, (AssertionError, pytest.skip.Exception, pytest.fail.Exception)):
         return
-    sys.stderr.write(f"\n[rank {COMM.rank}] {item.nodeid} raised on this rank; aborting all "
-                     "ranks so that none waits forever:\n")
+    sys.stderr.write(f"\n[rank {COMM.rank}] {item.nodeid} raised on this rank ({phase}); "
+                     "aborting all ranks so that none waits forever:\n")
     traceback.print_exception(*excinfo, file=sys.stderr)
     sys.stderr.flush()
     COMM.Abort(1)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):
+    outcome = yield
+    _abort_unless_collective(item, outcome, "fixture set-up")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    outcome = yield
+    _abort_unless_collective(item, outcome, "test call")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item):
+    outcome = yield
+    _abort_unless_collective(item, outcome, "fixture tear-down")
 
 
 @pytest.fixture(autouse=True)

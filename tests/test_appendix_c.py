@@ -1,31 +1,39 @@
-"""Appendix C: the one-element examples of the elastic fibre model (tables C.1, eq. C.26)."""
+"""Appendix C: the one-element examples of the elastic fibre model (tables C.1, eq. C.26),
+against the thesis' printed values and the independent numpy model of tests/reference
+(reference.appendix_c: the same triangle written from eq. C.2, C.3, B.1 and C.20, with
+complex-step tangents)."""
 
 import numpy as np
 import pytest
+from reference import appendix_c
+from reference.newton import first_at_machine_precision
 from util import COMM, demo_raw, run_raw
 
-from fibre_dolfinx.analysis import assemble_matrix, node_block, thesis_table
+from fibre_dolfinx.analysis import (
+    assemble_matrix,
+    iterations_to_machine_precision,
+    node_block,
+    thesis_table,
+)
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 
 # Table C.1: horizontal displacement of the top node per Newton iteration, and the power n
-TABLE_C1_U = [1.750000000000001, 1.216051380773097, 1.030015264088182, 1.058502507917225,
-              1.086982862613517, 1.088624189628079, 1.088627323631528, 1.088627323651719,
-              1.088627323651718]
-TABLE_C1_N = [None, 1.60, 1.83, 1.84, 1.98, 2.03, 2.00]     # the rows before round-off
+TABLE_C1_U = appendix_c.TABLE_C1_U
+TABLE_C1_N = appendix_c.TABLE_C1_N[:7]                     # the rows before round-off
 
 
 @pytest.mark.parametrize("tangent", ["ufl", "thesis"])
 def test_table_c1(tangent, shared_tmp):
-    """Pure Newton from u = 0 reproduces every iterate of table C.1. The thesis prints 16
-    digits; ours agree to round-off (1e-14 allows a few ulps of the 1e-16 machine precision
-    times the O(10) condition number of this element)."""
+    """Pure Newton from u = 0 reproduces every iterate of table C.1. The thesis prints 15
+    decimals; ours agree to round-off: 5e-15 allows a few ulps (2.2e-16 at 1) times the O(10)
+    condition number of this element (1.3e-15 measured on 1 and 2 ranks)."""
     summary = run_raw(demo_raw("appendix_c3_one_element.toml"), shared_tmp / tangent,
                       [f"solver.tangent={tangent}"])
     rows = thesis_table(summary["steps"][0]["iterations"], "u_top")
     u = [value for _, value, _ in rows]
     assert len(u) <= 10
-    assert np.allclose(u[:9], TABLE_C1_U, rtol=0.0, atol=1e-14), u
+    assert np.allclose(u[:9], TABLE_C1_U, rtol=0.0, atol=5e-15), u
     # the powers before round-off sets in agree to the 2 printed decimals
     for (_, _, n), n_thesis in zip(rows, TABLE_C1_N, strict=False):
         if n_thesis is None:
@@ -38,29 +46,36 @@ def test_table_c1(tangent, shared_tmp):
 
 
 # C.26 as printed: upper-left 2x2 block (node 1) of the tangent at the converged state
-C26_SYMMETRIC = np.array([[1.229, 0.717], [0.717, 0.998]])
-C26_DENSITY = np.array([[1.125, -0.852], [1.026, -0.777]])
-C26_TOTAL = np.array([[2.354, -0.135], [1.743, 0.221]])
+C26_SYMMETRIC, C26_DENSITY, C26_TOTAL = (appendix_c.C26_SYMMETRIC, appendix_c.C26_DENSITY,
+                                         appendix_c.C26_TOTAL)
 
 
 def test_plane_strain_tangents(shared_tmp):
     """Appendix C.4: with ρ = ρ0 kept in plane strain the consistent tangent (C.26) converges
-    quadratically to machine precision in about 10 iterations, the symmetric one (C.20)
-    linearly in about 40; both reach the same state."""
+    quadratically, the symmetric one (C.20) linearly; both reach the numpy model's state
+    (5e-15: a few ulps of u = 1.21; 7e-16 measured). Machine precision (the last iterate that
+    a later correction still moves by 1e-14 relative) at the model's iteration: 10 with both
+    consistent tangents (the thesis: 10) and 36 with the symmetric one (the thesis: 40); the
+    solver stops one or two iterations later, when ε_d stagnates at round-off. The symmetric
+    tangent's error ratio ε_i/ε_{i−1} over iterations 9–31 is the model's constant, 0.39
+    (0.005: its spread)."""
     raw = demo_raw("appendix_c4_plane_strain.toml")
     results = {t: run_raw(raw, shared_tmp / t, [f"solver.tangent={t}"])
                for t in ("thesis", "ufl", "symmetric")}
-    final = {t: s["steps"][0]["probes"]["u_top"] for t, s in results.items()}
-    # 1.211958800936153: an independent numpy model with complex-step tangents (notes)
-    for value in final.values():
-        assert abs(value - 1.211958800936153) < 1e-13
-    its = {t: len(s["steps"][0]["iterations"]) - 1 for t, s in results.items()}
-    assert its["thesis"] <= 11 and its["ufl"] <= 11          # thesis: 10 to machine precision
-    assert 30 <= its["symmetric"] <= 45                      # thesis: 40
-    # linear convergence: a constant error ratio ε_i/ε_{i-1} (0.39 here) over many iterations
+    model = {t: appendix_c.solve("plane_strain", "symmetric" if t == "symmetric"
+                                 else "consistent", 60) for t in results}
+    for tangent, summary in results.items():
+        step = summary["steps"][0]
+        assert abs(step["probes"]["u_top"] - model[tangent][-1]["value"]) < 5e-15
+        expected = first_at_machine_precision(model[tangent]) + 1
+        assert iterations_to_machine_precision(step) + 1 == expected, tangent
+        assert len(step["iterations"]) - 1 <= expected + 2
+    assert first_at_machine_precision(model["thesis"]) + 1 == 10
     eps = [r["eps_d"] for r in results["symmetric"]["steps"][0]["iterations"][1:]]
-    ratios = [b / a for a, b in zip(eps[8:30], eps[9:31], strict=True)]
-    assert max(ratios) - min(ratios) < 0.02 and 0.2 < np.mean(ratios) < 0.6, ratios
+    ratios = np.array([b / a for a, b in zip(eps[8:30], eps[9:31], strict=True)])
+    expected = appendix_c.linear_ratio(model["symmetric"], 8, 30)
+    assert np.all(np.abs(ratios - expected.mean()) < 0.005), ratios
+    assert abs(expected.mean() - 0.39) < 0.005
     consistent = [r for r in results["thesis"]["steps"][0]["iterations"]
                   if r["eps_d"] is not None and 1e-12 < r["eps_d"] < 1e-2]
     assert all(r["power_d"] > 1.8 for r in consistent[1:]), consistent
@@ -68,7 +83,9 @@ def test_plane_strain_tangents(shared_tmp):
 
 def test_c26_block(shared_tmp):
     """The 2x2 block of node 1 at the converged plane-strain state, as printed in eq. C.26
-    (three decimals: tolerance half a unit of the last printed digit)."""
+    (three decimals: half a unit of the last printed digit; the density part, a difference of
+    two printed blocks, one unit), and as the numpy model's complex-step derivative and its
+    eq. C.20 give it (1e-12: round-off of O(1) entries)."""
     scene = load_scene(None, None, raw=demo_raw("appendix_c4_plane_strain.toml"))
     simulation = Simulation(scene, COMM)
     simulation.run(shared_tmp / "c26", quiet=True)
@@ -82,3 +99,6 @@ def test_c26_block(shared_tmp):
     assert np.allclose(blocks["thesis"] - blocks["symmetric"], C26_DENSITY, atol=1e-3)
     assert np.allclose(blocks["thesis"], C26_TOTAL, atol=5e-4), blocks["thesis"]
     assert np.allclose(blocks["ufl"], blocks["thesis"], rtol=0.0, atol=1e-12)
+    model = appendix_c.c26_blocks()
+    assert np.allclose(blocks["thesis"], model["consistent"], rtol=0.0, atol=1e-12)
+    assert np.allclose(blocks["symmetric"], model["symmetric"], rtol=0.0, atol=1e-12)

@@ -5,6 +5,7 @@ in the topic tests). Convention: demos/NAME.py has main(out, short) -> dict."""
 import math
 
 import pytest
+from reference import rubber_ball
 from util import COMM, DEMOS, load_demo
 
 from fibre_dolfinx.locking import pin_jointed_shear_angle
@@ -20,7 +21,7 @@ def check_appendix_c(results):
 
 
 def check_appendix_d3(results):
-    assert all(r["tangent_agreement"] < 1e-10 for r in results.values())
+    assert all(r["tangent_agreement"] < 1e-13 for r in results.values())   # as its test
     assert round(2 * results["ufl"]["plastic_strain"], 2) >= 0.99
 
 
@@ -68,11 +69,16 @@ def check_locking_refinement(results):
 
 
 def check_locking_speed_error(results):
-    # CSV, JSON and the Pareto plot are written (FILES); the SRI quadrilateral, the thesis'
-    # best 2D element, is on the Pareto front
-    assert any(r["element"] == "QUAD_SRI" for r in results["pareto_front"])
+    # CSV, JSON and the Pareto plot are written (FILES), every run with its timings; nothing
+    # is asserted on the timings themselves (each rank measures its own wall time, which
+    # varies with the machine's load: which element is fastest is not a reproducible number).
+    # What is deterministic: the errors against F_∞, the same on every rank, and the SRI
+    # quadrilateral, the thesis' best 2D element, within 1 % on its finest rung
     assert all(set(r) >= {"setup_s", "jit_s", "assemble_s", "solve_s", "total_s"}
                for r in results["rows"])
+    quad_sri = sorted((r for r in results["rows"] if r["element"] == "QUAD_SRI"),
+                      key=lambda r: r["unknowns"])
+    assert quad_sri and quad_sri[-1]["error"] < 0.01
 
 
 def check_locking_step_size(results):
@@ -86,8 +92,10 @@ def check_rubber_ball_inflation(results):
     top = max(range(len(curve["pressure_MPa"])), key=curve["pressure_MPa"].__getitem__)
     assert abs(curve["stretch"][top] - 1.206) < 0.04             # through the maximum
     assert results["refinement"]["orders"][0] > 1.9
+    # the 320-triangle ball at 0.5 bar: the numpy model's far equilibrium (test_inflation.py)
     far = results["table_g1"]["near the far branch, consistent"]
-    assert far["converged"] and abs(far["radius_mm"][-1] - 75.7212) < 1e-3
+    model = rubber_ball.solve(0.5, True, 7)[-1]["radius"]
+    assert far["converged"] and abs(far["radius_mm"][-1] - model) < 1e-8
 
 
 CHECKS = {"appendix_c_one_element": check_appendix_c,
@@ -102,18 +110,39 @@ CHECKS = {"appendix_c_one_element": check_appendix_c,
           "locking_speed_error": check_locking_speed_error,
           "locking_step_size": check_locking_step_size,
           "rubber_ball_inflation": check_rubber_ball_inflation}
-# files a demo promises besides its JSON
-FILES = {"locking_fig34": ["fig34.png"], "locking_large_elongation": ["large_elongation.png"],
+# files a demo promises besides its JSON (figures: non-empty PNGs)
+FILES = {"appendix_c_one_element": ["appendix_c_convergence.png"],
+         "bias_extension_one_step": ["one_step/shear_angle_map.png"],
+         "bias_extension_plastic_rotation": ["fig_2_9.png"],
+         "locking_fig34": ["fig34.png"], "locking_large_elongation": ["large_elongation.png"],
          "locking_refinement": ["refinement.png"], "locking_step_size": ["step_size.png"],
-         "locking_speed_error": ["speed_error.png", "speed_error.csv"]}
+         "locking_speed_error": ["speed_error.png", "speed_error.csv"],
+         "rubber_ball_inflation": ["ball_pressure_stretch.png"]}
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def written(directory, names) -> dict:
+    """{name: a non-empty file (a PNG with its signature)} on rank 0, broadcast: rank 0 writes
+    the figures, so every rank asserts on what rank 0 sees."""
+    found = None
+    if COMM.rank == 0:
+        found = {}
+        for name in names:
+            path = directory / name
+            head = path.read_bytes()[:8] if path.is_file() else b""
+            found[name] = (path.is_file() and path.stat().st_size > 0
+                           and (head == PNG_SIGNATURE or not name.endswith(".png")))
+    return COMM.bcast(found, root=0)
 NAMES = sorted(p.stem for p in DEMOS.glob("*.py") if p.stem not in RUN_ELSEWHERE)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_demo_short(name, shared_tmp):
     results = load_demo(name).main(shared_tmp / name, short=True)
-    assert list((shared_tmp / name).glob("*.json")), f"{name} wrote no JSON"
-    COMM.barrier()                                  # rank 0 may still be writing its figures
-    assert all((shared_tmp / name / file).is_file() for file in FILES.get(name, [])), name
+    COMM.barrier()                                  # rank 0 may still be writing its files
+    jsons = COMM.bcast(sorted(p.name for p in (shared_tmp / name).glob("*.json")), root=0)
+    assert jsons, f"{name} wrote no JSON"
+    files = written(shared_tmp / name, FILES.get(name, []))
+    assert all(files.values()), (name, files)
     assert name in CHECKS, f"demos/{name}.py has no check of its promised numbers"
     CHECKS[name](results)

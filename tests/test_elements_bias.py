@@ -10,6 +10,7 @@ run reduced versions that assert the same physics.
 """
 
 import tempfile
+from fractions import Fraction
 from pathlib import Path
 
 import pytest
@@ -86,16 +87,32 @@ def test_fig_3_4(fig_3_4):
 
 
 def test_constraint_ratio_predicts_locking(fig_3_4):
-    """Section 3.3.1: r = n_u / n_i from the elements' spaces and quadrature rules. The values
-    the thesis states: LTR 1/2 (fig. 3.5a), SQTR 5/4 (section 3.3.3), SRI equal to CMF, the
+    """Section 3.3.1: r = n_u / n_i from the elements' spaces and quadrature rules, equal to the
+    closed-form count per element of a large mesh (exact fractions: LTR 1/2, QTR 2/3, QUAD 1/4,
+    SQTR 5/12, QTR_SRI/CMF 2, QUAD_SRI/CMF 1, SQTR_SRI/CMF 5/4; to 1e-12). The values the
+    thesis states: LTR 1/2 (fig. 3.5a), SQTR 5/4 (section 3.3.3), SRI equal to CMF, the
     SRI/CMF quadrilateral optimal (1). Prediction: r < 1 locks on an unaligned mesh (normalised
     force > 1.05), r ≥ 1 does not (< 1); among those, a larger r gives a lower force."""
     ratios = {e: constraint_ratio(e) for e in
               ["LTR", "QTR", "QUAD", "SQTR", *NON_LOCKING]}
     if COMM.rank == 0:
         print("\nconstraint ratios r = n_u / n_i:", {k: round(v, 4) for k, v in ratios.items()})
+    # the closed form: per element of a large mesh (Euler: a triangle has 1/2 vertex and 3/2
+    # edges, a quadrilateral 1 vertex and 2 edges), n_u = 2 dofs per node (P1/Q1 vertices; P2
+    # also at the edges; SQTR one normal motion per edge), n_i = 2 fibre families x the
+    # fibre points (LTR 1, QTR/SQTR 3, QUAD 2x2; SRI and CMF one per family and element)
+    vertices, edges = {"T": Fraction(1, 2), "Q": Fraction(1)}, {"T": Fraction(3, 2)}
+    unknowns = {"LTR": 2 * vertices["T"], "QTR": 2 * (vertices["T"] + edges["T"]),
+                "SQTR": 2 * vertices["T"] + edges["T"], "QUAD": 2 * vertices["Q"]}
+    points = {"LTR": 1, "QTR": 3, "SQTR": 3, "QUAD": 4}
+    for element, r in ratios.items():
+        base, _, variant = element.partition("_")
+        closed = unknowns[base] / (2 * (1 if variant else points[base]))
+        assert abs(r - float(closed)) < 1e-12, (element, r, closed)
     assert ratios["LTR"] == pytest.approx(0.5) and ratios["SQTR_SRI"] == pytest.approx(1.25)
     assert ratios["QUAD_SRI"] == pytest.approx(1.0)
+    assert ratios["QTR"] == pytest.approx(2 / 3) and ratios["QUAD"] == pytest.approx(0.25)
+    assert ratios["SQTR"] == pytest.approx(5 / 12) and ratios["QTR_SRI"] == pytest.approx(2.0)
     for base in ("QTR", "QUAD", "SQTR"):
         assert ratios[f"{base}_SRI"] == pytest.approx(ratios[f"{base}_CMF"])
     for element, r in ratios.items():
@@ -168,8 +185,9 @@ def test_step_size(shared_tmp):
     """Section 3.3.2 (reduced): fibres 1e3 times stiffer, one step, ε_u and ε_d ≤ 1e-8 within
     8 iterations. On the aligned mesh the multi-field triangle takes the largest steps, then
     the fully integrated one, then SRI (thesis: 7 % of the length for QTR, 2.5 times more with
-    CMF, 2.5 times less with SRI; the demo bisects: 17.5, 29 and 9.5 mm here). Checked at 12 mm
-    (QTR and CMF converge, SRI does not) and 24 mm (only CMF)."""
+    CMF, 2.5 times less with SRI; demos/locking_step_size.py bisects: 17.75, 29 and 9.75 mm to
+    2.5 %, 17, 28 and 9 mm with --short's 10 %). Checked at 12 mm (QTR and CMF converge,
+    SRI does not) and 24 mm (only CMF)."""
     stiff = ["material.1.modulus=4e6", "material.2.modulus=4e6", "solver.eps_u=1e-8",
              "solver.eps_d=1e-8", "solver.max_it=8", "steps.max_cutbacks=0"]
     expected = {12.0: {"QTR": True, "QTR_CMF": True, "QTR_SRI": False},

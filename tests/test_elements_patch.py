@@ -9,6 +9,8 @@ import pytest
 from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
+from petsc4py import PETSc
+from reference import p2_triangle
 from util import COMM
 
 from fibre_dolfinx.loads import rotation_matrix
@@ -53,7 +55,7 @@ def scene(element: str, kind: str) -> dict:
 
 def homogeneous(kind: str) -> np.ndarray:
     """The displacement gradient of the homogeneous deformation (x = F_total·X)."""
-    return (F_PLANE - np.eye(2)) if kind == "plane_stress" else (F_SHEET - np.eye(3))
+    return (F_PLANE - np.eye(2)) if kind != "membrane" else (F_SHEET - np.eye(3))
 
 
 def boundary_condition(problem, gradient):
@@ -75,6 +77,17 @@ def test_patch(element, kind):
     1e-10 mm (the field is O(1) mm, Newton converges to ~1e-14; 1e-10 leaves room for the
     condition number ~1e3 of a stiff-fibre patch); the CMF strains equal a0·E·a0 of the
     homogeneous deformation to 1e-12 (the constraint integrates the quadratic ε(u) exactly)."""
+    patch(element, kind)
+
+
+@pytest.mark.parametrize("element", ["QTR_SRI", "QUAD_SRI"])
+def test_patch_plane_strain(element):
+    """The same patch test in plane strain (the volume changes: dV = J dV0, ρ = ρ0/J, the
+    plane-strain ⁴E of the bulk) for the SRI triangle and quadrilateral."""
+    patch(element, "plane_strain")
+
+
+def patch(element: str, kind: str) -> None:
     sc = scene(element, kind)
     problem = MechanicsProblem(sc, build_mesh(sc, COMM))
     gradient = homogeneous(kind)
@@ -127,3 +140,137 @@ def test_no_fibres_no_multi_field_unknowns():
     # the two families do not couple directly: blocks (1, 2) and (2, 1) are left out
     assert problem.jacobian[1][2] is None and problem.jacobian[2][1] is None
     assert all(problem.jacobian[0][j] is not None for j in range(3))
+
+
+def _dense_block(form, comm) -> np.ndarray:
+    """A bilinear form as a dense matrix on every rank (one compiled form per quadrature rule,
+    as fibre_dolfinx does against the FFCx 0.5 kernel bug; small matrices only)."""
+    import ufl
+    from dolfinx.fem.petsc import assemble_matrix
+
+    groups: dict = {}
+    for integral in form.integrals():
+        groups.setdefault(tuple(sorted(integral.metadata().items())), []).append(integral)
+    total = None
+    for integrals in groups.values():
+        A = assemble_matrix(fem.form(ufl.Form(integrals)))
+        A.assemble()
+        start, end = A.getOwnershipRange()
+        local = A.getValues(range(start, end), range(A.getSize()[1])) if end > start else None
+        A.destroy()
+        parts = [p for _, p in sorted(comm.allgather((start, local)), key=lambda t: t[0])
+                 if p is not None]
+        dense = np.vstack(parts)
+        total = dense if total is None else total + dense
+    return total
+
+
+def _dof_order(V, points: np.ndarray) -> np.ndarray:
+    """Global (unrolled) dof numbers of V in the order of the model's nodes and components."""
+    imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
+    X = V.tabulate_dof_coordinates()[:imap.size_local, :2]
+    first = imap.local_range[0]
+    found = [(first + i, x) for i, x in enumerate(X)]
+    found = [item for part in COMM.allgather(found) for item in part]
+    order = []
+    for p in points:
+        index = next(g for g, x in found if np.allclose(x, p, atol=1e-12))
+        order += [bs * index + c for c in range(bs)]
+    return np.array(order)
+
+
+def test_multi_field_blocks_at_rest_are_eq_3_7_to_3_10():
+    """QTR_CMF on one quadratic triangle (no edge along an axis, fibres at 30° and −70°), at
+    u = 0 and ε̄ = 0: the blocks of Newton's matrix are those of eq. 3.6 with eq. 3.7–3.10
+    times the volume fractions, K = ν_b ∫ Bᵀ⁴E B dV (the bulk alone: the fibres' geometric
+    stiffness E_f ε̄_f vanishes), G^α = ν_f E_f ∫ sym(∇N^α) : a0a0 dV, H^β = ∫ sym(∇N^β) :
+    a0a0 dV and L = −∫ dV, as the numpy model (tests/reference/p2_triangle.py) computes them
+    from these formulas and as the complex-step derivative of its residuals: to 1e-12 of each
+    block's largest entry (round-off)."""
+    triangle = [[0.0, 0.0], [3.0, 0.5], [1.0, 2.0]]
+    raw = {"mesh": {"nodes": triangle, "cells": [[0, 1, 2]]},
+           "kinematics": {"kind": "plane_stress"}, "element": {"type": "QTR_CMF"},
+           "material": [{"law": "elastic_isotropic", "volume_fraction": 0.5, "modulus": 2.0,
+                         "poisson": 0.3},
+                        {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 400.0,
+                         "angle": 30.0},
+                        {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 400.0,
+                         "angle": -70.0}]}
+    sc = load_scene(None, raw=raw)
+    problem = MechanicsProblem(sc, build_mesh(sc, COMM))
+    assert len(problem.unknowns) == 3
+    model = p2_triangle.Triangle(triangle, (0.5, 2.0, 0.3), [(0.25, 400.0, 30.0),
+                                                           (0.25, 400.0, -70.0)], "QTR_CMF")
+    blocks = p2_triangle.cmf_blocks(model)
+    order = _dof_order(problem.V, model.nodes)
+    J = problem.jacobian
+    fe = {"K": _dense_block(J[0][0], COMM)[np.ix_(order, order)],
+          "G": np.hstack([_dense_block(J[0][k], COMM)[order] for k in (1, 2)]),
+          "H": np.vstack([_dense_block(J[k][0], COMM)[:, order] for k in (1, 2)]),
+          "L": np.diag([_dense_block(J[k][k], COMM)[0, 0] for k in (1, 2)])}
+    for name, value in fe.items():
+        for reference in (blocks["formula"][name], blocks["derivative"][name]):
+            scale = np.abs(reference).max()
+            assert np.abs(value - reference).max() < 1e-12 * scale, (name, value, reference)
+
+
+@pytest.mark.parametrize("element", ["QTR_SRI", "QUAD_SRI"])
+def test_split_jacobian_is_the_derivative_of_the_residual(element):
+    """The SRI elements' forms mix a one-point rule (fibres) with the full rule (bulk); FFCx 0.5
+    compiles such a form into one kernel that silently leaks the one-point values into the
+    other rule, so fibre_dolfinx compiles one form per rule (_compat.split_by_quadrature) and
+    sums them. Check of that workaround on the distorted patch mesh in plane strain, at a
+    large non-homogeneous state: the assembled Jacobian (analysis.assemble_matrix) applied to
+    random directions v equals the central difference (R(u + h v) − R(u − h v))/(2h) of the
+    residual, assembled rule by rule (h = 1e-6: truncation ~1e-12 and round-off
+    ~1e-16/h = 1e-10 relative; 1e-7 relative asserted; one unsplit form gives 3e-3 here)."""
+    import ufl
+    from dolfinx.fem.petsc import assemble_vector
+
+    from fibre_dolfinx.analysis import assemble_matrix
+
+    sc = scene(element, "plane_strain")
+    problem = MechanicsProblem(sc, build_mesh(sc, COMM))
+    groups: dict = {}
+    for integral in problem.residuals[0].integrals():
+        groups.setdefault(tuple(sorted(integral.metadata().items())), []).append(integral)
+    assert len(groups) == 2                                  # one-point fibres, full bulk
+    forms = [fem.form(ufl.Form(integrals)) for integrals in groups.values()]
+    state = lambda x: np.vstack([0.15 * np.sin(2.0 * x[0] + x[1]) + 0.1 * x[1],  # noqa: E731
+                                 0.2 * x[0] * x[1] - 0.05 * np.cos(3.0 * x[1])])
+    problem.u.interpolate(state)
+    problem.u.x.scatter_forward()
+    base = problem.u.x.array.copy()
+
+    def residual() -> np.ndarray:
+        vectors = [assemble_vector(f) for f in forms]
+        for b in vectors:
+            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        total = sum(b.array.copy() for b in vectors)
+        for b in vectors:
+            b.destroy()
+        return total
+
+    J = assemble_matrix(problem, "ufl")
+    h = 1e-6
+    rng = np.random.default_rng(7)                      # the same directions on every rank
+    worst = 0.0
+    for _ in range(3):
+        v, c = fem.Function(problem.V), rng.normal(size=(2, 3))
+        v.interpolate(lambda x, c=c: np.vstack(
+            [np.sin(c[i, 0] * x[0] + c[i, 1] * x[1] + c[i, 2]) for i in range(2)]))
+        v.x.scatter_forward()
+        Jv = J.createVecLeft()
+        J.mult(v.vector, Jv)
+        differences = []
+        for sign in (1.0, -1.0):
+            problem.u.x.array[:] = base + sign * h * v.x.array
+            differences.append(residual())
+        problem.u.x.array[:] = base
+        fd = (differences[0] - differences[1]) / (2.0 * h)
+        error = COMM.allreduce(float(np.sum((Jv.array - fd) ** 2)), op=MPI.SUM) ** 0.5
+        norm = COMM.allreduce(float(np.sum(Jv.array ** 2)), op=MPI.SUM) ** 0.5
+        worst = max(worst, error / norm)
+        Jv.destroy()
+    J.destroy()
+    assert worst < 1e-7, worst

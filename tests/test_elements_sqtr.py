@@ -165,8 +165,9 @@ def test_membrane_normals_at_a_fold():
     fold = [b for b in np.flatnonzero(~sq.corner[:n_local]) if abs(x[b, 0] - 1.0) < 1e-12
             and abs(x[sq.ends[b][0], 0] - 1.0) < 1e-12]
     # on the fold the edge normal is ±x: horizontal, in the plane z = 0 that bisects the two
-    # cells (z = 1 − x and z = x − 1)
-    assert all(abs(abs(sq.normal[b][0]) - 1.0) < 1e-12 for b in fold)
+    # cells (z = 1 − x and z = x − 1); the worst deviation over the ranks (a rank may own none)
+    off_fold = max([abs(abs(sq.normal[b][0]) - 1.0) for b in fold], default=0.0)
+    assert COMM.allreduce(off_fold, op=MPI.MAX) < 1e-12
     assert COMM.allreduce(len(fold), op=MPI.SUM) >= n     # owned once each (n fold edges)
 
 
@@ -174,9 +175,10 @@ def test_objective_under_rigid_rotation(shared_tmp):
     """The bias extension of table 3.1 with both clamps also turning the specimen rigidly by
     90° (in 6 steps): the admitted mid-edge motion follows the rotation (n_e is rebuilt after
     every step), so SQTR_SRI's normalised force stays within 1 % of the unrotated one
-    (0.944): it does not lock. With the reference normals kept it would be 4.7 (locking: the
-    admitted motion turns tangential). The aligned LTR of the normalisation is objective."""
-    def force(element, mesh, angle):
+    (0.944): it does not lock. With the reference normals kept (the rebuild disabled) it
+    locks: the admitted motion turns tangential, the force is more than twice the objective
+    one (4.7 times measured). The aligned LTR of the normalisation is objective."""
+    def force(element, mesh, angle, keep_normals=False):
         raw = demo_raw("locking_bias_extension.toml")
         turn = {"angle": angle, "center": [25.0, 0.0]}
         a = math.radians(angle)
@@ -187,12 +189,19 @@ def test_objective_under_rigid_rotation(shared_tmp):
                         for c in ("x", "y")]
         scene = load_scene(None, [f"element.type={element}", *mesh_overrides(*mesh),
                                   "steps.count=6"], raw=raw)
-        probes = Simulation(scene, COMM).run(shared_tmp, quiet=True)["steps"][-1]["probes"]
+        simulation = Simulation(scene, COMM)
+        if keep_normals:                          # T stays the reference configuration's
+            simulation.problem.prolongation.update = lambda u=None: None
+        probes = simulation.run(shared_tmp, quiet=True)["steps"][-1]["probes"]
         return -math.sin(a) * probes["fx"] + math.cos(a) * probes["fy"]   # along the axis
 
-    ratio = {angle: force("SQTR_SRI", TABLE_MESHES["B"], angle)
-             / force("LTR", TABLE_MESHES["A"], angle) for angle in (0.0, 90.0)}
+    reference = {angle: force("LTR", TABLE_MESHES["A"], angle) for angle in (0.0, 90.0)}
+    ratio = {angle: force("SQTR_SRI", TABLE_MESHES["B"], angle) / reference[angle]
+             for angle in (0.0, 90.0)}
+    assert abs(reference[90.0] / reference[0.0] - 1.0) < 0.01, reference
     assert abs(ratio[90.0] / ratio[0.0] - 1.0) < 0.01, ratio
+    fixed = force("SQTR_SRI", TABLE_MESHES["B"], 90.0, keep_normals=True) / reference[90.0]
+    assert fixed > 2.0 * ratio[90.0], (fixed, ratio)
 
 
 @pytest.mark.parametrize("element", ["SQTR_SRI", "QTR_SRI"])

@@ -4,8 +4,10 @@ limit, rigid rotations, the thesis' tangents against ufl.derivative, and bad inp
 Each law's stress is compared with an independent numpy evaluation (or a textbook closed form)
 at one quadrature point of a one-element mesh; the tangents on small meshes at random deformed
 (for plasticity: yielding) states. Tolerances: 1e-12 relative for closed forms (a few hundred
-ulps of the O(1..10) stresses), 1e-10 for the tangents (the issue's bound; they agree to
-~1e-15), O(t) for the small-strain limits at strain t.
+ulps of the O(1..10) stresses), 1e-14 for the tangents of the elastic and viscous laws
+(‖K_ufl − K_thesis‖/‖K_ufl‖: 2e-16 to 4e-16 measured), 1e-13 for the elasto-plastic fibre
+(1e-14 measured: the round-off of its local return mapping), O(t) for the small-strain limits
+at strain t.
 """
 
 import math
@@ -148,6 +150,58 @@ def test_anisotropic_solid_21_constants():
     assert np.abs(sigma_full()).max() < 1e-12 and np.abs(sigma_ortho()).max() < 1e-12
 
 
+def plane_strain_stiffness(D3: np.ndarray) -> np.ndarray:
+    """The in-plane rows/columns [11, 22, 12] of a 3D Voigt stiffness: with E33 = E13 = E23 = 0
+    (plane strain) S_11, S_22, S_12 depend on E11, E22, 2E12 through them alone."""
+    index = [0, 1, 5]
+    return D3[np.ix_(index, index)]
+
+
+@pytest.mark.parametrize("density", ["consistent", "neglected"])
+def test_isotropic_orthotropic_and_mooney_rivlin_in_plane_strain(density):
+    """Plane strain (dV = J dV0, ρ/ρ0 = 1/J, or 1 with the density change neglected) at a
+    general F, one quadrature point of a triangle, against closed forms in numpy:
+    * elastic_isotropic: σ = (ρ/ρ0) F·S·Fᵀ, S = λ tr E I + 2μ E with the plane-strain
+      λ = Eν/((1 + ν)(1 − 2ν)), μ = E/(2(1 + ν));
+    * elastic_orthotropic from the nine constants, axis 1 at 30°: the same with the in-plane
+      part of the 3D stiffness (the inverse of the orthotropic compliance, numpy);
+    * mooney_rivlin (g0, g1, g2; consistent density only: its stress has its own J, and the
+      neglected option is a scene error): eq. F.1 for F3 = diag(F, 1), B = diag(F·Fᵀ, 1), its
+      in-plane block.
+    1e-12 of the largest entry (a few hundred ulps); zero stress after a rigid rotation."""
+    E, nu = 7.0, 0.3
+    materials = [{"law": "elastic_isotropic", "modulus": E, "poisson": nu},
+                 {**ORTHO_3D, "angle": 30.0}] + ([MR_G] if density == "consistent" else [])
+    raw = scene("plane_strain", materials)
+    raw["kinematics"]["density_change"] = density
+    problem = make_problem(raw)
+    probes = [stress_probe(problem, i) for i in range(len(materials))]
+    F = np.array([[1.3, 0.4], [-0.2, 0.9]])
+    J = np.linalg.det(F)
+    ratio = 1.0 / J if density == "consistent" else 1.0
+    lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+    D_iso = np.array([[lam + 2 * mu, lam, 0.0], [lam, lam + 2 * mu, 0.0], [0.0, 0.0, mu]])
+    compliance = np.zeros((6, 6))
+    E1, E2, E3, G12, G13, G23, n12, n13, n23 = (ORTHO_3D[k] for k in (
+        "E1", "E2", "E3", "G12", "G13", "G23", "nu12", "nu13", "nu23"))
+    compliance[:3, :3] = [[1 / E1, -n12 / E1, -n13 / E1], [-n12 / E1, 1 / E2, -n23 / E2],
+                          [-n13 / E1, -n23 / E2, 1 / E3]]
+    compliance[3:, 3:] = np.diag([1 / G23, 1 / G13, 1 / G12])
+    D_ortho = plane_strain_stiffness(np.linalg.inv(compliance))
+    t = math.radians(30.0)
+    frame = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+    g0, g1, g2 = MR_G["g0"], MR_G["g1"], MR_G["g2"]
+    B = F @ F.T
+    expected = [ratio * svk_stress(F, D_iso, np.eye(2)), ratio * svk_stress(F, D_ortho, frame),
+                (g0 * (J - 1) * np.eye(2) + g1 * (B - np.eye(2))
+                 + g2 * (np.linalg.inv(B) - np.eye(2))) / J]
+    set_affine(problem, F)
+    for probe, sigma in zip(probes, expected[:len(probes)], strict=True):
+        assert np.allclose(probe(), sigma, rtol=0.0, atol=1e-12 * np.abs(sigma).max())
+    set_affine(problem, rotation(40.0, 2))
+    assert max(np.abs(probe()).max() for probe in probes) < 1e-13
+
+
 # -- Mooney-Rivlin (appendix F) ------------------------------------------------------------------
 
 def uniaxial_mooney_rivlin(stretch, C10, C01):
@@ -249,7 +303,9 @@ def test_elastoplastic_fibre_closed_form():
     assert abs(tau - sigma_y(0.5 * (s - 1.0))) < 1e-12 * tau
     expected = tau * np.outer(a, a) / ell_sq
     assert np.allclose(sigma(), expected, rtol=0.0, atol=1e-12 * tau)
-    assert np.allclose(law.state["current"].x.array, s, rtol=1e-14, atol=0.0)
+    local = law.state["current"].x.array          # empty on a rank without the cell
+    deviation = np.abs(local / s - 1.0).max() if len(local) else 0.0
+    assert MPI.COMM_WORLD.allreduce(deviation, op=MPI.MAX) < 1e-14
 
     problem.commit()
     set_affine(problem, np.eye(2))                               # unloaded: ℓ = ℓ0 < ℓ*
@@ -323,6 +379,8 @@ TANGENT_CASES = {
     "Mooney-Rivlin plane stress": ("plane_stress", MR_C, SQUARE),
     "Mooney-Rivlin membrane": ("membrane", MR_C, PATCH),
     "Mooney-Rivlin solid": ("solid", MR_G, CUBE),
+    "Mooney-Rivlin plane strain": ("plane_strain", MR_G, SQUARE),
+    "orthotropic plane strain": ("plane_strain", {**ORTHO_3D, "angle": 30.0}, SQUARE),
     "plastic fibre plane stress": ("plane_stress", {**PLASTIC, "angle": 30.0}, SQUARE),
     "plastic fibre membrane": ("membrane", {**PLASTIC, "direction": [1.0, 0.5, 0.0]}, PATCH),
     "viscous Cross": ("plane_stress", CROSS, SQUARE),
@@ -331,9 +389,10 @@ TANGENT_CASES = {
 
 @pytest.mark.parametrize("case", TANGENT_CASES)
 def test_thesis_tangent_equals_ufl(case):
-    """||K_ufl − K_thesis|| / ||K_ufl|| ≤ 1e-10 at a random deformed state: E.13, F.6-F.10
-    (and the constant-volume plane-stress/membrane tangent derived the same way), D.26 with
-    D.25 at a yielding state, and the Cross law's tangent after a converged step."""
+    """||K_ufl − K_thesis|| / ||K_ufl|| ≤ 1e-14 (1e-13 plastic) at a random deformed state:
+    E.13, F.6-F.10 (and the constant-volume plane-stress/membrane tangent derived the same
+    way), D.26 with D.25 at a yielding state, and the Cross law's tangent after a converged
+    step."""
     kind, material, mesh = TANGENT_CASES[case]
     problem = make_problem(scene(kind, [material], mesh=mesh))
     dim = problem.V.num_sub_spaces
@@ -346,7 +405,8 @@ def test_thesis_tangent_equals_ufl(case):
     if material["law"] == "elastoplastic_fibre":
         yielding = problem.laws[0][1].state["yielding"].x.array
         assert problem.comm.allreduce(float(yielding.sum()), op=MPI.SUM) > 0
-    assert tangent_agreement(problem, "thesis") < 1e-10
+    bound = 1e-13 if material["law"] == "elastoplastic_fibre" else 1e-14
+    assert tangent_agreement(problem, "thesis") < bound
 
 
 # -- bad inputs -----------------------------------------------------------------------------------

@@ -3,10 +3,11 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
-from util import COMM, clean_env, cli, run_raw
+from util import COMM, REPO, clean_env, cli, run_raw
 
 from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
 
@@ -30,12 +31,23 @@ def test_same_probes_on_one_and_two_ranks(shared_tmp):
 
 def test_outputs_keep_their_data(shared_tmp):
     """P1 displacement → XDMF/HDF5 with every dof; the cell fields hold the values the probes
-    see (LTR: one quadrature point = the midpoint); plots and JSON are written."""
+    see (LTR: one quadrature point = the midpoint); plots and JSON are written, the plots as
+    non-empty PNG files (rank 0 writes them: checked there, the verdict broadcast)."""
     summary = run_raw(read_toml(DEFAULT_SCENE), shared_tmp, ["steps.count=2"])
     files = summary["outputs"]
     for key in ("displacement", "fields", "convergence_plot", "probe_plot", "shear_angle_map",
                 "json"):
         assert key in files
+    COMM.barrier()
+    pngs = None
+    if COMM.rank == 0:
+        pngs = {}
+        for key in ("convergence_plot", "probe_plot", "shear_angle_map"):
+            path = Path(files[key])
+            pngs[key] = (path.suffix == ".png" and path.is_file() and path.stat().st_size > 1000
+                         and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n")
+    pngs = COMM.bcast(pngs, root=0)
+    assert all(pngs.values()), pngs
     with h5py.File(shared_tmp / "displacement.h5", "r") as f:
         steps = sorted(f["Function/displacement"], key=_time)
         u = f["Function/displacement"][steps[-1]][...]
@@ -147,3 +159,116 @@ def test_schema_lists_every_table_law_and_geometry():
         assert f'geometry = "{file.stem}"' in text, file.stem
     cylinder = text.split('geometry = "cylinder"]')[1].split("\n\n")[0]
     assert "pattern            default 'alternating'" in cylinder
+
+
+def _console_script(args: list[str], **env: str):
+    """The installed console script `fibre-dolfinx` (next to this interpreter: .venv/bin) on
+    one rank, run from rank 0; the CompletedProcess on every rank."""
+    script = Path(sys.executable).parent / "fibre-dolfinx"
+    result = None
+    if COMM.rank == 0:
+        proc = subprocess.run([str(script), *args], capture_output=True, text=True,
+                              timeout=300, env=clean_env(**env), cwd=REPO)
+        result = subprocess.CompletedProcess(proc.args, proc.returncode, proc.stdout,
+                                             proc.stderr)
+    return COMM.bcast(result, root=0)
+
+
+def test_console_script_check_validates_without_compiling(shared_tmp):
+    """`fibre-dolfinx check SCENE`, through the console script pyproject.toml installs:
+    validates scene, mesh and tags and says so in one line, exit status 0, without compiling
+    a form (a fresh JIT cache holds no form kernel: only the elements of the function spaces,
+    which 0.5.2 compiles when it creates them); a bad value is exit status 2 with the
+    one-line error naming the field."""
+    script = Path(sys.executable).parent / "fibre-dolfinx"
+    assert script.is_file(), f"{script}: the console script is not installed (.ci/setup)"
+    cache = shared_tmp / "jit_cache"
+    good = _console_script(["check", "demos/appendix_c3_one_element.toml"],
+                           XDG_CACHE_HOME=str(cache))
+    assert good.returncode == 0, good.stderr[-2000:]
+    title = read_toml(REPO / "demos" / "appendix_c3_one_element.toml")["title"]
+    assert good.stdout.strip() == f"scene OK: {title}"
+    compiled = COMM.bcast([p.name for p in cache.rglob("*.so")] if cache.exists() else [],
+                          root=0)
+    assert not [name for name in compiled if name.startswith("libffcx_forms")], compiled
+    bad = _console_script(["check", "demos/appendix_c3_one_element.toml", "--set",
+                           "kinematics.kind=shell"])
+    assert bad.returncode == 2
+    lines = [line for line in bad.stderr.splitlines() if not line.startswith("INFO:")]
+    assert len(lines) == 1 and lines[0].startswith("fibre-dolfinx: scene error: kinematics.kind")
+
+
+def test_cli_verbose_and_petsc_options(shared_tmp):
+    """`run --verbose` prints one line per Newton iteration (iteration, ε_u, ε_d, power):
+    on table C.1's run the printed powers are the thesis' (its row i shows n_{i+1}: 1.60,
+    1.83, 1.84, 1.98, 2.03, 2.00 printed on iterations 3–8); `--petsc ksp_view=` reaches the
+    solver's KSP (its view is printed, under the solver's prefix) without changing the answer
+    (u = the
+    thesis' 1.088627323651718 to 5e-15); a `--petsc` item without a key is exit status 2."""
+    out = shared_tmp / "verbose"
+    result = cli(["run", "demos/appendix_c3_one_element.toml", "--out", str(out), "--verbose",
+                  "--petsc", "ksp_view="], ranks=1)
+    assert result.returncode == 0, result.stderr[-2000:]
+    iterations = [line.split() for line in result.stdout.splitlines()
+                  if line.strip().startswith("it ")]
+    summary = json.loads((out / "summary.json").read_text())
+    records = summary["steps"][0]["iterations"]
+    assert [int(words[1]) for words in iterations] == [r["iteration"] for r in records]
+    powers = {int(words[1]): words[-1] for words in iterations}
+    assert [powers[k] for k in range(3, 9)] == ["1.60", "1.83", "1.84", "1.98", "2.03", "2.00"]
+    assert "KSP Object: (fibre0_)" in result.stdout
+    assert abs(summary["steps"][0]["probes"]["u_top"] - 1.088627323651718) < 5e-15
+    bad = cli(["run", "demos/appendix_c3_one_element.toml", "--out", str(shared_tmp / "bad"),
+               "--petsc", "=1"], ranks=1)
+    assert bad.returncode == 2 and "scene error: --petsc" in bad.stderr
+
+
+FIXTURE_FAILS = """
+import pytest
+from mpi4py import MPI
+
+
+@pytest.fixture
+def broken():
+    MPI.COMM_WORLD.barrier()          # both ranks are past their collection
+    if MPI.COMM_WORLD.rank == 1:
+        raise RuntimeError("deliberate failure in a fixture on rank 1")
+    MPI.COMM_WORLD.barrier()          # rank 0 waits here: forever, without the abort
+    return 1
+
+
+@pytest.mark.serial
+def test_serial_only():
+    pass
+
+
+def test_uses_it(broken):
+    assert broken == 1
+"""
+
+
+def test_an_exception_in_a_fixture_on_one_rank_aborts_all(shared_tmp):
+    """tests/conftest.py in a child pytest on 2 ranks: a fixture that raises on one rank
+    aborts the MPI job (the other rank would wait forever in its next collective call), and
+    rank 0 lists the serial-only tests it skipped in $FIBRE_DOLFINX_SERIAL_IDS for the serial
+    pass of .ci/setup."""
+    child = shared_tmp / "child"
+    ids = shared_tmp / "serial_ids"
+    if COMM.rank == 0:
+        child.mkdir()
+        (child / "conftest.py").write_text((REPO / "tests" / "conftest.py").read_text())
+        (child / "test_fixture.py").write_text(FIXTURE_FAILS)
+    COMM.barrier()
+    result = None
+    if COMM.rank == 0:
+        proc = subprocess.run(
+            ["mpirun", "--oversubscribe", "-n", "2", sys.executable, "-m", "mpi4py", "-m",
+             "pytest", "-q", "-p", "no:cacheprovider", "test_fixture.py"],
+            capture_output=True, text=True, timeout=120, cwd=child,
+            env=clean_env(FIBRE_DOLFINX_SERIAL_IDS=str(ids)))
+        result = (proc.returncode, proc.stderr, ids.read_text() if ids.exists() else None)
+    returncode, stderr, listed = COMM.bcast(result, root=0)
+    assert returncode != 0
+    assert "deliberate failure in a fixture on rank 1" in stderr
+    assert "(fixture set-up)" in stderr
+    assert listed == "test_fixture.py::test_serial_only\n"

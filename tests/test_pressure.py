@@ -20,7 +20,8 @@ BULK = {"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 2.0, "poi
 @pytest.mark.parametrize("kind", ["membrane", "plane_strain", "solid"])
 def test_pressure_tangent_equals_ufl(kind):
     """The linearisation of the follower pressure, d(n da) = (n tr L − Lᵀ n) da (eq. G.5–G.11),
-    equals ufl.derivative at a large, curved deformation (round-off level, as for the laws)."""
+    equals ufl.derivative at a large, curved deformation (round-off: 1e-14 relative, as for
+    the laws; 2e-16 measured)."""
     load = {"type": "pressure", "pressure": 0.3}
     if kind != "membrane":
         load["tag"] = "right"
@@ -32,7 +33,7 @@ def test_pressure_tangent_equals_ufl(kind):
     problem.set_load_factor(1.0)
     dim = 2 if kind.startswith("plane") else 3
     interpolate_displacement(problem, lambda x: deformation(x)[:dim])
-    assert tangent_agreement(problem, "thesis") < 1e-10
+    assert tangent_agreement(problem, "thesis") < 1e-14
 
 
 def radius_error(n: int, out) -> float:

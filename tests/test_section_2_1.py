@@ -13,15 +13,17 @@ from fibre_dolfinx.scene import load_scene
 def test_pure_shear_in_one_step(shared_tmp):
     """Sheared by 75 deg in one step, fibres along the frame carry no strain (thesis: 30 % with
     the standard one-step formulation). The fibre strain is a sum of O(1) terms of H = grad u,
-    so round-off leaves ~1e-16; 1e-12 is the issue's bound."""
+    so round-off leaves at most an ulp of 1: ≤ 2.2e-16 (0 and 6e-17 measured on 1 and 2
+    ranks). The shear angle to 1e-12 deg (a few ulps of 75; exact measured) and the thickness
+    1/cos 75° to 1e-14 mm (a few ulps of 3.86; 1.3e-15 measured)."""
     summary = run_raw(demo_raw("pure_shear_one_element.toml"), shared_tmp)
     probes = summary["steps"][-1]["probes"]
-    assert abs(probes["fibre_strain_0deg"]) < 1e-12
-    assert abs(probes["fibre_strain_90deg_max"]) < 1e-12
-    assert abs(probes["fibre_strain_90deg_min"]) < 1e-12
-    assert abs(probes["shear_angle_deg"] + 75.0) < 1e-10     # θ − θ0 (fig. 4.16 convention)
+    assert abs(probes["fibre_strain_0deg"]) <= 2.2e-16
+    assert abs(probes["fibre_strain_90deg_max"]) <= 2.2e-16
+    assert abs(probes["fibre_strain_90deg_min"]) <= 2.2e-16
+    assert abs(probes["shear_angle_deg"] + 75.0) < 1e-12     # θ − θ0 (fig. 4.16 convention)
     # constant volume: the thickness grows as 1/det F = 1/cos 75 deg
-    assert abs(probes["thickness_mm"] - 1.0 / math.cos(math.radians(75.0))) < 1e-12
+    assert abs(probes["thickness_mm"] - 1.0 / math.cos(math.radians(75.0))) < 1e-14
 
 
 def test_tensile_test_100_steps(shared_tmp):

@@ -34,8 +34,8 @@ CASES = [("plane_stress", "consistent"), ("plane_strain", "consistent"),
 @pytest.mark.parametrize(("kind", "density"), CASES)
 def test_thesis_tangent_equals_ufl(kind, density, law):
     """At a random deformed state (out of plane too, for the membrane) the two tangents agree
-    to round-off: the thesis' tangent is the exact linearisation (1e-10 leaves room for ~1e-13
-    round-off per entry at a spread of the entries' magnitudes up to 1e3)."""
+    to round-off: the thesis' tangent is the exact linearisation (1e-14 relative in the
+    Frobenius norm: a few tens of ulps; 2e-16 to 4e-16 measured on 1 and 2 ranks)."""
     dim = 2 if kind.startswith("plane") else 3
     raw = {"mesh": MESHES[{"solid": "solid", "membrane": "membrane"}.get(kind, "plane")],
            "kinematics": {"kind": kind, "density_change": density},
@@ -43,4 +43,4 @@ def test_thesis_tangent_equals_ufl(kind, density, law):
     simulation = Simulation(load_scene(None, None, raw=raw), COMM)
     problem = simulation.problem
     interpolate_displacement(problem, lambda x: deformation(x)[:dim])
-    assert tangent_agreement(problem, "thesis") < 1e-10
+    assert tangent_agreement(problem, "thesis") < 1e-14
