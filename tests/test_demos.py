@@ -72,13 +72,21 @@ def check_locking_speed_error(results):
     # CSV, JSON and the Pareto plot are written (FILES), every run with its timings; nothing
     # is asserted on the timings themselves (each rank measures its own wall time, which
     # varies with the machine's load: which element is fastest is not a reproducible number).
-    # What is deterministic: the errors against F_∞, the same on every rank, and the SRI
-    # quadrilateral, the thesis' best 2D element, within 1 % on its finest rung
+    # What is deterministic, the same on every rank: the force errors against F_∞. On every
+    # rung of the structured ladders the SRI quadrilateral, the thesis' best 2D element, is
+    # the most accurate (1.1 %, 0.42 %, 1.0 % in --short against its coarse F_∞)
     assert all(set(r) >= {"setup_s", "jit_s", "assemble_s", "solve_s", "total_s"}
                for r in results["rows"])
-    quad_sri = sorted((r for r in results["rows"] if r["element"] == "QUAD_SRI"),
-                      key=lambda r: r["unknowns"])
-    assert quad_sri and quad_sri[-1]["error"] < 0.01
+    ladders: dict = {}
+    for r in results["rows"]:
+        if "unstructured" not in r["mesh"]:
+            ladders.setdefault(r["family"], []).append(r)
+    for rows in ladders.values():
+        rows.sort(key=lambda r: r["unknowns"])
+    best = next(name for name in ladders if name.startswith("QUAD_SRI"))
+    for k, row in enumerate(ladders[best]):
+        others = [rows[k]["error"] for name, rows in ladders.items() if name != best]
+        assert row["error"] < min(others), (k, row, others)
 
 
 def check_locking_step_size(results):

@@ -61,8 +61,8 @@ def test_table_d2(tangent, shared_tmp):
     every iterate as the numpy model to 1e-13 (the UFL route adds the round-off of one local
     Newton step: 2e-14 measured), the thesis' table D.2 to 1e-10 (the converged values differ
     by 4.6e-11, a detail of the thesis' local solver that the model could not recover), its
-    powers, machine precision within 8 iterations, and the model's plastic strain to 1e-14
-    (a few ulps through the local solve)."""
+    powers, machine precision at iteration 8 (the table's rows), and the model's plastic
+    strain to 1e-14 (a few ulps through the local solve)."""
     summary = run_raw(demo_raw("appendix_d3_elastoplastic.toml"), shared_tmp / tangent,
                       [f"solver.tangent={tangent}"])
     rows = iterates(summary, "u_top")
@@ -80,7 +80,7 @@ def test_table_d2(tangent, shared_tmp):
 def test_d3_linear_hardening(shared_tmp):
     """The same test with linear hardening σ_y = 30 + 500 ε_p (no thesis table): the iterates
     and the plastic strain (0.104) of the numpy model with that law (1e-13, as for Nadai),
-    quadratic convergence to machine precision within 6 iterations."""
+    quadratic convergence to machine precision at the model's iteration."""
     hardening = 'material.0.hardening={ type = "linear", sigma0 = 30.0, H = 500.0 }'
     summary = run_raw(demo_raw("appendix_d3_elastoplastic.toml"), shared_tmp / "linear",
                       [hardening, "solver.tangent=thesis"])
@@ -175,10 +175,10 @@ def test_table_f1(tangent, shared_tmp):
     """The rubber cube with the thesis' 4-point rule at 7-digit abscissae (a custom rule of the
     scene): every iterate of table F.1 to 1e-15 (all 15 printed decimals; 6e-16 measured on 1
     and 2 ranks); with dolfinx's exact rule instead, the numpy model with that rule to 1e-15
-    (3.0e-10 off the table at convergence); the powers, machine precision within 8
-    iterations; and a
-    10 mm cube compressed by 5 mm converges in exactly the same way (iterates x 10, the same ε_d
-    to 1e-6 relative while ε_d > 1e-9, above the round-off of ~1e-16 times the condition)."""
+    (3.0e-10 off the table at convergence); the powers, machine precision at iteration 8
+    ("within eight iterations"); and a 10 mm cube compressed by 5 mm converges in exactly the
+    same way (iterates x 10, the same ε_d to 1e-6 relative while ε_d > 1e-9, above the
+    round-off of ~1e-16 times the condition)."""
     raw = demo_raw("appendix_f3_mooney_rivlin.toml")
     summary = run_raw(raw, shared_tmp / tangent, [f"solver.tangent={tangent}"])
     rows = iterates(summary, "u_node1")

@@ -120,25 +120,27 @@ def test_roundoff_stop_off_runs_to_the_tolerances(shared_tmp):
 
 
 def test_clamp_rotation_about_a_3d_axis(shared_tmp):
-    """A solid cube of tetrahedra (box pattern "tet") whose face x = 0 turns rigidly by 60°
-    about the axis (1, 2, 2)/3 through (0, 0.5, 0.5) and moves by (0.1, 0, −0.2), in 4 steps
-    without predictor: the rest follows as a rigid body (the St Venant–Kirchhoff bulk is
-    objective: the stress-free rigid motion is the equilibrium). The far corner (1, 1, 1) is at
-    c + Q(X − c) + t (Rodrigues' Q, numpy) to 1e-10 mm (Newton converges to ~1e-12), and the
-    clamp's reaction vanishes (1e-9 N)."""
+    """A solid unit cube (two hexahedra; the bulk and tangent of test_tangents.py, whose forms
+    are compiled already) whose face x = 0 turns rigidly by 60° about the axis (1, 2, 2)/3
+    through (0, 0.5, 0.5) and moves by (0.1, 0, −0.2), in 4 steps without predictor: the rest
+    follows as a rigid body (the St Venant–Kirchhoff bulk is objective: the stress-free rigid
+    motion is the equilibrium). The far corner (1, 1, 1) is at c + Q(X − c) + t (Rodrigues'
+    Q, numpy) to 1e-10 mm (Newton converges to ~1e-12), and the clamp's reaction vanishes
+    (1e-9 N)."""
     axis, angle = np.array([1.0, 2.0, 2.0]) / 3.0, math.radians(60.0)
     K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     Q = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
     centre, shift = np.array([0.0, 0.5, 0.5]), np.array([0.1, 0.0, -0.2])
     raw = {"title": "a cube turned about a skew axis",
-           "mesh": {"geometry": "box", "params": {"pattern": "tet", "size": 0.5}},
+           "mesh": {"geometry": "box", "params": {"nx": 2, "ny": 1, "nz": 1, "pattern": "hex"}},
            "kinematics": {"kind": "solid"},
-           "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0,
+           "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 2.0,
                          "poisson": 0.3}],
            "bc": [{"tag": "left", "rotation": {"angle": 60.0, "center": centre.tolist(),
                                                "axis": axis.tolist()},
                    "displacement": {"x": 0.1, "z": -0.2}}],
-           "steps": {"count": 4}, "solver": {"eps_u": 1e-12, "eps_d": 1e-12},
+           "steps": {"count": 4},
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12, "tangent": "thesis"},
            "output": {"fields": False, "plots": False},
            "probe": [*({"name": f"u{c}", "type": "displacement", "at": [1.0, 1.0, 1.0],
                         "component": c} for c in "xyz"),
