@@ -141,6 +141,8 @@ def written(directory, names) -> dict:
             found[name] = (path.is_file() and path.stat().st_size > 0
                            and (head == PNG_SIGNATURE or not name.endswith(".png")))
     return COMM.bcast(found, root=0)
+
+
 NAMES = sorted(p.stem for p in DEMOS.glob("*.py") if p.stem not in RUN_ELSEWHERE)
 
 

@@ -4,7 +4,7 @@ the analytic pure-shear response of the mixture derived in demos/trellis_frame_c
 import math
 
 import numpy as np
-from util import load_demo
+from util import COMM, load_demo
 
 
 def test_trellis_frame_cross(shared_tmp):
@@ -23,7 +23,8 @@ def test_trellis_frame_cross(shared_tmp):
       (the ratio falls from 8.7 to 8.3 along the curve);
     * the fibres carry no strain (≤ 2.2e-16, one ulp of the O(1) terms it sums: 1.9e-16
       measured), the frame moving them as a pin-jointed net;
-    * Newton needs at most 3 iterations per step (the state is homogeneous)."""
+    * Newton needs at most 3 iterations per step (the state is homogeneous);
+    * the force plot is a non-empty PNG (drawn by rank 0: checked there, broadcast)."""
     demo = load_demo("trellis_frame_cross")
     summary = demo.main(shared_tmp / "trellis", short=True)
     raw = demo.read_toml(demo.SCENE)
@@ -49,3 +50,9 @@ def test_trellis_frame_cross(shared_tmp):
             mixture.continuous_force(a["crosshead_mm"], 100.0)
         assert abs(a["force_N"] / b["force_N"] / cross - 1.0) < 1e-3
         assert 7.0 < cross < 9.5 and not math.isclose(cross, 10.0, rel_tol=0.05)
+    COMM.barrier()
+    plot = shared_tmp / "trellis" / "trellis_frame_force.png"
+    written = COMM.bcast(plot.is_file() and plot.stat().st_size > 1000
+                         and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+                         if COMM.rank == 0 else None, root=0)
+    assert written

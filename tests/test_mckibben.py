@@ -8,7 +8,7 @@ reads its results."""
 import math
 
 import numpy as np
-from util import load_demo
+from util import COMM, load_demo
 
 from fibre_dolfinx import analytic
 
@@ -22,7 +22,22 @@ def results(tmp) -> dict:
     test that asks, inside its call so that an error on one rank aborts all (conftest)."""
     if not _RESULTS:
         _RESULTS.update(load_demo("mckibben").main(tmp / "mckibben", short=True))
+        _RESULTS["out"] = tmp / "mckibben"
     return _RESULTS
+
+
+def test_figures_are_written(shared_tmp):
+    """Figs. 2.10–2.12 as non-empty PNG files (rank 0 draws them: checked there, broadcast)."""
+    out = results(shared_tmp)["out"]
+    COMM.barrier()
+    names = ["fig_2_10.png", "fig_2_10_length_angle.png", "fig_2_11.png", "fig_2_12.png",
+             "fig_2_12_profile.png"]
+    found = None
+    if COMM.rank == 0:
+        found = {n: (out / n).is_file() and (out / n).stat().st_size > 1000
+                 and (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names}
+    found = COMM.bcast(found, root=0)
+    assert all(found.values()), found
 
 
 def _isobaric(curve: dict) -> tuple[np.ndarray, np.ndarray]:
