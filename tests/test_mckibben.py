@@ -26,20 +26,6 @@ def results(tmp) -> dict:
     return _RESULTS
 
 
-def test_figures_are_written(shared_tmp):
-    """Figs. 2.10–2.12 as non-empty PNG files (rank 0 draws them: checked there, broadcast)."""
-    out = results(shared_tmp)["out"]
-    COMM.barrier()
-    names = ["fig_2_10.png", "fig_2_10_length_angle.png", "fig_2_11.png", "fig_2_12.png",
-             "fig_2_12_profile.png"]
-    found = None
-    if COMM.rank == 0:
-        found = {n: (out / n).is_file() and (out / n).stat().st_size > 1000
-                 and (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names}
-    found = COMM.bcast(found, root=0)
-    assert all(found.values()), found
-
-
 def _isobaric(curve: dict) -> tuple[np.ndarray, np.ndarray]:
     return np.array(curve["lambda"]), np.array(curve["force_N"])
 
@@ -227,3 +213,17 @@ def test_isobaric_load_curves(shared_tmp):
     assert np.allclose(p[:10], 0.05 * k, atol=1e-12, rtol=0) and np.all(lam[:10] == 1.0)
     assert np.allclose(p[10:], 0.5, atol=1e-12, rtol=0)
     assert np.allclose(lam[10:], 1.0 - 0.02 * k, atol=1e-12, rtol=0)
+
+
+def test_figures_are_written(shared_tmp):
+    """Figs. 2.10–2.12 as non-empty PNG files (rank 0 draws them: checked there, broadcast)."""
+    out = results(shared_tmp)["out"]
+    COMM.barrier()
+    names = ["fig_2_10.png", "fig_2_10_length_angle.png", "fig_2_11.png", "fig_2_12.png",
+             "fig_2_12_profile.png"]
+    found = None
+    if COMM.rank == 0:
+        found = {n: (out / n).is_file() and (out / n).stat().st_size > 1000
+                 and (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names}
+    found = COMM.bcast(found, root=0)
+    assert all(found.values()), found

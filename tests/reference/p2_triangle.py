@@ -20,9 +20,9 @@ Model (written from the thesis and textbook finite elements, not from fibre_dolf
   M = ρ h0 ∫ N_a N_b dA (6-point rule of degree 4: exact).
 * Newton with complex-step tangents of all residuals.
 
-It supplies the blocks of eq. 3.7–3.10 at u = 0 (``cmf_blocks``) and the step-by-step
-dynamic response (``dynamic_response``) that tests/test_dynamics.py compares with
-fibre_dolfinx. Run ``python3 tests/reference/p2_triangle.py`` to print both.
+It supplies the blocks of eq. 3.7–3.10 at u = 0 (``cmf_blocks``, compared with fibre_dolfinx
+in tests/test_elements_patch.py) and the step-by-step dynamic response (``dynamic_response``,
+in tests/test_dynamics.py). Run ``python3 tests/reference/p2_triangle.py`` to print both.
 """
 
 from __future__ import annotations
