@@ -8,7 +8,7 @@ without caps — against the closed forms of Gaylord and Klute and the uniform b
 import math
 
 import numpy as np
-from util import load_demo
+from util import COMM, load_demo
 
 from fibre_dolfinx import analytic
 
@@ -215,3 +215,20 @@ def test_isobaric_load_curves(shared_tmp):
     assert np.allclose(p[:10], 0.05 * k, atol=1e-12, rtol=0) and np.all(lam[:10] == 1.0)
     assert np.allclose(p[10:], 0.5, atol=1e-12, rtol=0)
     assert np.allclose(lam[10:], 1.0 - 0.02 * k, atol=1e-12, rtol=0)
+
+
+def test_figures_are_written(shared_tmp):
+    """Figs. 2.10–2.12 as non-empty PNG files (rank 0 draws them: checked there, broadcast)."""
+    figures = {"free": ["fig_2_10.png", "fig_2_10_length_angle.png"], "force": ["fig_2_11.png"],
+               "plastic": ["fig_2_12.png", "fig_2_12_profile.png"]}
+    paths = []
+    for study, names in figures.items():
+        results(shared_tmp, study)
+        paths += [shared_tmp / f"mckibben_{study}" / n for n in names]
+    COMM.barrier()
+    found = None
+    if COMM.rank == 0:
+        found = {p.name: p.is_file() and p.stat().st_size > 1000
+                 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths}
+    found = COMM.bcast(found, root=0)
+    assert all(found.values()), found
