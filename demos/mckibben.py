@@ -93,6 +93,7 @@ from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
+from fibre_dolfinx.step_files import read_steps
 
 HERE = Path(__file__).resolve().parent
 SCENES = {name: HERE / f"mckibben_{name}.toml" for name in ("free", "force", "plastic")}
@@ -395,15 +396,13 @@ def snapshot(out: Path, field: str, load_factor: float | None):
     0; None elsewhere)."""
     if COMM.rank != 0:
         return None
-    import h5py
-
-    with h5py.File(out / "displacement.h5", "r") as d, h5py.File(out / "fields.h5", "r") as f:
-        X, cells = d["Mesh/mesh/geometry"][:], d["Mesh/mesh/topology"][:]
-        keys = sorted(d["Function/displacement"], key=lambda k: float(k.replace("_", ".")))
-        key = keys[0] if load_factor is None else min(
-            keys, key=lambda k: abs(float(k.replace("_", ".")) - load_factor))
-        x = X if load_factor is None else X + d[f"Function/displacement/{key}"][:]
-        values = f[f"Function/{field}/{key}"][:, 0]
+    displacements = read_steps(out / "displacement.xdmf")      # one file per written step
+    fields = {s["time"]: s for s in read_steps(out / "fields.xdmf")}
+    step = displacements[0] if load_factor is None else min(
+        displacements, key=lambda s: abs(s["time"] - load_factor))
+    X, cells = step["geometry"], step["topology"]
+    x = X if load_factor is None else X + step["fields"]["displacement"]
+    values = fields[step["time"]]["fields"][field][:, 0]
     return x[cells], values
 
 

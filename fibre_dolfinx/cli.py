@@ -1,10 +1,13 @@
 """Command line: ``fibre-dolfinx run|check|schema`` (also ``python3 -m fibre_dolfinx``).
 
-Exit status: 0 done, 2 bad scene (one line naming the field and value, before any JIT),
-3 the load path could not be completed (outputs of the last converged step are kept), 1 an
-unexpected error. In parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) the first two
-are reached by every rank together and each rank exits cleanly with that status; an unexpected
-exception on one rank aborts the whole MPI job instead, so that no rank waits forever.
+Exit status: 0 done, 2 bad input (one line on rank 0 naming the field or file and its value,
+before any JIT), 3 the load path could not be completed (outputs of the last converged step
+are kept), 128 + n stopped by signal n (130 SIGINT, 143 SIGTERM: outputs, checkpoint and
+summary of the last converged step are kept; ``run SCENE --restart OUT`` continues), 1 an
+unexpected error. In parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) all but the
+last are reached by every rank together and each rank exits cleanly with that status; an
+unexpected exception on one rank aborts the whole MPI job instead, so that no rank waits
+forever.
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from .errors import SceneError, StepFailure
+from . import checkpoint
+from .collective import warn
+from .errors import Interrupted, SceneError, StepFailure
+from .paths import check_outputs
 from .runner import Simulation
 from .scene import DEFAULT_SCENE, describe_schema, load_scene
 
@@ -36,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--verbose", action="store_true", help="print every Newton iteration")
     run.add_argument("--petsc", action="append", default=[], metavar="KEY=VALUE",
                      help="PETSc option for the solver, without prefix, e.g. ksp_view=")
+    run.add_argument("--restart", default=None, metavar="OUT_DIR",
+                     help="continue the stopped run whose outputs are in OUT_DIR from its "
+                     "checkpoint (the same scene; it writes on into OUT_DIR)")
     sub.add_parser("schema", help="print the scene format with its defaults")
     return parser
 
@@ -48,6 +57,24 @@ def _petsc_options(items: list[str]) -> dict[str, str]:
             raise SceneError("--petsc", item, "expected KEY=VALUE")
         options[key.lstrip("-")] = value
     return options
+
+
+def _outputs(args, scene: dict, comm) -> tuple[Path, checkpoint.Saved | None]:
+    """The output directory (a restart's own), checked writable, and a restart's checkpoint,
+    read and compared with the scene; all before anything is compiled."""
+    saved = None
+    if args.restart is not None:
+        out = Path(args.restart)
+        if args.out is not None and Path(args.out).resolve() != out.resolve():
+            raise SceneError("--out", args.out, "a restart writes on into its own directory "
+                             f"({args.restart}); leave --out out")
+        saved = checkpoint.read(out, comm)
+        checkpoint.check_scene(saved, scene)
+    else:
+        name = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
+        out = Path(args.out) if args.out else Path("results") / name
+    check_outputs(out, Path(args.json) if args.json else None, comm)
+    return out, saved
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,15 +91,18 @@ def main(argv: list[str] | None = None) -> int:
     comm = MPI.COMM_WORLD
     try:
         scene = load_scene(args.scene, args.set)
-        simulation = Simulation(scene, comm)       # mesh, problem, tags: no JIT yet
         if args.command == "check":
+            simulation = Simulation(scene, comm)   # mesh, problem, tags: no JIT yet
+            for text in simulation.warnings:
+                warn(comm, text)
             if comm.rank == 0:
                 print(f"scene OK: {scene['title']}")
             return 0
-        name = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
-        out = Path(args.out) if args.out else Path("results") / name
-        simulation.run(out, args.json, verbose=args.verbose,
-                       petsc_options=_petsc_options(args.petsc))
+        out, saved = _outputs(args, scene, comm)   # paths and checkpoint: before any JIT
+        simulation = Simulation(scene, comm, petsc_options=_petsc_options(args.petsc))
+        for text in simulation.warnings:
+            warn(comm, text)
+        simulation.run(out, args.json, verbose=args.verbose, restart=saved)
         return 0
     except SceneError as exc:
         if comm.rank == 0:
@@ -81,6 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     except StepFailure as exc:
         if comm.rank == 0:
             print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
+        return exc.exit_status
+    except Interrupted as exc:
+        if comm.rank == 0:
+            scene_arg = args.scene or "(default scene)"
+            print(f"fibre-dolfinx: {exc}; outputs in {out}; continue with: fibre-dolfinx run "
+                  f"{scene_arg} --restart {out}", file=sys.stderr, flush=True)
         return exc.exit_status
     except Exception:
         if comm.size == 1:

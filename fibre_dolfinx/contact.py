@@ -140,6 +140,13 @@ class NodalContact:
         self.kappa.value = self.penalty * min(100.0, worst / (0.5 * self.max_penetration))
         return False
 
+    def get_state(self) -> dict:
+        """The penalty κ [N/mm³], raised by admit() during the run (checkpoint)."""
+        return {"penalty": self.penalty}
+
+    def set_state(self, values: dict) -> None:
+        self.kappa.value = values["penalty"]
+
     def work(self, w) -> ufl.Form:
         """−∫ p ∇g·w dA0: the contact force on the sheet (residual = internal − external)."""
         return -self.pressure * ufl.dot(self.gradient, w) * self.measure
@@ -236,6 +243,13 @@ class ToolFriction:
     def commit(self) -> None:
         self.u_n.x.array[:] = self.contact.u.x.array
 
+    def get_state(self) -> dict:
+        """u_n [mm], the displacement the slip velocity is measured from (checkpoint)."""
+        return {"displacement_previous": self.u_n}
+
+    def set_state(self, values: dict) -> None:
+        self.u_n.x.array[:] = values["displacement_previous"]
+
 
 class ToolContacts:
     """Every tool of a scene in contact with the sheet: the residual terms, the geometry
@@ -291,3 +305,20 @@ class ToolContacts:
         for fric in self.frictions:
             if fric is not None:
                 fric.commit()
+
+    def get_state(self) -> dict:
+        """Every tool's contact and friction state, as tool[i].name (checkpoint)."""
+        state = {}
+        for i, (contact, fric) in enumerate(zip(self.contacts, self.frictions, strict=True)):
+            parts = [("contact", contact)] + ([("friction", fric)] if fric is not None else [])
+            for part, owner in parts:
+                state.update({f"tool[{i}].{part}.{k}": v for k, v in owner.get_state().items()})
+        return state
+
+    def set_state(self, values: dict) -> None:
+        for i, (contact, fric) in enumerate(zip(self.contacts, self.frictions, strict=True)):
+            parts = [("contact", contact)] + ([("friction", fric)] if fric is not None else [])
+            for part, owner in parts:
+                prefix = f"tool[{i}].{part}."
+                owner.set_state({k[len(prefix):]: v for k, v in values.items()
+                                 if k.startswith(prefix)})

@@ -55,3 +55,11 @@ class Inertia:
         """Backward Euler update of the velocity, then of the previous displacement."""
         self.v_n.x.array[:] = (self.u.x.array - self.u_n.x.array) / float(self.dt.value)
         self.u_n.x.array[:] = self.u.x.array
+
+    def get_state(self) -> dict:
+        """u_n [mm] and v_n [mm/s] of the last converged step (fibre_dolfinx.checkpoint)."""
+        return {"displacement_previous": self.u_n, "velocity": self.v_n}
+
+    def set_state(self, values: dict) -> None:
+        self.u_n.x.array[:] = values["displacement_previous"]
+        self.v_n.x.array[:] = values["velocity"]

@@ -37,3 +37,20 @@ class StepFailure(RuntimeError):
         self.load_factor, self.increment, self.cause = load_factor, increment, cause
         super().__init__(f"gave up at load factor {load_factor:.6g}: the increment was cut back "
                          f"to {increment:.3g} and still {cause}")
+
+
+class Interrupted(RuntimeError):
+    """The run was stopped by a signal (SIGINT, SIGTERM) between Newton iterations; the outputs
+    and the checkpoint hold the last converged step. Exit status 128 + the signal's number, the
+    shell's convention (130 for SIGINT, 143 for SIGTERM)."""
+
+    def __init__(self, signal_number: int, signal_name: str, load_factor: float, steps: int):
+        self.signal_number, self.signal_name = signal_number, signal_name
+        self.load_factor, self.steps = load_factor, steps
+        self.exit_status = 128 + signal_number
+        super().__init__(f"interrupted by {signal_name} after {steps} converged steps (load "
+                         f"factor {load_factor:.6g})")
+
+    def __reduce__(self):
+        return (type(self), (self.signal_number, self.signal_name, self.load_factor,
+                             self.steps))

@@ -19,6 +19,11 @@ ARITHMETIC = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.m
 COMPARISONS = {ast.Lt: np.less, ast.LtE: np.less_equal, ast.Gt: np.greater,
                ast.GtE: np.greater_equal, ast.Eq: np.equal, ast.NotEq: np.not_equal}
 LOGIC = (ast.BoolOp, ast.And, ast.Or, ast.Not, ast.Compare, *COMPARISONS)
+# Limits that keep parsing and the recursive evaluation far from Python's recursion limit (a
+# chain of ~1000 terms would exhaust it); real formulas are a few levels deep.
+MAX_LENGTH = 10_000          # characters
+MAX_DEPTH = 100              # nesting levels of the syntax tree
+NUMERIC_ERRORS = (ZeroDivisionError, OverflowError, FloatingPointError)
 
 
 class SafeExpression:
@@ -29,10 +34,20 @@ class SafeExpression:
     def __init__(self, text: str, path: str, names: tuple[str, ...],
                  functions: dict[str, Callable], logic: bool = False, what: str = "expression"):
         self.text, self.path, self.names, self.functions = text, path, names, functions
+        if len(text) > MAX_LENGTH:
+            raise SceneError(path, text[:40] + "...", f"a {what} of {len(text)} characters "
+                             f"(at most {MAX_LENGTH})")
         try:
             self.tree = ast.parse(text, mode="eval").body
         except SyntaxError as exc:
             raise SceneError(path, text, f"not a valid {what} ({exc.msg})") from None
+        except (RecursionError, MemoryError, ValueError):    # ValueError: a NUL character
+            raise SceneError(path, _short(text), f"not a valid {what} (nested too deeply "
+                             "or unreadable)") from None
+        depth = _depth(self.tree)
+        if depth > MAX_DEPTH:
+            raise SceneError(path, _short(text), f"nested {depth} levels deep (at most "
+                             f"{MAX_DEPTH}); split it into simpler terms")
         allowed = (ast.BinOp, ast.UnaryOp, ast.USub, ast.UAdd, ast.Call, ast.Name, ast.Constant,
                    ast.Load, *ARITHMETIC, *(LOGIC if logic else ()))
         for node in ast.walk(self.tree):
@@ -47,9 +62,46 @@ class SafeExpression:
             if isinstance(node, ast.Constant) and (isinstance(node.value, bool)
                                                    or not isinstance(node.value, (int, float))):
                 raise SceneError(path, text, "only numeric constants are allowed")
+        self._fold_constants()
+
+    def _fold_constants(self) -> None:
+        """Evaluate the largest parts without names now, so that 9**9**9, 1/0 or sqrt(-1)
+        fail here, before any mesh exists (post-order walk, no recursion)."""
+        constant: dict[int, bool] = {}
+        order, parent, stack = [], {id(self.tree): None}, [self.tree]
+        while stack:
+            node = stack.pop()
+            order.append(node)
+            for child in ast.iter_child_nodes(node):
+                parent[id(child)] = node
+                stack.append(child)
+        for node in reversed(order):                 # children before parents
+            children = node.args if isinstance(node, ast.Call) else ast.iter_child_nodes(node)
+            constant[id(node)] = not isinstance(node, ast.Name) and all(
+                constant[id(c)] for c in children)
+        roots = [node for node in order if constant[id(node)]
+                 and isinstance(node, (ast.BinOp, ast.UnaryOp, ast.Call))
+                 and (parent[id(node)] is None or not constant[id(parent[id(node)])])]
+        with np.errstate(all="raise"):
+            for node in roots:
+                try:
+                    value = self._eval(node, {})
+                except NUMERIC_ERRORS as exc:
+                    raise SceneError(self.path, _short(self.text), f"'{ast.unparse(node)}' "
+                                     f"cannot be evaluated: {_describe(exc)}") from None
+                if isinstance(value, complex) or not np.all(np.isfinite(value)):
+                    raise SceneError(self.path, _short(self.text), f"'{ast.unparse(node)}' is "
+                                     f"not a finite real number ({value})")
 
     def evaluate(self, values: dict):
-        return self._eval(self.tree, values)
+        """The value at `values` (numbers or numpy arrays); a division by zero or an overflow
+        among Python numbers (and, under np.errstate(...="raise"), among arrays) is a
+        SceneError naming the field."""
+        try:
+            return self._eval(self.tree, values)
+        except (*NUMERIC_ERRORS, TypeError) as exc:
+            raise SceneError(self.path, _short(self.text), "cannot be evaluated: "
+                             f"{_describe(exc)}") from None
 
     def _eval(self, node: ast.AST, values: dict):
         if isinstance(node, ast.Constant):
@@ -84,6 +136,28 @@ class SafeExpression:
             raise SceneError(self.path, self.text, f"wrong arguments to {node.func.id}") from None
 
 
+def _short(text: str) -> str:
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _describe(exc: Exception) -> str:
+    if isinstance(exc, ZeroDivisionError):
+        return "division by zero"
+    if isinstance(exc, OverflowError):
+        return "overflow (the result exceeds the largest float)"
+    return str(exc)
+
+
+def _depth(tree: ast.AST) -> int:
+    """Nesting depth of a syntax tree, without recursion."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        stack.extend((child, level + 1) for child in ast.iter_child_nodes(node))
+    return deepest
+
+
 def _isclose(a, b, tol: float = 1e-8):
     return np.isclose(a, b, rtol=0.0, atol=tol)
 
@@ -102,6 +176,9 @@ class CoordinatePredicate(SafeExpression):
                          what="predicate")
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """x has shape (3, n) as in dolfinx markers; returns a boolean array of length n."""
-        result = self.evaluate({"x": x[0], "y": x[1], "z": x[2], "pi": np.pi})
+        """x has shape (3, n) as in dolfinx markers; returns a boolean array of length n. A
+        division by zero, an overflow or an invalid operation (sqrt of a negative number) at a
+        node is a SceneError, not a silent inf or nan."""
+        with np.errstate(divide="raise", over="raise", invalid="raise"):
+            result = self.evaluate({"x": x[0], "y": x[1], "z": x[2], "pi": np.pi})
         return np.broadcast_to(np.asarray(result, dtype=bool), x[0].shape).copy()

@@ -3,6 +3,8 @@ factor (scene table ``[[load]]``)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import ufl
 from dolfinx import fem
@@ -178,6 +180,17 @@ class VolumeControl:
             self.reference = self.comm.allreduce(
                 _compat.assemble_scalar(_compat.form(self.constraint)), op=MPI.SUM)
         self.target = self.reference * (1.0 + lam * (self.ratio - 1.0))
+
+    def get_state(self) -> dict:
+        """The unknown pressure [MPa] and the initial volume V0 [mm³] the ramp refers to (a
+        restarted run must not measure V0 on its deformed start)."""
+        return {"pressure": float(self.constant.value),
+                "reference_volume": math.nan if self.reference is None else self.reference}
+
+    def set_state(self, values: dict) -> None:
+        self.constant.value = values["pressure"]
+        volume = float(values["reference_volume"])
+        self.reference = None if math.isnan(volume) else volume
 
 
 class PointLoads:

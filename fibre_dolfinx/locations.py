@@ -14,6 +14,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from . import _compat
+from .collective import agree
 from .errors import SceneError
 from .expressions import CoordinatePredicate
 from .mesh import MeshData
@@ -72,7 +73,8 @@ def validate_locations(scene: dict, mesh_data: MeshData,
                 mesh_data.facet_tag_number(f"{path}.tag", spec["tag"])
             if spec.get("where") is not None:
                 marker = CoordinatePredicate(spec["where"], f"{path}.where")
-                found = mesh_data.mesh.comm.allreduce(int(np.count_nonzero(marker(x))),
-                                                      op=MPI.SUM)
+                comm = mesh_data.mesh.comm       # a node where it fails may be on one rank
+                local = agree(comm, lambda m=marker: int(np.count_nonzero(m(x))))
+                found = comm.allreduce(local, op=MPI.SUM)
                 if found == 0:
                     raise SceneError(f"{path}.where", spec["where"], "selects no mesh node")

@@ -20,7 +20,8 @@ from mpi4py import MPI
 
 from . import _compat
 from .errors import SceneError
-from .gmsh_model import GMSH_CELL, add_discrete_mesh
+from .gmsh_model import GMSH_CELL, add_discrete_mesh, merge_file
+from .mesh_quality import FLAT_DEFAULT, validate_model
 from .spec import (
     Key,
     Spec,
@@ -30,6 +31,7 @@ from .spec import (
     index_matrix,
     integer,
     matrix,
+    non_negative,
     string,
     validate_table,
 )
@@ -51,6 +53,11 @@ MESH_SPEC: Spec = {
                      "inline mesh: cell type (default: from the nodes per cell)"),
     "gdim": Key(integer(2), None, "geometric dimension of a file/geometry mesh (default: 2 for "
                 "plane kinematics, 3 otherwise)"),
+    "flat_cell_quality": Key(non_negative, FLAT_DEFAULT, "warn about cells whose shape quality "
+                             "(4√3 area / Σ edge², 1 = equilateral) is below this"),
+    "point_tolerance": Key(non_negative, None, "largest distance [mm] of a point location "
+                           "(bc.point, load.at, probe.at) from its nearest node (default: half "
+                           "the mean element size)"),
 }
 
 
@@ -63,6 +70,7 @@ class MeshData:
     facet_tags: object
     names: dict[str, int] = field(default_factory=dict)
     source: str = ""
+    warnings: list[str] = field(default_factory=list)      # e.g. very flat cells
 
     @property
     def cell_type(self) -> str:
@@ -146,6 +154,9 @@ def validate_mesh_source(scene: dict, base_dir: Path) -> None:
     plane = scene["dim"] == 2
     if spec["gdim"] is None:
         spec["gdim"] = 2 if plane else 3
+    if not plane and spec["gdim"] != 3:
+        raise SceneError("mesh.gdim", spec["gdim"], f"{scene['kinematics']['kind']} kinematics "
+                         "need a mesh in 3D (gdim = 3)")
     if source == "geometry":
         builder = load_builder("mesh.geometry", spec["geometry"])
         spec["params"] = validate_table("mesh.params", spec["params"], builder.PARAMS)
@@ -194,7 +205,7 @@ def build_mesh(scene: dict, comm: MPI.Comm) -> MeshData:
     gmsh.option.setNumber("General.Terminal", 0)
     error = None
     try:
-        names = {}
+        names, warnings = {}, []
         if comm.rank == 0:
             try:
                 gmsh.model.add("blank")
@@ -203,20 +214,28 @@ def build_mesh(scene: dict, comm: MPI.Comm) -> MeshData:
                     builder.build(gmsh, spec["params"], gdim)
                     source = f"meshes/{spec['geometry']}.py"
                 elif spec["file"] is not None:
-                    gmsh.merge(spec["file"])
+                    merge_file(gmsh, spec["file"])
                     source = spec["file"]
                 else:
                     add_discrete_mesh(gmsh.model, np.array(spec["nodes"], dtype=float),
                                       np.array(spec["cells"]), spec["cell_type"])
                     source = "inline"
+                # what dolfinx would choke on, or solve wrongly, is a SceneError here
+                field, value = next((f"mesh.{k}", spec[k]) for k in ("geometry", "file")
+                                    if spec[k] is not None) if source != "inline" else (
+                    "mesh.cells", "inline")
+                warnings = validate_model(gmsh.model, field, value, source == "inline",
+                                          scene["kinematics"]["kind"],
+                                          spec["flat_cell_quality"])
                 names = _physical_names(gmsh.model)
             except SceneError as exc:     # builder-detected bad parameters: share with all ranks
                 error = exc
         error = comm.bcast(error, root=0)
         if error is not None:
             raise error
-        names, source = comm.bcast((names, source if comm.rank == 0 else None), root=0)
+        names, source, warnings = comm.bcast(
+            (names, source if comm.rank == 0 else None, warnings), root=0)
         msh, cell_tags, facet_tags = _compat.model_to_mesh(gmsh.model, comm, 0, gdim)
     finally:
         gmsh.finalize()
-    return MeshData(msh, cell_tags, facet_tags, names, source)
+    return MeshData(msh, cell_tags, facet_tags, names, source, warnings)

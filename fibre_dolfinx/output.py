@@ -23,6 +23,7 @@ from mpi4py import MPI
 
 from . import _compat
 from .spec import Key, Spec, boolean, integer
+from .step_files import StepSeries
 
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
@@ -39,13 +40,14 @@ class FieldOutput:
         msh = problem.mesh
         self.files: dict[str, str] = {}
         V = problem.V
+        # one file per step and an atomically replaced index: steps survive a kill (step_files)
         if _compat.xdmf_writes_all_dofs(V):
             path = out_dir / "displacement.xdmf"
-            self.displacement = _compat.xdmf_file(self.comm, str(path))
+            self.displacement = StepSeries(self.comm, path, [problem.u.name])
             self.displacement.write_mesh(msh)
         else:
             path = out_dir / "displacement.pvd"
-            self.displacement = _compat.vtk_file(self.comm, str(path))
+            self.displacement = StepSeries(self.comm, path, [problem.u.name])
         self.files["displacement"] = str(path)
 
         t0 = time.perf_counter()
@@ -82,7 +84,7 @@ class FieldOutput:
         self.cells = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
         self.scalar_dofs = _compat.dofmap_array(self.scalar_space)[:, 0]
         path = out_dir / "fields.xdmf"
-        self.cell_file = _compat.xdmf_file(self.comm, str(path))
+        self.cell_file = StepSeries(self.comm, path, [f.name for f in self.functions])
         self.cell_file.write_mesh(msh)
         self.files["fields"] = str(path)
 
@@ -120,21 +122,38 @@ def has_quadrature_state(expr) -> bool:
 
 
 def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
-    """Rank 0 writes atomically (tmp file + rename): a reader never sees half a file."""
+    """Rank 0 writes strict JSON atomically (tmp file + rename): a reader never sees half a
+    file, and non-finite numbers are null (ε_u of iteration 0 is infinite; JSON has no
+    Infinity or NaN, and strict readers such as JavaScript's JSON.parse reject them)."""
     if comm.rank == 0:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=1, default=_json_default)
-        os.replace(tmp, path)
+        text = json.dumps(finite(data), indent=1, default=_json_default, allow_nan=False)
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, path)
+        except OSError:
+            tmp.unlink(missing_ok=True)         # no stray .tmp next to a path that failed
+            raise
     comm.barrier()
 
 
-def _json_default(value):
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
+def finite(value):
+    """A copy of nested dicts/lists/numbers with every non-finite float replaced by None."""
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return finite(value.tolist())
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
+
+
+def _json_default(value):
+    if isinstance(value, np.integer):
+        return value.item()
     raise TypeError(f"not JSON serialisable: {type(value)}")
 
 
@@ -149,29 +168,65 @@ def pyplot():
     return plt
 
 
-def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
-    """log ε_u and log ε_d against the iteration, one line per step (as fig. C.3)."""
+def convergence_figure(steps: list[dict], title: str):
+    """log ε_u and log ε_d against the iteration (as fig. C.3), one panel each, one line per
+    converged step coloured by the step number (a colour bar instead of a legend: readable
+    from 1 to 1000 steps); integer iteration ticks. Non-finite values (null in JSON) are
+    left out."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    from matplotlib.ticker import MaxNLocator
+
     converged = [s for s in steps if s["converged"]]
-    many = len(converged) > 8
-    for k, step in enumerate(converged):
-        its = [r for r in step["iterations"] if r["iteration"] > 0]
-        n = [r["iteration"] for r in its]
-        eu = [max(r["eps_u"], 1e-17) for r in its]
-        ed = [max(r["eps_d"], 1e-17) for r in its]
-        label = None if many and k else f"step {step['step']}"
-        ax.semilogy(n, eu, "o-", color="C0", alpha=0.4 if many else 1.0,
-                    label=(r"$\epsilon_u$ " + label) if label else None)
-        ax.semilogy(n, ed, "s--", color="C1", alpha=0.4 if many else 1.0,
-                    label=(r"$\epsilon_d$ " + label) if label else None)
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("error norm")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    if converged:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.2), sharey=True)
+    numbers = [s["step"] for s in converged]
+    first, last = (min(numbers), max(numbers)) if numbers else (1, 1)
+    cmap = plt.get_cmap("viridis")
+    norm = plt.Normalize(first - 0.5, last + 0.5)
+    few = len(converged) <= 12
+    from matplotlib.collections import LineCollection
+
+    for ax, key, label in ((axes[0], "eps_u", r"$\epsilon_u$"),
+                           (axes[1], "eps_d", r"$\epsilon_d$")):
+        lines, colours = [], []
+        for step in converged:
+            points = [(r["iteration"], max(r[key], 1e-17)) for r in step["iterations"]
+                      if r["iteration"] > 0 and r.get(key) is not None
+                      and np.isfinite(r[key])]
+            if points:
+                lines.append(np.array(points))
+                colours.append(cmap(norm(step["step"])))
+        ax.set_yscale("log")
+        if few:                                  # lines with markers, one artist a step
+            for line, colour in zip(lines, colours, strict=True):
+                ax.plot(line[:, 0], line[:, 1], "o-", color=colour, linewidth=1.4,
+                        markersize=4)
+        elif lines:                              # many steps: one collection, fast to draw
+            ax.add_collection(LineCollection(lines, colors=colours, linewidths=0.8),
+                              autolim=False)
+            every = np.concatenate(lines)
+            ax.set_xlim(every[:, 0].min() - 0.3, every[:, 0].max() + 0.3)
+            ax.set_ylim(every[:, 1].min() / 3.0, every[:, 1].max() * 3.0)
+        ax.set_xlabel("Newton iteration")
+        ax.set_title(label)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("error norm")
+    if len(converged) > 1:
+        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=list(axes),
+                           label="step", pad=0.02)
+        bar.locator = MaxNLocator(integer=True)
+        bar.update_ticks()
+    elif converged:
+        axes[1].text(0.98, 0.98, f"step {converged[0]['step']}", transform=axes[1].transAxes,
+                     ha="right", va="top")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
+    """The convergence figure (convergence_figure) as a PNG."""
+    plt = pyplot()
+    fig = convergence_figure(steps, title)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -237,19 +292,32 @@ def plot_field_map(problem, values: np.ndarray, name: str, path: Path, title: st
     gathered = gather_deformed_cells(problem, values)
     if gathered is None:
         return
-    polys, vals = gathered
+    plt = pyplot()
+    fig = field_map_figure(*gathered, name, title)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.05)
+    plt.close(fig)
+
+
+def field_map_figure(polys: np.ndarray, vals: np.ndarray, name: str, title: str):
+    """Cell values on the deformed polygons, the axes fitted to the blank (equal scales, the
+    figure shaped like the blank, so no empty margin around it)."""
     plt = pyplot()
     from matplotlib.collections import PolyCollection
 
-    fig, ax = plt.subplots(figsize=(5.5, 6.0))
+    low, high = polys.reshape(-1, 2).min(axis=0), polys.reshape(-1, 2).max(axis=0)
+    extent = np.maximum(high - low, 1e-12 * max(1.0, float(np.abs(high).max())))
+    pad = 0.01 * extent.max()
+    aspect = (extent[1] + 2 * pad) / (extent[0] + 2 * pad)
+    height = float(np.clip(5.5 * aspect, 2.5, 8.0))          # inches, about 5.5 x 5.5
+    width = float(np.clip(height / aspect, 2.5, 9.0)) + 1.2  # + the colour bar
+    fig, ax = plt.subplots(figsize=(width, height))
     coll = PolyCollection(polys, array=vals, cmap="viridis", edgecolors="k", linewidths=0.2)
     ax.add_collection(coll)
-    ax.autoscale_view()
-    ax.set_aspect("equal")
+    ax.set_xlim(low[0] - pad, high[0] + pad)
+    ax.set_ylim(low[1] - pad, high[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
-    fig.colorbar(coll, ax=ax, label=name)
+    fig.colorbar(coll, ax=ax, label=name, fraction=0.05, pad=0.03)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig

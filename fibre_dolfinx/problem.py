@@ -274,6 +274,52 @@ class MechanicsProblem:
         if self.prolongation is not None:
             self.prolongation.update(self.u)
 
+    # -- checkpoints (fibre_dolfinx.checkpoint) ------------------------------------------------
+    def _stateful(self) -> dict:
+        """The parts with history of their own, by the prefix of their names in a state."""
+        parts = {f"material[{i}].": law for i, (_, law) in enumerate(self.laws)}
+        parts.update({"dynamics.": self.inertia, "element.": self.prolongation,
+                      "volume_control.": self.scalar, "": self.contacts})
+        return {prefix: part for prefix, part in parts.items()
+                if part is not None and hasattr(part, "get_state")}
+
+    def get_state(self) -> dict:
+        """The committed state, read right after a commit: the unknowns and the state before
+        (the extrapolating predictor's), the load factor, and every part's history (laws,
+        inertia, SQTR normals, volume control, tools). Values: (space, local array), a
+        fem.Function or a number (fibre_dolfinx.checkpoint keys them by mesh entity)."""
+        state = {"committed_load_factor": self.committed_load_factor,
+                 "committed_pressure": self._committed_pressure}
+        for k, (u, values) in enumerate(zip(self.unknowns, self._committed, strict=True)):
+            state[f"unknown[{k}]"] = (u.function_space, values)
+        # the state before (NaN load factor: none yet); always present, so that every state
+        # of a problem has the same names
+        lam_p, previous = self._previous or (math.nan, self._committed)
+        state["previous_load_factor"] = lam_p
+        for k, (u, values) in enumerate(zip(self.unknowns, previous, strict=True)):
+            state[f"previous[{k}]"] = (u.function_space, values)
+        for prefix, part in self._stateful().items():
+            state.update({prefix + name: value for name, value in part.get_state().items()})
+        return state
+
+    def set_state(self, values: dict) -> None:
+        """Become the committed state of a checkpoint (values: local arrays and numbers, as
+        get_state named them), ready for the next step."""
+        self.committed_load_factor = float(values["committed_load_factor"])
+        self._committed = [np.array(values[f"unknown[{k}]"], dtype=float)
+                           for k in range(len(self.unknowns))]
+        lam_p = float(values["previous_load_factor"])
+        self._previous = None if math.isnan(lam_p) else (
+            lam_p, [np.array(values[f"previous[{k}]"], dtype=float)
+                    for k in range(len(self.unknowns))])
+        self._committed_pressure = float(values["committed_pressure"])
+        for u, saved in zip(self.unknowns, self._committed, strict=True):
+            u.x.array[:] = saved
+        for prefix, part in self._stateful().items():
+            part.set_state({name[len(prefix):]: value for name, value in values.items()
+                            if name.startswith(prefix) and (prefix or name.startswith("tool["))})
+        self.set_load_factor(self.committed_load_factor)
+
     def restore(self) -> None:
         for u, saved in zip(self.unknowns, self._committed, strict=True):
             u.x.array[:] = saved

@@ -1,4 +1,10 @@
-"""Scene → mesh → problem → solver → load path → outputs, with progress on rank 0."""
+"""Scene → mesh → problem → solver → load path → outputs, with progress on rank 0.
+
+Stops and restarts (issue 10): the run handles SIGINT and SIGTERM (interrupt.py), stopping
+between Newton iterations; the field files are one per step (step_files.py) and a checkpoint
+of the committed state is written every `checkpoint.every` converged steps (checkpoint.py).
+`run(..., restart=DIR)` continues from the checkpoint in DIR with the increments the
+uninterrupted run would have taken."""
 
 from __future__ import annotations
 
@@ -9,21 +15,39 @@ from pathlib import Path
 from mpi4py import MPI
 
 from . import __version__, _compat
-from .errors import StepFailure
+from . import checkpoint as checkpoints
+from .collective import warn
+from .errors import Interrupted, StepFailure
+from .interrupt import StopRequests
 from .locations import validate_locations
 from .mesh import build_mesh
 from .output import FieldOutput, plot_convergence, plot_field_map, plot_probes, write_json
+from .paths import check_outputs
+from .petsc_options import base_options, check_options
 from .probes import Probes
 from .problem import MechanicsProblem
+from .scene_checks import check_scene_on_mesh
 from .solver import SNESSolver
-from .stepping import run_load_path
+from .step_files import StepSeries
+from .stepping import LoadPath, run_load_path
 
 
 def _fmt(value) -> str:
     return "-" if value is None else f"{value:.2e}"
 
 
-def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None) -> SNESSolver:
+def check_solver_options(scene: dict, options: dict, comm: MPI.Comm) -> None:
+    """The scene's and the command line's PETSc options, tried by PETSc before any JIT."""
+    spec = scene["solver"]
+    user = {**spec["petsc_options"], **options}
+    fields = {key: f"solver.petsc_options.{key}" for key in spec["petsc_options"]}
+    fields.update({key: "--petsc" for key in options})
+    check_options(base_options(spec["line_search"], spec["max_it"], spec["linear_solver"]),
+                  user, fields, comm)
+
+
+def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None,
+                should_stop=None) -> SNESSolver:
     """The scene's [solver] settings on the problem's forms; `options` add PETSc options."""
     spec = problem.scene["solver"]
     return SNESSolver(
@@ -34,17 +58,22 @@ def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None) -> 
         linear_solver=spec["linear_solver"], options={**spec["petsc_options"], **options},
         on_iteration=on_iteration, before_assembly=problem.before_assembly,
         jit_options=problem.jit_options, prolongation=problem.prolongation,
-        scalar=problem.scalar)
+        scalar=problem.scalar, should_stop=should_stop)
 
 
 class Simulation:
     """A validated scene made ready to run: mesh, problem and probe locations are built (and
     every tag checked) here, before any JIT compilation; run() compiles, solves and writes."""
 
-    def __init__(self, scene: dict, comm: MPI.Comm = MPI.COMM_WORLD):
+    def __init__(self, scene: dict, comm: MPI.Comm = MPI.COMM_WORLD,
+                 petsc_options: dict | None = None):
         self.scene, self.comm = scene, comm
+        self.petsc_options = dict(petsc_options or {})
+        check_solver_options(scene, self.petsc_options, comm)
         self.mesh_data = build_mesh(scene, comm)
         validate_locations(scene, self.mesh_data, ("bc", "probe", "tool"))
+        check_scene_on_mesh(scene, self.mesh_data)
+        self.warnings: list[str] = list(self.mesh_data.warnings)
         self.problem = MechanicsProblem(scene, self.mesh_data)
         self.probes = Probes(scene["probe"], self.problem)
         self.solver: SNESSolver | None = None
@@ -55,15 +84,30 @@ class Simulation:
             print(text, flush=True)
 
     def run(self, out_dir: Path, json_path: Path | None = None, verbose: bool = False,
-            petsc_options: dict | None = None, quiet: bool = False) -> dict:
+            petsc_options: dict | None = None, quiet: bool = False,
+            restart: Path | checkpoints.Saved | None = None,
+            stop: StopRequests | None = None) -> dict:
         """Solve the load path; returns the summary (also written to json_path).
 
         Raises StepFailure, after writing the outputs of the last converged step, when the load
-        path cannot be completed."""
+        path cannot be completed, and Interrupted when a signal (SIGINT, SIGTERM) stopped it,
+        after writing the outputs, the checkpoint and the summary of the last converged step.
+        `restart`: the output directory (or its read checkpoint) of a run to continue."""
+        self.stop = stop if stop is not None else StopRequests(self.comm)
+        check_outputs(Path(out_dir), Path(json_path) if json_path else None, self.comm)
+        if restart is not None and not isinstance(restart, checkpoints.Saved):
+            restart = checkpoints.read(Path(restart), self.comm)
+            checkpoints.check_scene(restart, self.scene)
+        with self.stop.handling():
+            return self._run(Path(out_dir), json_path, verbose,
+                             {**self.petsc_options, **(petsc_options or {})}, quiet, restart)
+
+    def _run(self, out_dir: Path, json_path: Path | None, verbose: bool, petsc_options: dict,
+             quiet: bool, restart: checkpoints.Saved | None) -> dict:
         t_start = time.perf_counter()
         self.quiet = quiet
-        comm, problem, probes, scene = self.comm, self.problem, self.probes, self.scene
-        out_dir = Path(out_dir)
+        comm, problem, probes, scene, stop = (self.comm, self.problem, self.probes, self.scene,
+                                              self.stop)
         json_path = Path(json_path) if json_path is not None else out_dir / "summary.json"
         if comm.rank == 0:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -78,20 +122,38 @@ class Simulation:
                           f"eps_d {_fmt(record['eps_d'])}  n_d "
                           f"{'-' if power is None else format(power, '.2f')}")
 
-        solver = self.solver = make_solver(problem, petsc_options or {}, on_iteration)
+        solver = self.solver = make_solver(problem, petsc_options, on_iteration, stop.pending)
         probes.reaction_force = solver.reaction
         writer = FieldOutput(problem, out_dir) if scene["output"]["fields"] else None
+        saver = self.checkpoints = checkpoints.Checkpoints(out_dir, comm,
+                                                           scene["checkpoint"]["every"])
+        path = self.load_path = LoadPath()
         summary = self.summary = {
             "title": scene["title"], "status": "running", "message": "",
             "kinematics": problem.kind, "element": problem.technology.name,
             "mesh": self.mesh_data.summary(),
             "dofs": solver.x.getSize(),           # the unknowns Newton solves for
             "ranks": comm.size, "steps": [], "timing": {}, "outputs": {},
+            "warnings": list(self.warnings),
             "versions": {"fibre_dolfinx": __version__, "dolfinx": _compat.DOLFINX_VERSION,
                          "python": platform.python_version()},
         }
         count = scene["steps"]["count"]
-        converged = {"n": 0}
+        converged = {"n": 0, "first_attempt": True}
+        initial = probes.evaluate() if probes and restart is None else {}
+        if restart is not None:                   # the state and the records up to then
+            checkpoints.restore(restart, problem)
+            path.set_state(restart.load_path)
+            summary["steps"] = restart.meta["steps"]
+            summary["restarts"] = restart.meta["restarts"] + [
+                {"step": path.converged, "load_factor": path.load_factor}]
+            initial, converged["n"] = restart.meta["initial_probes"], restart.meta["written"]
+            converged["first_attempt"] = False
+            if writer is not None:                # the step files after it are dropped
+                for series in vars(writer).values():
+                    if isinstance(series, StepSeries):
+                        series.resume(path.load_factor)
+        lam_start = path.load_factor
 
         def label(record: dict) -> str:
             """'step k of N' while the plan holds; after a cut-back the count is open."""
@@ -100,13 +162,17 @@ class Simulation:
             return f"step {record['step']} (increment {record['increment']:.3g})"
 
         def on_step(record: dict) -> None:
+            stopped = not record["converged"] and stop.pending()
+            if stopped:
+                record["reason"] = "INTERRUPTED"
             summary["steps"].append(record)
             elapsed = time.perf_counter() - t_start
             lam = record["load_factor"]
             n_it = max(0, len(record["iterations"]) - 1)
             last = record["iterations"][-1] if record["iterations"] else {}
             if record["converged"]:
-                eta = elapsed / lam * (1.0 - lam) if lam > 0 else 0.0
+                done = lam - lam_start
+                eta = elapsed / done * (1.0 - lam) if done > 0 else 0.0
                 self._say(f"{label(record)}  load factor {lam:.4f}  {n_it} Newton its  "
                           f"eps_u {_fmt(last.get('eps_u'))}  elapsed {elapsed:.1f} s  "
                           f"left ~{eta:.1f} s")
@@ -114,6 +180,11 @@ class Simulation:
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0
                                            or lam >= 1.0):
                     writer.write(lam)
+                if saver.due(path.converged):
+                    self._checkpoint(converged["n"], initial)
+            elif stopped:
+                self._say(f"{label(record)}  load factor {lam:.4f}  stopped by {stop.name} "
+                          f"after {n_it} its: the last converged step is kept")
             elif record["reason"] == "PENALTY_RAISED":
                 self._say(f"{label(record)}  load factor {lam:.4f}  converged in {n_it} its, "
                           "but a tool's penetration exceeds its tolerance: penalty raised, "
@@ -121,44 +192,80 @@ class Simulation:
             else:
                 self._say(f"{label(record)}  load factor {lam:.4f}  FAILED after {n_it} its "
                           f"({record['reason']}): cutting back")
+            if converged["first_attempt"]:        # PETSc's unused-options check, once
+                converged["first_attempt"] = False
+                self._unused_options()
             self._timing(writer, t_start)
             write_json(json_path, summary, comm)
+            if stop.pending():
+                raise Interrupted(stop.pending(), stop.name, path.load_factor, path.converged)
 
-        initial = probes.evaluate() if probes else {}
-        # Only a StepFailure (reached collectively) finalises the outputs before re-raising;
-        # any other exception propagates at once, so that `python3 -m mpi4py` aborts all ranks
-        # instead of hanging in a collective clean-up that the failed rank never reaches.
+        # Only a StepFailure or an Interrupted (reached collectively) finalises the outputs
+        # before re-raising; any other exception propagates at once, so that `python3 -m
+        # mpi4py` aborts all ranks instead of hanging in a collective clean-up that the failed
+        # rank never reaches.
         try:
             run_load_path(problem, solver, scene["steps"], on_step,
-                          probes.evaluate if probes else None)
+                          probes.evaluate if probes else None, path)
             summary["status"] = "completed"
         except StepFailure as exc:
             summary["status"], summary["message"] = "failed", str(exc)
+            self._finalise(writer, initial, out_dir, json_path, t_start)
+            raise
+        except Interrupted as exc:
+            problem.restore()                     # the last converged state, for the record
+            problem.set_load_factor(problem.committed_load_factor)
+            summary["status"], summary["message"] = "interrupted", str(exc)
+            if saver.every and path.converged and saver.step != path.converged:
+                self._checkpoint(converged["n"], initial)
             self._finalise(writer, initial, out_dir, json_path, t_start)
             raise
         self._finalise(writer, initial, out_dir, json_path, t_start)
         self._say(f"done in {summary['timing']['total_s']:.1f} s; outputs in {out_dir}")
         return summary
 
+    def _checkpoint(self, written: int, initial: dict) -> None:
+        """The committed state and what a restart needs to go on as this run would."""
+        summary = self.summary
+        meta = {"scene": checkpoints.comparable(self.scene),
+                "load_path": self.load_path.get_state(), "steps": summary["steps"],
+                "restarts": summary.get("restarts", []), "initial_probes": initial,
+                "written": written}
+        self.checkpoints.write(self.problem, meta, self.load_path.converged)
+        summary["checkpoints"] = self.checkpoints.cost()
+
+    def _unused_options(self) -> None:
+        """PETSc options that nothing read in the first solve: a one-line warning."""
+        names = self.solver.unused_options()
+        if names:
+            text = ("PETSc options never used (misspelt, or for another solver): "
+                    + ", ".join(f"{k}={self.solver.user_options[k]}" for k in names))
+            self.summary["warnings"].append(text)
+            warn(self.comm, text)
+
     def _timing(self, writer, t_start: float) -> None:
         timing = dict(self.solver.timing)
         if writer is not None:
             timing["jit_s"] += writer.jit_s
+        timing["checkpoint_s"] = self.checkpoints.seconds
         timing["total_s"] = time.perf_counter() - t_start
         self.summary["timing"] = timing
 
     def _finalise(self, writer, initial: dict, out_dir: Path, json_path: Path,
                   t_start: float) -> None:
-        """Close the field files, plot, write the final JSON and release the solver."""
+        """Close the field files, write the JSON, plot, write the final JSON and release the
+        solver (the JSON before the plots too: a stop's grace period may end during them)."""
         summary = self.summary
         if summary["steps"]:
             summary["steps"][0]["initial_probes"] = initial
         if writer is not None:
             writer.close()
             summary["outputs"].update(writer.files)
+        summary["outputs"]["json"] = str(json_path)
+        self._timing(writer, t_start)
+        write_json(json_path, summary, self.comm)
         if self.scene["output"]["plots"]:
             summary["outputs"].update(self._plots(writer, out_dir))
-        summary["outputs"]["json"] = str(json_path)
         self._timing(writer, t_start)
         write_json(json_path, summary, self.comm)
         self.solver.close()

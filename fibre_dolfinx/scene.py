@@ -18,6 +18,7 @@ import tomllib
 from pathlib import Path
 
 from . import (
+    checkpoint,
     dynamics,
     elements,
     friction,
@@ -54,6 +55,8 @@ SCENE_SPEC: Spec = {
     "dynamics": Key(nested(dynamics.DYNAMICS_SPEC), None,
                     "inertia (optional): [dynamics] density = ..."),
     "output": Key(nested(output.OUTPUT_SPEC), defaults(output.OUTPUT_SPEC)),
+    "checkpoint": Key(nested(checkpoint.CHECKPOINT_SPEC), defaults(checkpoint.CHECKPOINT_SPEC),
+                      "restart state: [checkpoint] every = k (fibre-dolfinx run --restart)"),
 }
 
 
@@ -65,8 +68,15 @@ def read_toml(path: Path) -> dict:
             return tomllib.load(f)
     except FileNotFoundError:
         raise SceneError("scene", str(path), "file not found") from None
+    except IsADirectoryError:
+        raise SceneError("scene", str(path), "is a directory, not a scene file") from None
+    except UnicodeDecodeError as exc:       # TOML is UTF-8
+        raise SceneError("scene", str(path), f"not a UTF-8 text file (byte {exc.start}: "
+                         f"{exc.object[exc.start:exc.start + 1]!r})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError("scene", str(path), f"TOML syntax error: {exc}") from None
+    except OSError as exc:                   # permissions, a device, ...
+        raise SceneError("scene", str(path), f"cannot be read ({exc.strerror})") from None
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> dict:
@@ -90,6 +100,9 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
                     raise SceneError("--set", item, f"no array entry '{part}'") from None
             else:
                 node = node.setdefault(part, {})
+            if not isinstance(node, (dict, list)):
+                raise SceneError("--set", item, f"'{part}' is a value ({str(node)[:40]!r}), "
+                                 "not a table")
         if isinstance(node, list):
             raise SceneError("--set", item, "cannot replace a whole array entry")
         node[parts[-1]] = value
@@ -215,7 +228,7 @@ def describe_schema() -> str:
                for name, spec in friction.FRICTION_SPECS.items()]
     tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
                ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
-               ("output", output.OUTPUT_SPEC)]
+               ("output", output.OUTPUT_SPEC), ("checkpoint", checkpoint.CHECKPOINT_SPEC)]
     for name, spec in tables:
         lines += describe(name, spec)
     lines.append("element types: " + ", ".join(elements.TECHNOLOGIES))

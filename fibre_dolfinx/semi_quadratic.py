@@ -100,6 +100,19 @@ class SemiQuadratic:
                 M.destroy()
         self.T, self.L = self._prolongation(), self._restriction()
 
+    def get_state(self) -> dict:
+        """The mid-edge normals n_e of the last converged configuration (checkpoint), one
+        vector per P2 node block (zero at the corners)."""
+        return {"edge_normals": (self.V, self.normal.ravel())}
+
+    def set_state(self, values: dict) -> None:
+        """n_e from a checkpoint, and T, L built on them (as update() would have)."""
+        self.normal[self.mid] = np.asarray(values["edge_normals"]).reshape(-1, self.bs)[self.mid]
+        for M in (self.T, self.L):
+            if M is not None:
+                M.destroy()
+        self.T, self.L = self._prolongation(), self._restriction()
+
     def _edge_normals(self, x: np.ndarray) -> np.ndarray:
         """n_e ∝ o_1 − o_2 per mid-edge node: o_c is the unit outward normal of edge e in the
         plane of cell c (perpendicular to the edge, away from the opposite vertex). In the plane

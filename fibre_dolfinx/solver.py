@@ -32,6 +32,7 @@ from . import convergence
 from .assembly import Assembly
 from .errors import NonConvergence
 from .layouts import Blocks, Bordered, Prolonged
+from .petsc_options import base_options, unused
 from .spec import Key, Spec, boolean, choice, integer, non_negative, petsc_options
 
 REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
@@ -71,11 +72,13 @@ class SNESSolver:
                  linear_solver: str = "mumps", options: dict | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
-                 jit_options: dict | None = None, prolongation=None, scalar=None):
+                 jit_options: dict | None = None, prolongation=None, scalar=None,
+                 should_stop: Callable[[], bool] | None = None):
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
         self.on_iteration, self.before_assembly = on_iteration, before_assembly
+        self.should_stop = should_stop      # collective: True ends the solve as not converged
         self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
 
         t0 = time.perf_counter()
@@ -96,10 +99,9 @@ class SNESSolver:
         self.history: list[dict] = []
 
         self.prefix = f"fibre{next(_instances)}_"
-        self.options = {"snes_type": "newtonls", "snes_linesearch_type": line_search,
-                        "snes_max_it": str(max_it), "ksp_type": "preonly", "pc_type": "lu",
-                        "pc_factor_mat_solver_type": linear_solver}
-        self.options.update(options or {})
+        self.user_options = dict(options or {})
+        self.options = base_options(line_search, max_it, linear_solver)
+        self.options.update(self.user_options)
         db = PETSc.Options()
         for key, value in self.options.items():
             db[self.prefix + key] = value
@@ -163,6 +165,8 @@ class SNESSolver:
         self.timing["solve_s"] -= time.perf_counter() - t0   # bookkeeping is not solving
 
     def _converged(self, snes, it: int, norms) -> int:
+        if self.should_stop is not None and self.should_stop():
+            return VERDICTS["diverged"]       # a stop was requested (interrupt.py)
         return VERDICTS[convergence.verdict(self.history, self.eps_u, self.eps_d,
                                             self.roundoff_stop)]
 
@@ -183,6 +187,10 @@ class SNESSolver:
             raise NonConvergence(reason, REASONS.get(reason, str(reason)),
                                  self.snes.getIterationNumber())
         return self.history
+
+    def unused_options(self) -> list[str] | None:
+        """The user's PETSc options that nothing has read so far (None: cannot tell)."""
+        return unused(self.prefix, list(self.user_options))
 
     @property
     def reason_name(self) -> str:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from .errors import NonConvergence, StepFailure
 from .spec import Key, Spec, boolean, choice, integer, positive
@@ -50,13 +51,36 @@ def next_increment(increment: float, iterations: int, nominal: float, spec: dict
     return min(spec["max_increment"], factor * increment)
 
 
+@dataclass
+class LoadPath:
+    """Where the load path stands after its last converged step: all a restart needs to take
+    the increments the uninterrupted run would have taken (re-solves for admissibility are
+    counted within a step, so there are none pending after a converged one)."""
+
+    load_factor: float = 0.0
+    increment: float | None = None     # the next increment (None: the nominal 1/count)
+    converged: int = 0                 # converged steps so far
+
+    def get_state(self) -> dict[str, float]:
+        return {"load_factor": self.load_factor, "converged": float(self.converged),
+                "increment": -1.0 if self.increment is None else self.increment}
+
+    def set_state(self, values: dict[str, float]) -> None:
+        self.load_factor = float(values["load_factor"])
+        self.converged = int(values["converged"])
+        self.increment = None if values["increment"] < 0 else float(values["increment"])
+
+
 def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
-                  probes: Callable[[], dict] | None = None) -> list[dict]:
-    """Solve the load path of the [steps] table `spec`; every attempt (converged or not)
-    becomes a step record."""
+                  probes: Callable[[], dict] | None = None,
+                  path: LoadPath | None = None) -> list[dict]:
+    """Solve the load path of the [steps] table `spec` from `path` (default: λ = 0) and keep
+    `path` up to date; every attempt (converged or not) becomes a step record."""
+    path = path if path is not None else LoadPath()
     nominal = 1.0 / spec["count"]
     smallest = nominal / 2 ** spec["max_cutbacks"]
-    lam, increment = 0.0, nominal
+    lam = path.load_factor
+    increment = nominal if path.increment is None else path.increment
     steps: list[dict] = []
     resolves = 0
     while lam < 1.0 - LAMBDA_TOL:
@@ -66,8 +90,7 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
         problem.set_load_factor(target)
         problem.predict()
         t0 = time.perf_counter()
-        record = {"step": len([s for s in steps if s["converged"]]) + 1,
-                  "load_factor": target, "increment": target - lam}
+        record = {"step": path.converged + 1, "load_factor": target, "increment": target - lam}
         try:
             iterations = solver.solve()
         except NonConvergence as exc:
@@ -94,6 +117,7 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
         problem.commit()
         lam = target
         increment = next_increment(record["increment"], len(iterations) - 1, nominal, spec)
+        path.load_factor, path.increment, path.converged = lam, increment, path.converged + 1
         record.update(converged=True, reason=solver.reason_name, iterations=iterations,
                       probes=probes() if probes is not None else {},
                       time_s=time.perf_counter() - t0)

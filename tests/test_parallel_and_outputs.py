@@ -4,11 +4,11 @@ import json
 import subprocess
 import sys
 
-import h5py
 import numpy as np
 from util import COMM, clean_env, cli, run_raw
 
 from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+from fibre_dolfinx.step_files import read_steps
 
 
 def test_same_probes_on_one_and_two_ranks(shared_tmp):
@@ -36,14 +36,11 @@ def test_outputs_keep_their_data(shared_tmp):
     for key in ("displacement", "fields", "convergence_plot", "probe_plot", "shear_angle_map",
                 "json"):
         assert key in files
-    with h5py.File(shared_tmp / "displacement.h5", "r") as f:
-        steps = sorted(f["Function/displacement"], key=_time)
-        u = f["Function/displacement"][steps[-1]][...]
-        nodes = f["Mesh/mesh/geometry"].shape[0]
+    steps = read_steps(shared_tmp / "displacement.xdmf")       # one h5 file per step
+    assert [s["time"] for s in steps] == [0.5, 1.0]
+    u, nodes = steps[-1]["fields"]["displacement"], steps[-1]["geometry"].shape[0]
     assert u.shape[0] == nodes == summary["mesh"]["vertices"]
-    with h5py.File(shared_tmp / "fields.h5", "r") as f:
-        last = {name: group[sorted(group, key=_time)[-1]][...]
-                for name, group in f["Function"].items()}
+    last = read_steps(shared_tmp / "fields.xdmf")[-1]["fields"]
     strain, shear = last["fibre_strain_1"], last["shear_angle"]
     probes = summary["steps"][-1]["probes"]
     # every field, the fibre directions' components too, has one value per cell
@@ -63,7 +60,7 @@ def test_quadratic_displacement_goes_to_vtk(shared_tmp):
     assert summary["outputs"]["displacement"].endswith(".pvd")
     points = 0
     if COMM.rank == 0:
-        for piece in shared_tmp.glob("displacement_p*_000000.vtu"):
+        for piece in (shared_tmp / "displacement.steps").glob("step_000001_p*_000000.vtu"):
             text = piece.read_text()
             points += int(text.split('NumberOfPoints="')[1].split('"')[0])
     points = COMM.bcast(points, root=0)
@@ -89,11 +86,6 @@ def test_cli_run_writes_summary_and_progress(shared_tmp):
     record = summary["steps"][0]["iterations"][3]
     assert {"eps_u", "eps_d", "power_d", "probes"} <= set(record)
     assert np.isclose(record["power_d"], 1.598, atol=1e-3)
-
-
-def _time(name: str) -> float:
-    """dolfinx names HDF5 time steps like '0_5' (and float('0_5') would be 5.0)."""
-    return float(name.replace("_", "."))
 
 
 ONE_RANK_FAILS = """

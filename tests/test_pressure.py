@@ -13,6 +13,7 @@ from fibre_dolfinx import analytic
 from fibre_dolfinx.analysis import interpolate_displacement, tangent_agreement
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.step_files import read_steps
 
 BULK = {"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 2.0, "poisson": 0.3}
 
@@ -107,19 +108,16 @@ def test_helical_mesh_is_aligned_with_the_braid(shared_tmp):
     assert abs(probes["max"] - expected) < 1e-10 and abs(probes["min"] - expected) < 1e-10
     worst = None
     if COMM.rank == 0:
-        import h5py
-
-        with h5py.File(shared_tmp / "fields.h5", "r") as f:
-            x, cells = f["Mesh/mesh/geometry"][:], f["Mesh/mesh/topology"][:]
-            worst = 0.0
-            for family in (1, 2):
-                a = np.hstack([f[f"Function/fibre_direction_{family}_{c}"][
-                    sorted(f[f"Function/fibre_direction_{family}_{c}"])[-1]][:] for c in "xyz"])
-                edges = np.stack([x[cells[:, j]] - x[cells[:, i]]
-                                  for i, j in ((0, 1), (1, 2), (2, 0))], axis=1)
-                edges /= np.linalg.norm(edges, axis=2, keepdims=True)
-                cosines = np.abs(np.einsum("cek,ck->ce", edges, a)).max(axis=1)
-                worst = max(worst, np.degrees(np.arccos(np.clip(cosines, -1, 1))).max())
+        last = read_steps(shared_tmp / "fields.xdmf")[-1]          # the last step's file
+        x, cells = last["geometry"], last["topology"]
+        worst = 0.0
+        for family in (1, 2):
+            a = np.hstack([last["fields"][f"fibre_direction_{family}_{c}"] for c in "xyz"])
+            edges = np.stack([x[cells[:, j]] - x[cells[:, i]]
+                              for i, j in ((0, 1), (1, 2), (2, 0))], axis=1)
+            edges /= np.linalg.norm(edges, axis=2, keepdims=True)
+            cosines = np.abs(np.einsum("cek,ck->ce", edges, a)).max(axis=1)
+            worst = max(worst, np.degrees(np.arccos(np.clip(cosines, -1, 1))).max())
     worst = COMM.bcast(worst, root=0)
     assert worst < 0.05
 

@@ -3,7 +3,6 @@
 import json
 import math
 
-import h5py
 import pytest
 from mpi4py import MPI
 from scipy.optimize import brentq
@@ -12,6 +11,7 @@ from util import COMM, cli_per_rank, demo_raw, run_raw
 from fibre_dolfinx.errors import StepFailure
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
+from fibre_dolfinx.step_files import read_steps
 
 LIMIT = 1.0 / (3.0 * math.sqrt(3.0))       # the SVK nominal-stress minimum, E = 1 MPa
 FORCE = 0.25                              # N on a unit cross-section: beyond the limit
@@ -44,8 +44,7 @@ def test_gives_up_at_the_limit_keeping_the_last_state(shared_tmp):
     lowest = COMM.allreduce(local.min() if len(local) else math.inf, op=MPI.MIN)
     assert abs(lowest - u_top) < 1e-12                   # and the functions hold that state
     # its outputs: the displacement file holds exactly the converged steps
-    with h5py.File(shared_tmp / "displacement.h5", "r") as f:
-        assert len(f["Function/displacement"]) == len(converged)
+    assert len(read_steps(shared_tmp / "displacement.xdmf")) == len(converged)
     on_disk = json.loads((shared_tmp / "summary.json").read_text())
     assert on_disk["status"] == "failed" and on_disk["steps"][-1]["converged"] is False
 

@@ -103,6 +103,16 @@ class MaterialLaw(ABC):
     def restore(self) -> None:  # noqa: B027 (optional hook)
         """Return to the last committed state (before a cut-back)."""
 
+    # -- checkpoints (fibre_dolfinx.checkpoint); laws without history have none ------------------
+    def get_state(self) -> dict:
+        """The committed history for a checkpoint: name → fem.Function (or (space, local
+        array), or a number); read right after a commit."""
+        return {}
+
+    def set_state(self, values: dict) -> None:  # noqa: B027 (optional hook)
+        """Take the history of a checkpoint: name → local array (owned + ghost) or number,
+        the committed state of a converged step."""
+
 
 class FibreLaw(MaterialLaw):
     """A fraction of one fibre family along a0: besides the stress, the family's direction

@@ -214,6 +214,14 @@ class ElastoplasticFibre(ElasticFibre):
         self.state["current"].x.array[:] = self.state["committed"].x.array
         self.state["yielding"].x.array[:] = 0.0
 
+    def get_state(self) -> dict:
+        """ℓ*² [mm²/mm²] at the quadrature points, as committed."""
+        return {"stress_free_length_sq": self.state["committed"]}
+
+    def set_state(self, values: dict) -> None:
+        self.state["committed"].x.array[:] = values["stress_free_length_sq"]
+        self.restore()
+
     # -- outputs -------------------------------------------------------------------------------
     def fields(self, kin: Kinematics) -> dict:
         out = super().fields(kin)

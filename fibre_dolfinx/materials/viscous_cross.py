@@ -77,6 +77,13 @@ class ViscousCross(MaterialLaw):
     def commit(self) -> None:
         self.u_n.x.array[:] = self.u.x.array
 
+    def get_state(self) -> dict:
+        """u_n [mm], the displacement of the last converged step (the rate's reference)."""
+        return {"displacement_last_converged": self.u_n}
+
+    def set_state(self, values: dict) -> None:
+        self.u_n.x.array[:] = values["displacement_last_converged"]
+
     # -- the law ---------------------------------------------------------------------------
     def rate_of_deformation(self, kin: Kinematics):
         """D = F⁻ᵀ·(E − E_n)·F⁻¹/Δt (backward Euler on eq. A.16)."""

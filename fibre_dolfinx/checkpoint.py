@@ -1,0 +1,289 @@
+"""Checkpoints: the committed state of a converged step, for ``fibre-dolfinx run --restart``.
+
+What is saved. Everything the next step depends on, each part giving its own through the one
+protocol ``get_state() -> {name: value}`` / ``set_state({name: value})``: the problem's
+committed unknowns and the state before them (the extrapolating predictor's), the laws'
+history (ℓ*² of the plastic fibres, u_n of the viscous matrix), the inertia's u_n and v_n, the
+SQTR mid-edge normals, the continuation's pressure and reference volume, the tools' penalties
+and the friction's u_n (:meth:`MechanicsProblem.get_state` collects them); the load path
+(λ, the next increment, the converged steps: :class:`~fibre_dolfinx.stepping.LoadPath`); the
+run's summary so far and what the outputs had written. A value is a fem.Function or a
+(function space, local array) pair (distributed: one entry per dof block) or a number.
+
+Keys: input indices, not coordinates and not the partition. Two builds of the same mesh on 2
+ranks may partition it differently (seen in this project), so local dof numbers mean nothing
+across runs. Every dof block is named by the mesh entity it belongs to, in the numbering of
+the mesh *input* (the gmsh model extracted on rank 0, the same for every build):
+  vertex, edge, face dofs   (entity dimension, the sorted input indices of its vertices:
+                             ``mesh.geometry.input_global_indices``, k)
+  cell-interior dofs        (tdim, the cell's input index: ``topology.original_cell_index``, k)
+with k the dof's position on the entity (the quadrature point, for quadrature spaces). These
+keys are exact integers: unlike coordinates they need no tolerance (the tabulated coordinates
+of two builds differ by an ulp), and nodes at the same place (a slit, a seam) stay apart. The
+owned blocks of every rank are gathered to rank 0, sorted by key and saved; a restart matches
+its own keys against them (a key it does not find means another mesh: a SceneError).
+
+File: ``OUT/checkpoint.npz`` (numpy), written by rank 0 to a temporary name and renamed, so a
+stop during the write leaves the previous checkpoint. Its cost (seconds and bytes per
+checkpoint) goes into the summary. Limits: every rank receives the whole saved state when
+restarting (fine for meshes of up to some million dofs); dof layouts with several dofs on one
+edge or face (P3 and up) are refused, their order on the entity depends on its orientation.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+from pathlib import Path
+
+import basix
+import numpy as np
+from dolfinx import fem
+from mpi4py import MPI
+
+from . import _compat
+from .collective import agree
+from .errors import SceneError
+from .spec import Key, Spec, integer
+
+FILE = "checkpoint.npz"
+VERSION = 1
+WIDTH = 6                    # key columns: entity dimension, 4 vertex indices, position k
+IGNORED = ("output", "checkpoint", "title", "description", "base_dir")   # may differ
+CELLS = {"triangle": basix.CellType.triangle, "quadrilateral": basix.CellType.quadrilateral,
+         "tetrahedron": basix.CellType.tetrahedron, "hexahedron": basix.CellType.hexahedron}
+
+CHECKPOINT_SPEC: Spec = {
+    "every": Key(integer(0), 1, "write the restart state (OUT/checkpoint.npz) every k converged "
+                 "steps, and when a signal stops the run; 0: never"),
+}
+
+
+# -- keys ------------------------------------------------------------------------------------------
+
+def block_keys(V: fem.FunctionSpace) -> np.ndarray:
+    """(owned blocks, WIDTH) int64: the partition-independent name of each owned dof block of
+    V (module doc)."""
+    msh = V.mesh
+    tdim = msh.topology.dim
+    layout = V.dofmap.dof_layout
+    dofmap = _compat.dofmap_array(V)
+    topology = basix.topology(CELLS[msh.topology.cell_type.name])
+    nv = len(topology[0])
+    vertex_ids = np.asarray(msh.geometry.input_global_indices, dtype=np.int64)[
+        _compat.geometry_dofmap(msh)[:, :nv]]                 # cells list vertices first
+    cells = np.asarray(_compat.original_cell_index(msh), dtype=np.int64)[:len(dofmap)]
+    imap = V.dofmap.index_map
+    keys = np.full((imap.size_local + imap.num_ghosts, WIDTH), -2, dtype=np.int64)
+    for dim in range(tdim + 1):
+        for entity, vertices in enumerate(topology[dim]):
+            local = layout.entity_dofs(dim, entity)
+            if 0 < dim < tdim and len(local) > 1:
+                raise NotImplementedError("checkpoints of spaces with several dofs per edge "
+                                          "or face (their order follows the entity's "
+                                          "orientation)")
+            for k, dof in enumerate(local):
+                rows = np.full((len(dofmap), WIDTH), -1, dtype=np.int64)
+                rows[:, 0], rows[:, -1] = dim, k
+                if dim < tdim:
+                    rows[:, 1:1 + len(vertices)] = np.sort(vertex_ids[:, vertices], axis=1)
+                else:
+                    rows[:, 1] = cells
+                keys[dofmap[:, dof]] = rows
+    owned = keys[:imap.size_local]
+    if np.any(owned[:, 0] == -2):
+        raise RuntimeError("a dof block of the space is on no local cell")
+    return owned
+
+
+def _rows(keys: np.ndarray) -> np.ndarray:
+    """Key rows as one sortable, searchable value each (a structured view)."""
+    keys = np.ascontiguousarray(keys, dtype=np.int64)
+    return keys.view([(f"k{i}", np.int64) for i in range(WIDTH)]).ravel()
+
+
+# -- the protocol's values ------------------------------------------------------------------------
+
+def _distributed(value) -> tuple[fem.FunctionSpace, np.ndarray] | None:
+    if isinstance(value, fem.Function):
+        return value.function_space, value.x.array
+    if isinstance(value, tuple) and len(value) == 2 and isinstance(value[0], fem.FunctionSpace):
+        return value
+    return None
+
+
+class Checkpoints:
+    """Writes the checkpoints of one run and knows what they cost."""
+
+    def __init__(self, out_dir: Path, comm: MPI.Comm, every: int):
+        self.path, self.comm, self.every = Path(out_dir) / FILE, comm, every
+        self.written, self.seconds, self.bytes, self.step = 0, 0.0, 0, None
+        self._keys: dict[int, tuple[fem.FunctionSpace, np.ndarray]] = {}
+
+    def due(self, step: int) -> bool:
+        return self.every > 0 and step % self.every == 0
+
+    def keys(self, V: fem.FunctionSpace) -> np.ndarray:
+        if id(V) not in self._keys:
+            self._keys[id(V)] = (V, block_keys(V))            # the space is kept alive too
+        return self._keys[id(V)][1]
+
+    def write(self, problem, meta: dict, step: int) -> None:
+        """Save problem.get_state() and `meta` (JSON-able: load path, summary, ...)."""
+        t0 = time.perf_counter()
+        comm = self.comm
+        arrays, scalars, spaces = {}, {}, {}
+        for name, value in problem.get_state().items():
+            distributed = _distributed(value)
+            if distributed is None:
+                scalars[name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
+                continue
+            V, local = distributed
+            bs = V.dofmap.index_map_bs
+            owned = np.asarray(local[:V.dofmap.index_map.size_local * bs]).reshape(-1, bs)
+            if id(V) not in spaces:
+                spaces[id(V)] = (f"space{len(spaces)}", self.keys(V))
+            space, keys = spaces[id(V)]
+            gathered = comm.gather((keys, owned), root=0)
+            if comm.rank == 0:
+                all_keys = np.concatenate([k for k, _ in gathered])
+                order = np.argsort(_rows(all_keys), kind="stable")
+                arrays[f"{space}/keys"] = all_keys[order]
+                arrays[f"values/{name}"] = np.concatenate([v for _, v in gathered])[order]
+                scalars[f"space_of/{name}"] = space
+        size = 0
+        if comm.rank == 0:
+            document = {"version": VERSION, "meta": meta, "scalars": scalars}
+            arrays["meta"] = np.frombuffer(json.dumps(document).encode(), dtype=np.uint8)
+            tmp = self.path.with_name(self.path.name + ".tmp")
+            buffer = io.BytesIO()
+            np.savez(buffer, **arrays)
+            tmp.write_bytes(buffer.getvalue())
+            os.replace(tmp, self.path)                    # atomic: old or new, never half
+            size = len(buffer.getvalue())
+        self.bytes = comm.bcast(size, root=0)
+        self.written += 1
+        self.step = step
+        self.seconds += comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
+
+    def cost(self) -> dict:
+        """What the checkpoints cost, for the summary."""
+        return {"file": str(self.path), "every": self.every, "written": self.written,
+                "last_step": self.step, "bytes": self.bytes, "seconds": self.seconds,
+                "seconds_per_checkpoint": self.seconds / self.written if self.written else 0.0}
+
+
+# -- restart ---------------------------------------------------------------------------------------
+
+class Saved:
+    """A checkpoint read for a restart (the same on every rank)."""
+
+    def __init__(self, path: Path, meta: dict, scalars: dict, arrays: dict):
+        self.path, self.meta, self.scalars, self.arrays = path, meta, scalars, arrays
+
+    @property
+    def load_path(self) -> dict:
+        return self.meta["load_path"]
+
+
+def read(out_dir: Path, comm: MPI.Comm) -> Saved:
+    """The checkpoint of a run's output directory (rank 0 reads, every rank receives); a
+    missing or unreadable one is a SceneError naming --restart."""
+    path = Path(out_dir) / FILE
+
+    def load():
+        if not Path(out_dir).is_dir():
+            raise SceneError("--restart", str(out_dir), "not a directory (give the --out "
+                             "directory of the run to continue)")
+        if not path.is_file():
+            raise SceneError("--restart", str(out_dir), f"no {FILE} in it (the run wrote no "
+                             "checkpoint: checkpoint.every = 0, or it stopped before its first "
+                             "converged step)")
+        try:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in data.files}
+            document = json.loads(arrays.pop("meta").tobytes().decode())
+        except Exception as exc:            # a truncated or foreign file, whatever numpy says
+            raise SceneError("--restart", str(path), f"not a readable checkpoint ({exc})") \
+                from None
+        if document.get("version") != VERSION:
+            raise SceneError("--restart", str(path), f"checkpoint version "
+                             f"{document.get('version')}, this fibre_dolfinx reads {VERSION}")
+        return document, arrays
+
+    document, arrays = agree(comm, lambda: load() if comm.rank == 0 else (None, None))
+    document, arrays = comm.bcast((document, arrays), root=0)
+    return Saved(path, document["meta"], document["scalars"], arrays)
+
+
+def comparable(scene: dict) -> dict:
+    """The part of a validated scene a restart must not change (JSON-normalised)."""
+    kept = {k: v for k, v in scene.items() if k not in IGNORED}
+    return json.loads(json.dumps(kept, sort_keys=True, default=str))
+
+
+def _difference(old, new, path: str = "") -> tuple[str, object, object] | None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            found = _difference(old.get(key), new.get(key), f"{path}.{key}" if path else key)
+            if found:
+                return found
+        return None
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        for i, (a, b) in enumerate(zip(old, new, strict=True)):
+            found = _difference(a, b, f"{path}[{i}]")
+            if found:
+                return found
+        return None
+    return None if old == new else (path, old, new)
+
+
+def check_scene(saved: Saved, scene: dict) -> None:
+    """The scene of a restart must be the checkpointed run's (outputs aside)."""
+    found = _difference(saved.meta["scene"], comparable(scene))
+    if found:
+        where, old, new = found
+        raise SceneError("--restart", str(saved.path.parent), f"the scene differs from the "
+                         f"checkpointed run's at {where}: {new!r} (the run had {old!r}); a "
+                         "restart continues the same scene")
+
+
+def restore(saved: Saved, problem) -> None:
+    """Give the problem the checkpoint's state, matched to this run's dof numbering."""
+    values: dict = {}
+    for name, value in problem.get_state().items():      # what this problem holds
+        distributed = _distributed(value)
+        if distributed is None:
+            if name not in saved.scalars:
+                raise SceneError("--restart", str(saved.path), f"the checkpoint has no {name}")
+            values[name] = saved.scalars[name]
+        else:
+            values[name] = _match(saved, name, distributed[0], problem.comm)
+    problem.set_state(values)
+
+
+def _match(saved: Saved, name: str, V: fem.FunctionSpace, comm: MPI.Comm) -> np.ndarray:
+    """The saved values of `name` as a local array (owned + ghost) of V."""
+    space = saved.scalars.get(f"space_of/{name}")
+
+    def match() -> np.ndarray:
+        if space is None:
+            raise SceneError("--restart", str(saved.path), f"the checkpoint has no {name}")
+        stored_keys = _rows(saved.arrays[f"{space}/keys"])
+        stored = saved.arrays[f"values/{name}"]
+        mine = _rows(block_keys(V))
+        index = np.searchsorted(stored_keys, mine)
+        index = np.minimum(index, len(stored_keys) - 1)
+        if len(mine) and (len(stored_keys) == 0 or np.any(stored_keys[index] != mine)):
+            raise SceneError("--restart", str(saved.path.parent), f"the checkpoint's mesh is "
+                             f"not this scene's ({name}: a node or cell of this mesh is not in "
+                             "it)")
+        return stored[index]
+
+    owned = agree(comm, match)
+    f = fem.Function(V)
+    f.x.array[:owned.size] = owned.ravel()
+    f.x.scatter_forward()                          # ghosts from their owners
+    return f.x.array.copy()

@@ -1,0 +1,171 @@
+"""Checks of a scene against its built mesh, before any function space exists (creating one
+JIT-compiles its element in 0.5.2): what only the mesh can tell and what would otherwise end
+in a silent wrong answer or in a failure deep inside the solver.
+
+* point locations (``bc.point``, ``load.at``, ``probe.at``) farther from their nearest node than
+  ``mesh.point_tolerance`` (default half the mean element size): a typo (1e6 mm, a wrong unit)
+  would otherwise silently pick some node of the mesh boundary;
+* a membrane on a flat mesh that nothing holds out of its plane: a flat membrane at rest has
+  no out-of-plane stiffness (its tangent is singular, MUMPS fails on the first step), unless
+  every node's normal component is supported, inertia ([dynamics]) regularises it, or tools
+  touch it.
+
+Every check is collective and raises the same SceneError on every rank.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+
+from . import _compat
+from .collective import agree
+from .errors import SceneError
+from .expressions import CoordinatePredicate
+from .mesh import MeshData
+from .spec import COMPONENTS
+
+POINT_TOLERANCE_FRACTION = 0.5     # of the mean element size
+FLAT = 1e-9                        # out-of-plane extent / in-plane extent of a flat mesh
+
+
+def point_entries(scene: dict) -> list[tuple[str, list[float]]]:
+    """(field path, point) of every location given by a point."""
+    found = [(f"bc[{i}].point", bc["point"]) for i, bc in enumerate(scene["bc"])
+             if bc.get("point") is not None]
+    found += [(f"load[{i}].at", load["at"]) for i, load in enumerate(scene["load"])
+              if load.get("at") is not None]
+    found += [(f"probe[{i}].at", probe["at"]) for i, probe in enumerate(scene["probe"])
+              if probe.get("at") is not None]
+    return found
+
+
+def check_points(scene: dict, mesh_data: MeshData) -> None:
+    """Every point location lies within the tolerance of its nearest mesh node [mm]."""
+    entries = point_entries(scene)
+    if not entries:
+        return
+    msh = mesh_data.mesh
+    comm = msh.comm
+    x = msh.geometry.x
+    size = mesh_data.element_size()
+    tolerance = scene["mesh"].get("point_tolerance")
+    if tolerance is None:
+        tolerance = POINT_TOLERANCE_FRACTION * size
+    for path, point in entries:
+        p = np.zeros(3)
+        p[:len(point)] = point
+        local = float(np.min(np.linalg.norm(x - p, axis=1))) if len(x) else np.inf
+        distance = comm.allreduce(local, op=MPI.MIN)
+        if distance > tolerance:
+            raise SceneError(path, point, f"the nearest mesh node is {distance:.6g} mm away, "
+                             f"more than the tolerance {tolerance:.6g} mm (mesh.point_tolerance; "
+                             f"default half the mean element size, {size:.6g} mm)")
+
+
+def _held_components(bc: dict) -> set[int]:
+    """Displacement components a support prescribes (fixed or moved)."""
+    if bc.get("rotation") is not None or bc.get("picture_frame") is not None:
+        return {0, 1, 2}
+    names = set(bc.get("fix") or []) | set(bc.get("displacement") or {})
+    return {COMPONENTS.index(n) for n in names}
+
+
+def _selected(bc: dict, path: str, mesh_data: MeshData, vertex_node: np.ndarray) -> np.ndarray:
+    """Local geometry nodes a support's location selects (a boolean mask)."""
+    msh = mesh_data.mesh
+    x = msh.geometry.x
+    mask = np.zeros(len(x), dtype=bool)
+    if bc.get("where") is not None:
+        predicate = CoordinatePredicate(bc["where"], f"{path}.where")
+        mask |= agree(msh.comm, lambda: predicate(x.T))
+    elif bc.get("point") is not None:
+        node = nearest_node_of(mesh_data, bc["point"])
+        mask |= np.linalg.norm(x - node, axis=1) < 1e-10 * (1.0 + np.linalg.norm(node))
+    elif bc.get("tag") is not None:
+        number = mesh_data.facet_tag_number(f"{path}.tag", bc["tag"])
+        tags = mesh_data.facet_tags
+        facets = tags.indices[tags.values == number]
+        fdim = msh.topology.dim - 1
+        msh.topology.create_connectivity(fdim, 0)
+        f_to_v = msh.topology.connectivity(fdim, 0)
+        vertices = np.concatenate([f_to_v.links(f) for f in facets]) if len(facets) else \
+            np.zeros(0, dtype=np.int32)
+        mask[vertex_node[vertices]] = True
+    return mask
+
+
+def nearest_node_of(mesh_data: MeshData, point: list[float]) -> np.ndarray:
+    """The geometry node nearest to a point (3,), the same on every rank (ties: lowest rank)."""
+    comm, x = mesh_data.mesh.comm, mesh_data.mesh.geometry.x
+    p = np.zeros(3)
+    p[:len(point)] = point
+    if len(x):
+        d = np.linalg.norm(x - p, axis=1)
+        i = int(np.argmin(d))
+        local = (float(d[i]), comm.rank, x[i].copy())
+    else:
+        local = (np.inf, comm.rank, np.zeros(3))
+    return min(comm.allgather(local), key=lambda t: (t[0], t[1]))[2]
+
+
+def check_flat_membrane(scene: dict, mesh_data: MeshData) -> None:
+    """A membrane on a flat mesh needs every node held along the plane's normal (or inertia,
+    or tools); see the module doc."""
+    if scene["kinematics"]["kind"] != "membrane" or scene["dynamics"] or scene["tool"]:
+        return
+    msh = mesh_data.mesh
+    comm = msh.comm
+    imap = msh.geometry.index_map()
+    owned = imap.size_local
+    x = msh.geometry.x[:owned]
+    count = comm.allreduce(len(x), op=MPI.SUM)
+    centre = comm.allreduce(x.sum(axis=0), op=MPI.SUM) / count
+    moment = comm.allreduce((x - centre).T @ (x - centre), op=MPI.SUM)
+    values, vectors = np.linalg.eigh(moment)
+    if values[0] > FLAT ** 2 * values[-1]:
+        return                                       # curved: stiff out of its plane
+    normal = vectors[:, 0]
+    axis = int(np.argmax(np.abs(normal)))
+    along_axis = abs(abs(normal[axis]) - 1.0) < 1e-9
+    vertex_node = _vertex_to_node(msh)
+    held = np.zeros(len(msh.geometry.x), dtype=bool)
+    for i, bc in enumerate(scene["bc"]):
+        components = _held_components(bc)
+        if (axis in components) if along_axis else (components >= {0, 1, 2}):
+            held |= _selected(bc, f"bc[{i}]", mesh_data, vertex_node)
+    ids = msh.geometry.input_global_indices
+    held_ids = np.unique(np.concatenate(comm.allgather(np.asarray(ids)[held])))
+    free = ~np.isin(np.asarray(ids)[:owned], held_ids)
+    free_count = comm.allreduce(int(free.sum()), op=MPI.SUM)
+    if free_count:
+        first = x[np.flatnonzero(free)[0]] if free.any() else None
+        where = comm.allgather(first)
+        at = next(w for w in where if w is not None)
+        name = "xyz"[axis] if along_axis else "normal"
+        raise SceneError("kinematics.kind", "membrane", f"the mesh is flat (normal "
+                         f"{np.round(normal, 6).tolist()}) and {free_count} of its nodes, e.g. "
+                         f"({', '.join(f'{c:.6g}' for c in at)}), are free along the normal: a "
+                         "flat membrane at rest has no out-of-plane stiffness (singular "
+                         f"tangent); fix {name} at every node, add [dynamics], or use "
+                         "plane_stress")
+
+
+def _vertex_to_node(msh) -> np.ndarray:
+    """Geometry node of every local vertex (cells list both in the same local order)."""
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim, 0)
+    c_to_v = msh.topology.connectivity(tdim, 0)
+    nodes = _compat.geometry_dofmap(msh)
+    corners = {"triangle": 3, "quadrilateral": 4, "tetrahedron": 4, "hexahedron": 8}
+    vertices = c_to_v.array.reshape(-1, corners[msh.topology.cell_type.name])  # (0, n): ok
+    out = np.zeros(msh.topology.index_map(0).size_local + msh.topology.index_map(0).num_ghosts,
+                   dtype=np.int64)
+    out[vertices.ravel()] = nodes[:, :vertices.shape[1]].ravel()
+    return out
+
+
+def check_scene_on_mesh(scene: dict, mesh_data: MeshData) -> None:
+    """All the checks of this module."""
+    check_points(scene, mesh_data)
+    check_flat_membrane(scene, mesh_data)

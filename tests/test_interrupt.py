@@ -1,0 +1,270 @@
+"""Issue 10, stops: real runs killed while they work (SIGTERM to every rank, to one rank, to
+mpirun; SIGINT; SIGKILL of one rank and of the whole job). Afterwards every step that had
+converged is readable through the index (ParaView's entry) with h5py, summary.json is strict
+JSON (status "interrupted" wherever the process could still write it) and the run continues
+from its checkpoint to the answer of the uninterrupted run.
+
+The jobs are started from rank 0 of this job (a child MPI job of 2 ranks, or one process) and
+stopped as soon as their summary shows two converged steps of 20; every process signalled is
+one this test started, by its id.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_restart import _records, same_to_roundoff
+from util import COMM, REPO, clean_env
+
+from fibre_dolfinx.checkpoint import FILE
+from fibre_dolfinx.cli import main
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.step_files import read_steps
+
+STEPS = 12
+ARGS = ["--set", "output.plots=false"]
+# a small plane-stress block pulled in 12 steps: two fields per step (displacement and
+# thickness), so that the stop, not the writing, is what the test times
+SCENE = f"""
+title = "interrupted block"
+[mesh]
+geometry = "rectangle"
+params = {{ width = 10.0, height = 20.0, nx = 2, ny = 4, pattern = "crossed" }}
+[kinematics]
+kind = "plane_stress"
+[[material]]
+law = "elastic_isotropic"
+volume_fraction = 1.0
+modulus = 100.0
+poisson = 0.3
+[[bc]]
+tag = "bottom"
+fix = ["x", "y"]
+[[bc]]
+tag = "top"
+fix = ["x"]
+displacement = {{ y = 4.0 }}
+[steps]
+count = {STEPS}
+[[probe]]
+name = "force"
+type = "reaction"
+tag = "top"
+component = "y"
+"""
+
+
+def strict_json(path: Path) -> dict:
+    """JSON as a strict reader takes it: Infinity and NaN are errors."""
+    def reject(name):
+        raise ValueError(f"not strict JSON: {name}")
+    return json.loads(path.read_text(), parse_constant=reject)
+
+
+def _converged(out: Path) -> tuple[int, str]:
+    try:
+        summary = strict_json(out / "summary.json")
+    except (OSError, ValueError):
+        return 0, "none"
+    return sum(s["converged"] for s in summary["steps"]), summary["status"]
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _python_of(pid: int) -> list[int]:
+    """The fibre_dolfinx processes at or below pid (mpirun → sh → python)."""
+    found, queue = [], [pid]
+    while queue:
+        p = queue.pop()
+        try:
+            argv = Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if os.path.basename(argv[0]).startswith(b"python") and b"fibre_dolfinx" in argv:
+            found.append(p)
+        queue += _children(p)
+    return sorted(found)
+
+
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory) -> Path:
+    path = None
+    if COMM.rank == 0:
+        path = tmp_path_factory.mktemp("scene") / "block.toml"
+        path.write_text(SCENE)
+    return Path(COMM.bcast(str(path) if path else None, root=0))
+
+
+def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> dict:
+    """Start `fibre-dolfinx run` (the block, 20 steps) on `ranks` ranks, wait until `after`
+    steps converged, stop it `how`; rank 0 returns what happened, every rank gets it."""
+    result = None
+    if COMM.rank == 0:
+        command = [sys.executable, "-m", "fibre_dolfinx", "run", str(scene), "--out",
+                   str(out), *ARGS]
+        if ranks > 1:        # each rank reports its own exit status (as util.cli_per_rank)
+            line = " ".join(command)
+            command = ["mpirun", "--oversubscribe", "--tag-output", "-n", str(ranks), "sh",
+                       "-c", f'{line}; echo "exit-status $?"']
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=clean_env(), cwd=REPO, start_new_session=True)
+        deadline = time.monotonic() + 240
+        while _converged(out)[0] < after and proc.poll() is None:
+            assert time.monotonic() < deadline, "the run did not get going"
+            time.sleep(0.01)
+        status_before = _converged(out)
+        ranks_python = _python_of(proc.pid)
+        if how == "sigterm_every_rank":
+            for pid in ranks_python:
+                os.kill(pid, signal.SIGTERM)
+        elif how == "sigterm_one_rank":
+            os.kill(ranks_python[-1], signal.SIGTERM)
+        elif how == "sigterm_mpirun":
+            os.kill(proc.pid, signal.SIGTERM)
+        elif how == "sigint":
+            os.kill(proc.pid, signal.SIGINT)
+        elif how == "sigkill_one_rank":
+            os.kill(ranks_python[-1], signal.SIGKILL)
+        elif how == "sigkill_job":                  # mpirun and every rank at once
+            for pid in [proc.pid, *ranks_python]:
+                os.kill(pid, signal.SIGKILL)
+        try:
+            stdout, stderr = proc.communicate(timeout=120)
+        finally:
+            for pid in _python_of(proc.pid) + ranks_python:   # nothing of ours may linger
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        statuses = {}
+        for line in stdout.splitlines():
+            tag, _, text = line.partition("<stdout>:")
+            if text.startswith("exit-status"):
+                statuses[int(tag.strip("[]").split(",")[1])] = int(text.split()[1])
+        result = {"returncode": proc.returncode, "statuses": statuses, "stderr": stderr,
+                  "before": status_before, "ranks": len(ranks_python)}
+    return COMM.bcast(result, root=0)
+
+
+def check_outputs(out: Path, status: str | None) -> int:
+    """Every converged step readable through the indexes, strict JSON; the converged count."""
+    summary = strict_json(out / "summary.json")
+    if status is not None:
+        assert summary["status"] == status, summary["status"]
+    n = sum(s["converged"] for s in summary["steps"])
+    assert 2 <= n < STEPS
+    times = [s["load_factor"] for s in summary["steps"] if s["converged"]]
+    for index in ("displacement.xdmf", "fields.xdmf"):
+        steps = read_steps(out / index)                    # opens every listed h5 file
+        # a step's fields are written before its summary: an index may be one step ahead
+        assert n <= len(steps) <= n + 1, (index, n, len(steps))
+        assert [s["time"] for s in steps][:n] == times
+        for step in steps:
+            assert all(len(values) == (summary["mesh"]["vertices"] if index[0] == "d"
+                                       else summary["mesh"]["cells"])
+                       for values in step["fields"].values())
+    return n
+
+
+def _scene(scene_file: Path, fields: bool = True) -> dict:
+    """The block as the stopped job ran it (the outputs may differ in a restart)."""
+    return load_scene(scene_file, [a for a in ARGS if a != "--set"]
+                      + ([] if fields else ["output.fields=false"]))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, scene_file):
+    """The uninterrupted run in this job (its records; 1 or 2 ranks)."""
+    folder = Path(COMM.bcast(str(tmp_path_factory.mktemp("reference")) if COMM.rank == 0
+                             else None, root=0))
+    return Simulation(_scene(scene_file, fields=False), COMM).run(folder, quiet=True)
+
+
+def continue_here(scene_file: Path, out: Path, reference: dict, fields: bool) -> None:
+    """The restart in this job (whatever the stopped job's rank count) ends as the reference;
+    with fields, the step files go on where the checkpoint was (the index holds them all)."""
+    summary = Simulation(_scene(scene_file, fields), COMM).run(out, quiet=True, restart=out)
+    assert summary["status"] == "completed"
+    same_to_roundoff(_records(reference), _records(summary), str(out))
+    if fields:
+        steps = read_steps(out / "displacement.xdmf")
+        assert [s["time"] for s in steps] == [s["load_factor"] for s in reference["steps"]]
+
+
+def test_sigterm_to_every_rank(shared_tmp, scene_file, reference):
+    """A queue's SIGTERM to each process: every rank exits with 143 after the step it was in;
+    the summary says interrupted; a restart here ends as the uninterrupted run."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 2, "sigterm_every_rank")
+    assert stopped["statuses"] == {0: 143, 1: 143}, stopped
+    assert "interrupted by SIGTERM" in stopped["stderr"]
+    n = check_outputs(out, "interrupted")
+    assert f"--restart {out}" in stopped["stderr"]
+    saved = json.loads(__import__("numpy").load(out / FILE)["meta"].tobytes().decode())
+    assert saved["meta"]["load_path"]["converged"] == n       # a checkpoint of the last step
+    continue_here(scene_file, out, reference, fields=True)
+
+
+def test_sigterm_to_one_rank_stops_both(shared_tmp, scene_file):
+    """`kill -TERM` of rank 1 alone: the stop is agreed collectively, both ranks exit 143."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 2, "sigterm_one_rank")
+    assert stopped["statuses"] == {0: 143, 1: 143}, stopped
+    check_outputs(out, "interrupted")
+
+
+def test_sigterm_to_mpirun(shared_tmp, scene_file):
+    """mpirun forwards SIGTERM to the ranks and kills them 1 s later: the steps are kept and
+    the summary is valid (interrupted when the ranks made it within that second)."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 2, "sigterm_mpirun")
+    assert stopped["returncode"] != 0
+    check_outputs(out, None)
+
+
+def test_sigint_single_process(shared_tmp, scene_file, reference):
+    """Ctrl-C of a serial run: exit status 130, the steps kept, the summary interrupted; the
+    restart in this job (2 ranks in CI: another rank count than the stopped run's) ends as the
+    uninterrupted run."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 1, "sigint")
+    assert stopped["returncode"] == 130, stopped
+    check_outputs(out, "interrupted")
+    continue_here(scene_file, out, reference, fields=False)
+
+
+def test_sigkill_of_one_rank(shared_tmp, scene_file, reference):
+    """SIGKILL of rank 1 (nothing can be handled): mpirun ends the job; the summary is the
+    last one written (valid, status running) and the run continues from the checkpoint."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 2, "sigkill_one_rank")
+    assert stopped["returncode"] != 0
+    check_outputs(out, "running")
+    continue_here(scene_file, out, reference, fields=False)
+
+
+def test_sigkill_of_the_whole_job(shared_tmp, scene_file, reference):
+    """SIGKILL of mpirun and every rank at once; then the command line's `run --restart`
+    (its main(), in this job) goes on from the checkpoint to the uninterrupted answer."""
+    out = shared_tmp / "out"
+    stopped = stop_a_run(scene_file, out, 2, "sigkill_job")
+    assert stopped["returncode"] == -signal.SIGKILL
+    check_outputs(out, "running")
+    status = main(["run", str(scene_file), "--restart", str(out), *ARGS, "--set",
+                   "output.fields=false", "--set", "output.plots=false"])
+    assert COMM.allgather(status) == [0] * COMM.size
+    summary = strict_json(out / "summary.json")
+    assert summary["status"] == "completed" and len(summary["restarts"]) == 1
+    same_to_roundoff(_records(reference), _records(summary), "cli restart")

@@ -1,0 +1,265 @@
+"""Issue 10, restarts: a run stopped after a converged step and continued from its checkpoint
+ends in the state of the uninterrupted run, every history variable included, with the same
+summary, on 1 and 2 ranks; and what a restart refuses.
+
+Each scene is run three times in this MPI job: through (the reference), stopped after step 2
+(a stop request as a signal handler makes it, see fibre_dolfinx.interrupt) and restarted. The
+final states are compared through the runs' last checkpoints (every state entry, keyed by mesh
+entity), the displacements through the step files, the summaries record by record.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from util import COMM, DEMOS, demo_raw
+
+from fibre_dolfinx.checkpoint import FILE
+from fibre_dolfinx.errors import Interrupted, SceneError
+from fibre_dolfinx.interrupt import StopRequests
+from fibre_dolfinx.output import finite
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
+from fibre_dolfinx.step_files import read_steps
+
+QUIET = ["output.plots=false"]
+ISOTROPIC = {"law": "elastic_isotropic", "modulus": 100.0, "poisson": 0.3}
+RECTANGLE = {"geometry": "rectangle", "params": {"width": 10.0, "height": 20.0, "nx": 2,
+                                                 "ny": 2, "pattern": "crossed"}}
+
+
+def _history_scene() -> dict:
+    """Plane stress with an elasto-plastic fibre that yields (ε ≈ 5 % ≫ σ0/E = 0.3 %) and is
+    unloaded after the stop (under monotone loading ℓ* follows the strain alone and would
+    not need restoring), a viscous matrix, inertia and the extrapolating predictor (it
+    uses the state before)."""
+    return {
+        "mesh": copy.deepcopy(RECTANGLE),
+        "kinematics": {"kind": "plane_stress", "thickness": 1.0},
+        "material": [
+            {**ISOTROPIC, "volume_fraction": 0.5},
+            {"law": "elastoplastic_fibre", "volume_fraction": 0.25, "modulus": 1.0e4,
+             "angle": 80.0, "hardening": {"type": "linear", "sigma0": 30.0, "H": 500.0}},
+            {"law": "viscous_cross", "volume_fraction": 0.25, "eta0": 1.55, "C": 0.0062,
+             "n": 0.2}],
+        "bc": [{"tag": "bottom", "fix": ["x", "y"]},
+               {"tag": "top", "fix": ["x"], "displacement": {"y": 1.0},
+                "ramp": [[0.0, 0.0], [0.5, 1.0], [1.0, 0.4]]}],
+        "steps": {"count": 4, "predictor": "extrapolate", "duration": 2.0},
+        "dynamics": {"density": 1500.0},
+        "probe": [{"name": "force", "type": "reaction", "tag": "top", "component": "y"}],
+    }
+
+
+def _sqtr_cmf_scene() -> dict:
+    """The bias extension on a small mesh with the semi-quadratic multi-field element: the
+    mid-edge normals follow the deformation and the assumed fibre strains are unknowns."""
+    raw = read_toml(DEFAULT_SCENE)
+    raw["mesh"]["params"].update(nx=2, ny=4)
+    raw["element"] = {"type": "SQTR_CMF"}
+    raw["bc"][1]["displacement"] = {"y": 20.0}
+    raw["steps"] = {"count": 4}
+    return raw
+
+
+def _volume_scene() -> dict:
+    """The rubber ball's octant on 9 triangles, volume control: the pressure is an unknown and
+    the ramp refers to the initial volume; adaptive increments (the next one is state)."""
+    raw = demo_raw("rubber_ball_inflation.toml")
+    raw["mesh"]["params"]["n"] = 3
+    raw["load"][0]["volume_ratio"] = 1.6
+    raw["steps"] = {"count": 8, "adaptive": True, "target_iterations": 5}
+    return raw
+
+
+def _contact_scene() -> dict:
+    """A block pressed by a rigid plane with Coulomb friction that slides sideways: the
+    penalty rule raises κ when the penetration exceeds its tolerance, and the friction's
+    reference displacement is history."""
+    raw = {
+        "mesh": {"geometry": "rectangle", "params": {"width": 10.0, "height": 5.0, "nx": 2,
+                                                     "ny": 1, "pattern": "crossed"}},
+        "kinematics": {"kind": "plane_stress", "thickness": 1.0},
+        "material": [{**ISOTROPIC, "volume_fraction": 1.0}],
+        "bc": [{"tag": "bottom", "fix": ["x", "y"]}],
+        "tool": [{"name": "plate", "shape": "plane", "position": [0.0, 5.0, 0.0],
+                  "axis": [0.0, -1.0, 0.0], "direction": [1.0, -1.0, 0.0],
+                  "stroke": [[0.0, 0.0], [1.0, 0.3]], "tag": "top",
+                  "penetration_tolerance": 0.001,
+                  "friction": {"law": "coulomb", "mu": 0.3}}],
+        "steps": {"count": 4},
+        "probe": [{"name": "press", "type": "tool_force", "tool": "plate", "component": "y"}],
+    }
+    return raw
+
+
+SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
+          "volume_control": _volume_scene, "contact_friction": _contact_scene}
+# the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
+# quadratic displacement goes to VTK, so both kinds of index are continued
+FIELDS = ("plastic_viscous_inertia", "sqtr_cmf")
+# the history each scene must have checkpointed (besides the unknowns and the state before)
+EXPECTED = {
+    "plastic_viscous_inertia": ["material[1].stress_free_length_sq",
+                                "material[2].displacement_last_converged",
+                                "dynamics.displacement_previous", "dynamics.velocity",
+                                "previous[0]", "previous_load_factor"],
+    "sqtr_cmf": ["element.edge_normals", "unknown[1]", "unknown[2]"],
+    "volume_control": ["volume_control.pressure", "volume_control.reference_volume",
+                       "committed_pressure"],
+    "contact_friction": ["tool[0].contact.penalty",
+                         "tool[0].friction.displacement_previous"],
+}
+
+
+def _scene(raw: dict, overrides: list[str] | None = None) -> dict:
+    return load_scene(DEMOS / "scene.toml", QUIET + (overrides or []), raw=copy.deepcopy(raw))
+
+
+def stopped_run(raw: dict, out: Path, after: int) -> Simulation:
+    """Run until `after` steps have converged, then stop as SIGTERM would (collectively)."""
+    simulation = Simulation(_scene(raw), COMM)
+    stop = StopRequests(COMM)
+    commit, done = simulation.problem.commit, []
+
+    def commit_then_stop():
+        commit()
+        done.append(1)
+        if len(done) == after:
+            stop.request(signal.SIGTERM)
+    simulation.problem.commit = commit_then_stop
+    with pytest.raises(Interrupted) as caught:
+        simulation.run(out, quiet=True, stop=stop)
+    assert caught.value.exit_status == 143 and caught.value.steps == after
+    return simulation
+
+
+def _records(summary: dict) -> list[dict]:
+    """The step records without timings, as summary.json has them (non-finite as null)."""
+    return [{k: v for k, v in r.items() if k not in ("time_s", "initial_probes")}
+            for r in finite(summary["steps"])]
+
+
+def same_to_roundoff(a, b, path: str = "") -> None:
+    """Two summaries' step records: the same steps, load factors, reasons and iteration
+    counts exactly; numbers to round-off. On 2 ranks the two builds may partition the mesh
+    differently, so sums run in another order: probes (forces ~1e3 N, Newton converged to
+    ε_u ~1e-13) agree to 1e-9 relative; ε_u, ε_d are normalised, their round-off is ~1e-13;
+    the powers n = log ε_i/log ε_(i-1) of round-off-level ε are noise and are compared only
+    while ε > 1e-8; residual norms to 1e-12 of the step's first one."""
+    assert len(a) == len(b), path
+    for i, (x, y) in enumerate(zip(a, b, strict=True)):
+        assert x.keys() == y.keys(), (path, i)
+        for key in ("step", "load_factor", "increment", "converged", "reason"):
+            assert x[key] == y[key], (path, i, key)
+        assert len(x["iterations"]) == len(y["iterations"]), (path, i)
+        scale = max(abs(r["residual_norm"] or 0.0) for r in x["iterations"]) or 1.0
+        for p, q in zip(x["iterations"], y["iterations"], strict=True):
+            for key in ("eps_u", "eps_d"):
+                if p[key] is None or q[key] is None:
+                    assert p[key] == q[key]       # ε_d at iteration 0, ε_u = inf there
+                else:
+                    assert abs(p[key] - q[key]) <= 1e-12 + 1e-9 * abs(p[key]), (i, key)
+            for key in ("power_u", "power_d"):
+                big = all(v is not None and v > 1e-8 for v in (p["eps_u"], p["eps_d"]))
+                if big and p[key] is not None:
+                    assert abs(p[key] - q[key]) <= 1e-6 * abs(p[key]), (i, key)
+            assert abs(p["residual_norm"] - q["residual_norm"]) <= 1e-12 * scale
+        for name, value in x["probes"].items():
+            assert abs(value - y["probes"][name]) <= 1e-9 * max(1.0, abs(value)), (i, name)
+
+
+def _checkpoint(path: Path) -> tuple[dict, dict, dict]:
+    """(meta, scalar state entries, arrays) of a run's checkpoint file."""
+    with np.load(path / FILE) as data:
+        arrays = {k: data[k] for k in data.files}
+    document = json.loads(arrays.pop("meta").tobytes().decode())
+    return document["meta"], document["scalars"], arrays
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_restart_continues_as_the_uninterrupted_run(name, shared_tmp):
+    raw = SCENES[name]()
+    raw.setdefault("output", {})["fields"] = name in FIELDS
+    full_dir, cut_dir = shared_tmp / "full", shared_tmp / "cut"
+    full = Simulation(_scene(raw), COMM).run(full_dir, quiet=True)
+    assert full["status"] == "completed"
+
+    stopped = stopped_run(raw, cut_dir, after=2)
+    on_disk = json.loads((cut_dir / "summary.json").read_text())
+    assert on_disk["status"] == "interrupted"
+    assert on_disk["message"].startswith("interrupted by SIGTERM after 2 converged steps")
+    series = Path(on_disk["outputs"].get("displacement", "-")).name
+    if name in FIELDS:
+        assert len(read_steps(cut_dir / series)) == 2
+    assert stopped.checkpoints.step == 2
+
+    again = Simulation(_scene(raw), COMM).run(cut_dir, quiet=True, restart=cut_dir)
+    assert again["status"] == "completed"
+    second = [s for s in full["steps"] if s["converged"]][1]
+    assert again["restarts"] == [{"step": 2, "load_factor": second["load_factor"]}]
+    same_to_roundoff(_records(full), _records(again), name)
+    # the written summary as well (strict JSON, non-finite values as null)
+    a = json.loads((full_dir / "summary.json").read_text())
+    b = json.loads((cut_dir / "summary.json").read_text())
+    same_to_roundoff(_records(a), _records(b), name)
+
+    # every state entry of the final checkpoints: identical keys; values bitwise equal on one
+    # rank (the same partition, the same operations), to round-off on 2 (the solution of
+    # Newton converged to ε_d ≤ 1e-10 from states equal to round-off: 1e-9 of the largest)
+    meta_a, scalars_a, saved_a = _checkpoint(full_dir)
+    meta_b, scalars_b, saved_b = _checkpoint(cut_dir)
+    assert meta_a["load_path"] == meta_b["load_path"]
+    assert scalars_a.keys() == scalars_b.keys() and saved_a.keys() == saved_b.keys()
+    for key, value in scalars_a.items():          # load factors, penalties, pressure, V0
+        if isinstance(value, float) and COMM.size > 1:
+            assert abs(value - scalars_b[key]) <= 1e-9 * max(1.0, abs(value)), key
+        else:
+            assert value == scalars_b[key] or (value != value and scalars_b[key] != scalars_b[
+                key]), key                        # (NaN: no state before yet)
+    for key in saved_a:
+        a_values, b_values = saved_a[key], saved_b[key]
+        if key.endswith("/keys") or COMM.size == 1:
+            assert np.array_equal(a_values, b_values), key
+        else:
+            scale = max(1.0, float(np.abs(a_values).max()))
+            assert np.allclose(a_values, b_values, rtol=0, atol=1e-9 * scale), key
+    assert set(EXPECTED[name]) <= set(scalars_a) | {k.removeprefix("values/")
+                                                  for k in saved_a}
+    # the displacement of every step in the step files, matched by node position
+    if name not in FIELDS:
+        return
+    for p, q in zip(read_steps(full_dir / series), read_steps(cut_dir / series), strict=True):
+        assert p["time"] == q["time"]
+        if series.endswith(".pvd"):
+            assert p["text"].count("<Piece") == q["text"].count("<Piece")
+            continue                                  # VTK pieces: compared in the state
+        order_p = np.lexsort(np.round(p["geometry"], 9).T)
+        order_q = np.lexsort(np.round(q["geometry"], 9).T)
+        u, v = p["fields"]["displacement"][order_p], q["fields"]["displacement"][order_q]
+        scale = max(1.0, float(np.abs(u).max()))
+        assert np.allclose(u, v, rtol=0, atol=(0 if COMM.size == 1 else 1e-9) * scale)
+
+
+def test_restart_refuses_another_scene_and_a_broken_checkpoint(shared_tmp):
+    """A restart must continue the same scene (outputs aside) from a readable checkpoint."""
+    raw = read_toml(DEFAULT_SCENE)
+    short = ["steps.count=3", "output.fields=false"]
+    Simulation(_scene(raw, short), COMM).run(shared_tmp, quiet=True)
+    with pytest.raises(SceneError) as caught:
+        Simulation(_scene(raw, ["steps.count=4", "output.fields=false"]), COMM).run(
+            shared_tmp, quiet=True, restart=shared_tmp)
+    assert caught.value.field == "--restart"
+    assert "the scene differs from the checkpointed run's at steps.count: 4 (the run had 3)" \
+        in caught.value.message
+    if COMM.rank == 0:
+        (shared_tmp / FILE).write_bytes(np.random.default_rng(1).bytes(500))
+    COMM.barrier()
+    with pytest.raises(SceneError) as caught:
+        Simulation(_scene(raw, short), COMM).run(shared_tmp, quiet=True, restart=shared_tmp)
+    assert caught.value.field == "--restart" and "not a readable checkpoint" in str(caught.value)
