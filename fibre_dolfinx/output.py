@@ -23,7 +23,8 @@ from mpi4py import MPI
 
 from . import _compat
 from .spec import Key, Spec, boolean, integer
-from .step_files import StepSeries
+from .step_files import StepSeries, read_steps
+from .tool_output import ToolOutput
 
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
@@ -49,6 +50,11 @@ class FieldOutput:
             path = out_dir / "displacement.pvd"
             self.displacement = StepSeries(self.comm, path, [problem.u.name])
         self.files["displacement"] = str(path)
+        self.tools = ToolOutput(problem, out_dir) if problem.contacts else None
+        if self.tools is not None:
+            self.files.update(self.tools.files)
+        if problem.kinematic is not None:
+            self.files["kinematic_drape"] = problem.kinematic.write(out_dir, self.comm)
 
         t0 = time.perf_counter()
         fields = problem.fields()
@@ -64,7 +70,7 @@ class FieldOutput:
             # dolfinx 0.5.2's XDMF writes a blocked DG0 field at the vertices, losing the cells
             components = {name: expr} if expr.ufl_shape == () else {
                 f"{name}_{axis}": expr[i] for i, axis in enumerate("xyz"[:dim])}
-            rule = degree if has_quadrature_state(expr) else None
+            rule = state_rule(expr, degree)
             functions, parts = groups.setdefault(rule, ([], []))
             for component, part in components.items():
                 function = fem.Function(self.scalar_space, name=component)
@@ -73,8 +79,7 @@ class FieldOutput:
                 parts.append(part)
         self.groups = []          # (functions, compiled expression, points, values per point)
         for rule, (functions, parts) in groups.items():
-            points = _compat.interpolation_points(self.scalar_space) if rule is None else \
-                problem.quadrature_points(rule)
+            points = cell_value_points(problem, rule)
             self.groups.append((functions, _compat.expression(ufl.as_vector(parts), points,
                                                               jit_options),
                                 len(points), len(parts)))
@@ -104,6 +109,8 @@ class FieldOutput:
 
     def write(self, t: float) -> None:
         self.displacement.write_function(self.problem.u, t)
+        if self.tools is not None:
+            self.tools.write(t)
         if self.functions:
             self.update_fields()
             for f in self.functions:
@@ -111,8 +118,23 @@ class FieldOutput:
 
     def close(self) -> None:
         self.displacement.close()
+        if self.tools is not None:
+            self.tools.close()
         if self.functions:
             self.cell_file.close()
+
+
+def state_rule(expr, degree: int) -> int | None:
+    """The quadrature degree where a field is known (it holds quadrature-point state), or None
+    where it can be evaluated anywhere (then at the cell midpoint)."""
+    return degree if has_quadrature_state(expr) else None
+
+
+def cell_value_points(problem, rule: int | None) -> np.ndarray:
+    """Where a cell value is taken: the midpoint, or (state) the points of its rule, averaged."""
+    if rule is None:
+        return problem.midpoint()
+    return problem.quadrature_points(rule)
 
 
 def has_quadrature_state(expr) -> bool:
@@ -149,6 +171,55 @@ def finite(value):
     if isinstance(value, (float, np.floating)):
         return float(value) if np.isfinite(value) else None
     return value
+
+
+class StepJournal:
+    """``steps.jsonl``: every step record appended as one JSON line and flushed as it ends
+    (rank 0), so that no step is lost whatever stops the run, at a cost proportional to the
+    step, while the whole summary (which grows with the run: rewriting it after every step is
+    quadratic in the number of steps) is rewritten at most every `interval` seconds. Strict
+    JSON, non-finite numbers as null; a SIGKILL during an append may leave a last line cut
+    short (a reader skips it)."""
+
+    def __init__(self, path: Path, comm: MPI.Comm, interval: float = 5.0):
+        self.path, self.comm, self.interval = path, comm, interval
+        self.last = -float("inf")
+        if comm.rank == 0:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("")
+
+    def append(self, record: dict) -> None:
+        if self.comm.rank == 0:
+            with open(self.path, "a") as f:
+                f.write(json.dumps(finite(record), default=_json_default,
+                                   allow_nan=False) + "\n")     # strict, as summary.json
+
+    def due(self) -> bool:
+        """Whether the summary should be rewritten now (the same answer on every rank)."""
+        now = time.perf_counter()
+        due = self.comm.bcast(now - self.last >= self.interval, root=0)
+        if due:
+            self.last = now
+        return due
+
+
+def read_snapshot(out_dir: Path, field: str, load_factor: float | None,
+                  comm: MPI.Comm = MPI.COMM_WORLD) -> tuple[np.ndarray, np.ndarray] | None:
+    """Read a written step of a run back from its FieldOutput files (displacement.xdmf and
+    fields.xdmf in `out_dir`, one h5 file per step: step_files; vertex displacements, i.e. the
+    XDMF case): the deformed cells' corners (cells, corners, 3) [mm] and the cell values of
+    `field` at the written step nearest to `load_factor`; for None the undeformed mesh with the
+    field's first written values. On rank 0; None on the others (one read is enough)."""
+    if comm.rank != 0:
+        return None
+    displacements = read_steps(out_dir / "displacement.xdmf")
+    fields = {s["time"]: s for s in read_steps(out_dir / "fields.xdmf")}
+    step = displacements[0] if load_factor is None else min(
+        displacements, key=lambda s: abs(s["time"] - load_factor))
+    X, cells = step["geometry"], step["topology"]
+    x = X if load_factor is None else X + step["fields"]["displacement"][:, :X.shape[1]]
+    values = fields[step["time"]]["fields"][field][:, 0]
+    return x[cells], values
 
 
 def _json_default(value):
@@ -321,3 +392,51 @@ def field_map_figure(polys: np.ndarray, vals: np.ndarray, name: str, title: str)
     fig.colorbar(coll, ax=ax, label=name, fraction=0.05, pad=0.03)
     ax.set_title(title, fontsize=10)
     return fig
+
+
+def mirrored(polys: np.ndarray, values: np.ndarray, planes: tuple[str, ...]):
+    """A quarter (half) model's cells reflected in its symmetry planes x = 0 and/or y = 0."""
+    for axis in planes:
+        k = "xy".index(axis)
+        reflected = polys.copy()
+        reflected[..., k] *= -1.0
+        polys = np.concatenate([polys, reflected])
+        values = np.concatenate([values, values])
+    return polys, values
+
+
+def plot_top_views(panels: list[tuple[str, tuple]], label: str, path: Path, title: str,
+                   symmetry: tuple[str, ...] = (), circles: tuple[float, ...] = (),
+                   limits: tuple[float, float] | None = None) -> None:
+    """Top views of formed parts side by side (fig. 3.9), one shared colour scale: each panel
+    (label, (polygons projected on xy, cell values)) as gathered by gather_deformed_cells,
+    reflected in its symmetry planes; `circles` are drawn as tool outlines (radii [mm])."""
+    from matplotlib.collections import PolyCollection
+
+    plt = pyplot()
+    shown = [(name, mirrored(*data, symmetry)) for name, data in panels if data is not None]
+    if not shown:
+        return
+    values = np.concatenate([v for _, (_, v) in shown])
+    vmin, vmax = limits if limits is not None else (float(values.min()), float(values.max()))
+    cols = min(4, len(shown))
+    rows = -(-len(shown) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols + 0.8, 3.3 * rows),
+                             squeeze=False, constrained_layout=True)
+    for ax, (name, (polys, vals)) in zip(axes.ravel(), shown, strict=False):
+        coll = PolyCollection(polys, array=vals, cmap="viridis", edgecolors="k",
+                              linewidths=0.15, clim=(vmin, vmax))
+        ax.add_collection(coll)
+        for radius in circles:
+            t = np.linspace(0.0, 2.0 * np.pi, 200)
+            ax.plot(radius * np.cos(t), radius * np.sin(t), "w--", lw=0.7)
+        ax.autoscale_view()
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[len(shown):]:
+        ax.axis("off")
+    fig.colorbar(coll, ax=axes, label=label, shrink=0.8)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

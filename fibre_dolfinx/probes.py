@@ -9,12 +9,15 @@ from . import _compat, materials
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS
 from .locations import locate_dofs, nearest_node, node_marker
+from .profiles import Profile
 from .spec import (
     COMPONENTS,
     REQUIRED,
     Key,
     Spec,
     choice,
+    integer,
+    matrix,
     predicate,
     string,
     tag,
@@ -25,18 +28,25 @@ from .spec import (
 PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
-                       "pressure", "volume", "tool_force", "penetration"),
+                       "pressure", "volume", "tool_force", "penetration", "profile",
+                       "inertia_force"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
                 "[MPa]), volume (enclosed by a membrane [mm³]), tool_force (tool, component: "
                 "the force of the sheet on the tool [N]; component \"stroke\": against the "
                 "stroke direction, e.g. the punch force), penetration (tool: the largest "
-                "penetration of the sheet's contact face into it [mm])"),
+                "penetration of the sheet's contact face into it [mm]), inertia_force "
+                "(component: the resultant ∫ρa dV0 of the d'Alembert forces [N]), profile "
+                "(field along points: a line probe, per converged step, in the JSON's "
+                "steps[k].profiles)"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
                      "component"),
     "tool": Key(string, None, "tool_force/penetration: the tool's name"),
+    "points": Key(matrix, None, "profile: the polyline's vertices in the reference blank "
+                  "[[x, y(, z)], ...] [mm]"),
+    "samples": Key(integer(2), 50, "profile: points sampled evenly along the polyline"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
     "where": Key(predicate, None, "reaction probe: coordinate predicate"),
     "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
@@ -50,6 +60,8 @@ def scalar_field_names(scene: dict) -> list[str]:
     names += materials.field_names(scene["material"])
     if sum(1 for f in scene["material"] if materials.LAWS[f["law"]].kind == "fibre") >= 2:
         names += ["fibre_angle", "shear_angle"]
+    if scene.get("kinematic_drape") is not None:
+        names.append("kinematic_shear_angle")
     return names
 
 
@@ -71,6 +83,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
     elif kind == "volume":
         if scene["kinematics"]["kind"] != "membrane":
             raise SceneError(f"{path}.type", kind, "an enclosed volume needs a membrane")
+    elif kind == "inertia_force":
+        need("component")
+        if scene["dynamics"] is None:
+            raise SceneError(f"{path}.type", kind, "needs [dynamics]")
     elif kind in ("tool_force", "penetration"):
         need("tool", *(["component"] if kind == "tool_force" else []))
         if probe["tool"] not in [t.get("name") for t in scene["tool"]]:
@@ -82,7 +98,7 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
         if (probe["tag"] is None) == (probe["where"] is None):
             raise SceneError(path, table, "a reaction probe needs exactly one of tag, where")
     else:
-        need("field")
+        need("field", *(["points"] if kind == "profile" else []))
         known = scalar_field_names(scene)
         if probe["field"] not in known:
             raise SceneError(f"{path}.field", probe["field"],
@@ -104,9 +120,13 @@ class Probes:
         V = problem.V
         n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self._evaluators = {}
+        self.profiles = {}                 # line probes: arrays per converged step
+        self.last_profiles: dict = {}
         for i, spec in enumerate(specs):
             path, kind = f"probe[{i}]", spec["type"]
-            if kind == "displacement":
+            if kind == "profile":
+                self.profiles[spec["name"]] = Profile(path, spec, problem)
+            elif kind == "displacement":
                 comp = COMPONENTS.index(spec["component"])
                 dofs = _compat.locate_dofs_geometrical(
                     V, comp, node_marker(nearest_node(V, spec["at"])))
@@ -128,6 +148,9 @@ class Probes:
                 self._evaluators[spec["name"]] = contact.extreme_penetration
             elif kind == "volume":
                 self._evaluators[spec["name"]] = self._volume()
+            elif kind == "inertia_force":
+                self._evaluators[spec["name"]] = self._inertia_force(
+                    COMPONENTS.index(spec["component"]))
             else:
                 reduce = np.max if kind == "field_max" else np.min
                 op = MPI.MAX if kind == "field_max" else MPI.MIN
@@ -158,6 +181,18 @@ class Probes:
                      else np.eye(3)[COMPONENTS.index(component)])
         return lambda: float(np.dot(contact.force_on_tool(), direction))
 
+    def _inertia_force(self, component: int):
+        """∫ ρ a_c dV0 [N] over the sheet (compiled at the first evaluation)."""
+        compiled = []
+
+        def evaluate() -> float:
+            if not compiled:
+                inertia = self.problem.inertia
+                compiled.append(_compat.form(inertia.density * inertia.acceleration[component]
+                                             * inertia.measure))
+            return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
+        return evaluate
+
     def _volume(self):
         """The enclosed volume (compiled at the first evaluation, after all checks)."""
         compiled = []
@@ -180,11 +215,18 @@ class Probes:
             if not compiled:
                 compiled.append(self.problem.field_expression(name))
             values = compiled[0].eval(cells) if len(cells) else np.array([empty])
+            # NaN (the kinematic drape where its net does not reach) takes no part
+            values = np.where(np.isnan(values), empty, values)
             return self.comm.allreduce(float(reduce(values)), op=op)
         return evaluate
 
     def evaluate(self) -> dict[str, float]:
         return {name: evaluate() for name, evaluate in self._evaluators.items()}
 
+    def at_step(self) -> dict[str, float]:
+        """The scalars of a converged step; its profiles are kept in last_profiles."""
+        self.last_profiles = {name: p.evaluate() for name, p in self.profiles.items()}
+        return self.evaluate()
+
     def __bool__(self) -> bool:
-        return bool(self._evaluators)
+        return bool(self._evaluators) or bool(self.profiles)

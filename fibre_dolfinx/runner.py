@@ -21,14 +21,20 @@ from .errors import Interrupted, StepFailure
 from .interrupt import StopRequests
 from .locations import validate_locations
 from .mesh import build_mesh
-from .output import FieldOutput, plot_convergence, plot_field_map, plot_probes, write_json
+from .output import (
+    FieldOutput,
+    StepJournal,
+    plot_convergence,
+    plot_field_map,
+    plot_probes,
+    write_json,
+)
 from .paths import check_outputs
 from .petsc_options import base_options, check_options
 from .probes import Probes
 from .problem import MechanicsProblem
 from .scene_checks import check_scene_on_mesh
 from .solver import SNESSolver
-from .step_files import StepSeries
 from .stepping import LoadPath, run_load_path
 
 
@@ -150,9 +156,12 @@ class Simulation:
             initial, converged["n"] = restart.meta["initial_probes"], restart.meta["written"]
             converged["first_attempt"] = False
             if writer is not None:                # the step files after it are dropped
-                for series in vars(writer).values():
-                    if isinstance(series, StepSeries):
-                        series.resume(path.load_factor)
+                for part in list(vars(writer).values()):    # its series, the tools' outputs
+                    if hasattr(part, "resume") and not isinstance(part, type):
+                        part.resume(path.load_factor)
+        journal = StepJournal(out_dir / "steps.jsonl", comm)
+        for record in summary["steps"]:           # a restart's journal starts with its past
+            journal.append(record)
         lam_start = path.load_factor
 
         def label(record: dict) -> str:
@@ -171,6 +180,8 @@ class Simulation:
             n_it = max(0, len(record["iterations"]) - 1)
             last = record["iterations"][-1] if record["iterations"] else {}
             if record["converged"]:
+                if probes.profiles:
+                    record["profiles"] = probes.last_profiles
                 done = lam - lam_start
                 eta = elapsed / done * (1.0 - lam) if done > 0 else 0.0
                 self._say(f"{label(record)}  load factor {lam:.4f}  {n_it} Newton its  "
@@ -196,7 +207,9 @@ class Simulation:
                 converged["first_attempt"] = False
                 self._unused_options()
             self._timing(writer, t_start)
-            write_json(json_path, summary, comm)
+            journal.append(record)
+            if journal.due() or stop.pending():   # a stop: the summary says so at once
+                write_json(json_path, summary, comm)
             if stop.pending():
                 raise Interrupted(stop.pending(), stop.name, path.load_factor, path.converged)
 
@@ -206,7 +219,7 @@ class Simulation:
         # rank never reaches.
         try:
             run_load_path(problem, solver, scene["steps"], on_step,
-                          probes.evaluate if probes else None, path)
+                          probes.at_step if probes else None, path)
             summary["status"] = "completed"
         except StepFailure as exc:
             summary["status"], summary["message"] = "failed", str(exc)

@@ -70,12 +70,22 @@ def strict_json(path: Path) -> dict:
     return json.loads(path.read_text(), parse_constant=reject)
 
 
-def _converged(out: Path) -> tuple[int, str]:
+def journal(out: Path) -> list[dict]:
+    """The step records of steps.jsonl, each line strict JSON; a last line that a SIGKILL cut
+    short (no newline yet) is not a record."""
     try:
-        summary = strict_json(out / "summary.json")
-    except (OSError, ValueError):
-        return 0, "none"
-    return sum(s["converged"] for s in summary["steps"]), summary["status"]
+        text = (out / "steps.jsonl").read_text()
+    except OSError:
+        return []
+    lines = text.split("\n")[:-1]                       # complete lines end with a newline
+
+    def reject(name):
+        raise ValueError(f"not strict JSON: {name}")
+    return [json.loads(line, parse_constant=reject) for line in lines]
+
+
+def _converged(out: Path) -> int:
+    return sum(r["converged"] for r in journal(out))
 
 
 def _children(pid: int) -> list[int]:
@@ -123,7 +133,7 @@ def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> 
         proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, env=clean_env(), cwd=REPO, start_new_session=True)
         deadline = time.monotonic() + 240
-        while _converged(out)[0] < after and proc.poll() is None:
+        while _converged(out) < after and proc.poll() is None:
             assert time.monotonic() < deadline, "the run did not get going"
             time.sleep(0.01)
         status_before = _converged(out)
@@ -159,16 +169,21 @@ def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> 
 
 
 def check_outputs(out: Path, status: str | None) -> int:
-    """Every converged step readable through the indexes, strict JSON; the converged count."""
+    """Every converged step readable through the indexes; summary.json and the journal strict
+    JSON; the number of converged steps (the journal's: the summary is rewritten at most every
+    5 s while running, and whenever a signal stops the run)."""
     summary = strict_json(out / "summary.json")
     if status is not None:
         assert summary["status"] == status, summary["status"]
-    n = sum(s["converged"] for s in summary["steps"])
+    records = journal(out)
+    n = sum(r["converged"] for r in records)
     assert 2 <= n < STEPS
-    times = [s["load_factor"] for s in summary["steps"] if s["converged"]]
+    if status == "interrupted":                        # written at the stop: complete
+        assert len(summary["steps"]) == len(records)
+    times = [r["load_factor"] for r in records if r["converged"]]
     for index in ("displacement.xdmf", "fields.xdmf"):
         steps = read_steps(out / index)                    # opens every listed h5 file
-        # a step's fields are written before its summary: an index may be one step ahead
+        # a step's fields are written before its record: an index may be one step ahead
         assert n <= len(steps) <= n + 1, (index, n, len(steps))
         assert [s["time"] for s in steps][:n] == times
         for step in steps:
