@@ -134,24 +134,27 @@ class Checkpoints:
         """Save problem.get_state() and `meta` (JSON-able: load path, summary, ...)."""
         t0 = time.perf_counter()
         comm = self.comm
-        arrays, scalars, spaces = {}, {}, {}
+        arrays, scalars, spaces = {}, {}, {}         # spaces: id → (name, sort order)
         for name, value in problem.get_state().items():
             distributed = _distributed(value)
             if distributed is None:
                 scalars[name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
                 continue
             V, local = distributed
+            if id(V) not in spaces:                  # the keys once per space
+                gathered = comm.gather(self.keys(V), root=0)
+                space, order = f"space{len(spaces)}", None
+                if comm.rank == 0:
+                    keys = np.concatenate(gathered)
+                    order = np.argsort(_rows(keys), kind="stable")
+                    arrays[f"{space}/keys"] = keys[order]
+                spaces[id(V)] = (space, order)
+            space, order = spaces[id(V)]
             bs = V.dofmap.index_map_bs
             owned = np.asarray(local[:V.dofmap.index_map.size_local * bs]).reshape(-1, bs)
-            if id(V) not in spaces:
-                spaces[id(V)] = (f"space{len(spaces)}", self.keys(V))
-            space, keys = spaces[id(V)]
-            gathered = comm.gather((keys, owned), root=0)
+            gathered = comm.gather(owned, root=0)
             if comm.rank == 0:
-                all_keys = np.concatenate([k for k, _ in gathered])
-                order = np.argsort(_rows(all_keys), kind="stable")
-                arrays[f"{space}/keys"] = all_keys[order]
-                arrays[f"values/{name}"] = np.concatenate([v for _, v in gathered])[order]
+                arrays[f"values/{name}"] = np.concatenate(gathered)[order]
                 scalars[f"space_of/{name}"] = space
         size = 0
         if comm.rank == 0:
@@ -167,6 +170,13 @@ class Checkpoints:
         self.written += 1
         self.step = step
         self.seconds += comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
+
+    def discard(self) -> None:
+        """A fresh run: an earlier run's checkpoint in the same directory goes (a restart
+        keeps it until its own first checkpoint replaces it)."""
+        if self.comm.rank == 0:
+            self.path.unlink(missing_ok=True)
+        self.comm.barrier()
 
     def cost(self) -> dict:
         """What the checkpoints cost, for the summary."""

@@ -17,6 +17,7 @@ from mpi4py import MPI
 from . import __version__, _compat
 from . import checkpoint as checkpoints
 from .collective import warn
+from .elements import resolve
 from .errors import Interrupted, StepFailure
 from .interrupt import StopRequests
 from .locations import validate_locations
@@ -78,7 +79,8 @@ class Simulation:
         check_solver_options(scene, self.petsc_options, comm)
         self.mesh_data = build_mesh(scene, comm)
         validate_locations(scene, self.mesh_data, ("bc", "probe", "tool"))
-        check_scene_on_mesh(scene, self.mesh_data)
+        check_scene_on_mesh(scene, self.mesh_data,
+                            resolve(scene["element"]["type"], self.mesh_data.cell_type).degree)
         self.warnings: list[str] = list(self.mesh_data.warnings)
         self.problem = MechanicsProblem(scene, self.mesh_data)
         self.probes = Probes(scene["probe"], self.problem)
@@ -147,7 +149,9 @@ class Simulation:
         count = scene["steps"]["count"]
         converged = {"n": 0, "first_attempt": True}
         initial = probes.evaluate() if probes and restart is None else {}
-        if restart is not None:                   # the state and the records up to then
+        if restart is None:
+            saver.discard()
+        else:                                     # the state and the records up to then
             checkpoints.restore(restart, problem)
             path.set_state(restart.load_path)
             summary["steps"] = restart.meta["steps"]

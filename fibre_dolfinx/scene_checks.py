@@ -26,6 +26,11 @@ from .mesh import MeshData
 from .spec import COMPONENTS
 
 POINT_TOLERANCE_FRACTION = 0.5     # of the mean element size
+CORNERS = {"triangle": 3, "quadrilateral": 4, "tetrahedron": 4, "hexahedron": 8}
+EDGES = {"triangle": ((0, 1), (1, 2), (0, 2)), "tetrahedron": ((0, 1), (1, 2), (0, 2), (0, 3),
+                                                                (1, 3), (2, 3)),
+         "quadrilateral": ((0, 1), (1, 3), (3, 2), (2, 0)),    # dolfinx order 0, 1, 3, 2
+         "hexahedron": ()}
 FLAT = 1e-9                        # out-of-plane extent / in-plane extent of a flat mesh
 
 
@@ -40,14 +45,29 @@ def point_entries(scene: dict) -> list[tuple[str, list[float]]]:
     return found
 
 
-def check_points(scene: dict, mesh_data: MeshData) -> None:
-    """Every point location lies within the tolerance of its nearest mesh node [mm]."""
+def displacement_nodes(mesh_data: MeshData, degree: int) -> np.ndarray:
+    """The local positions of the displacement's nodes (the points a location may pick): the
+    geometry nodes and, for quadratic elements on an affine mesh, the edge midpoints too."""
+    msh = mesh_data.mesh
+    x = msh.geometry.x
+    if degree < 2:
+        return x
+    corners = CORNERS[msh.topology.cell_type.name]
+    cells = _compat.geometry_dofmap(msh)[:, :corners]
+    edges = EDGES[msh.topology.cell_type.name]
+    mids = [0.5 * (x[cells[:, a]] + x[cells[:, b]]) for a, b in edges]
+    return np.concatenate([x, *mids]) if len(cells) else x
+
+
+def check_points(scene: dict, mesh_data: MeshData, degree: int = 1) -> None:
+    """Every point location lies within the tolerance of its nearest displacement node
+    (degree: the displacement's polynomial degree) [mm]."""
     entries = point_entries(scene)
     if not entries:
         return
     msh = mesh_data.mesh
     comm = msh.comm
-    x = msh.geometry.x
+    x = displacement_nodes(mesh_data, degree)
     size = mesh_data.element_size()
     tolerance = scene["mesh"].get("point_tolerance")
     if tolerance is None:
@@ -157,15 +177,14 @@ def _vertex_to_node(msh) -> np.ndarray:
     msh.topology.create_connectivity(tdim, 0)
     c_to_v = msh.topology.connectivity(tdim, 0)
     nodes = _compat.geometry_dofmap(msh)
-    corners = {"triangle": 3, "quadrilateral": 4, "tetrahedron": 4, "hexahedron": 8}
-    vertices = c_to_v.array.reshape(-1, corners[msh.topology.cell_type.name])  # (0, n): ok
+    vertices = c_to_v.array.reshape(-1, CORNERS[msh.topology.cell_type.name])  # (0, n): ok
     out = np.zeros(msh.topology.index_map(0).size_local + msh.topology.index_map(0).num_ghosts,
                    dtype=np.int64)
     out[vertices.ravel()] = nodes[:, :vertices.shape[1]].ravel()
     return out
 
 
-def check_scene_on_mesh(scene: dict, mesh_data: MeshData) -> None:
-    """All the checks of this module."""
-    check_points(scene, mesh_data)
+def check_scene_on_mesh(scene: dict, mesh_data: MeshData, degree: int = 1) -> None:
+    """All the checks of this module (degree: of the displacement)."""
+    check_points(scene, mesh_data, degree)
     check_flat_membrane(scene, mesh_data)

@@ -101,8 +101,9 @@ def _contact_scene() -> dict:
 SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
           "volume_control": _volume_scene, "contact_friction": _contact_scene}
 # the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
-# quadratic displacement goes to VTK, so both kinds of index are continued
-FIELDS = ("plastic_viscous_inertia", "sqtr_cmf")
+# quadratic displacement goes to VTK, the tools write contact.xdmf and a VTU of the tool per
+# step: every kind of series is continued
+FIELDS = ("plastic_viscous_inertia", "sqtr_cmf", "contact_friction")
 # the history each scene must have checkpointed (besides the unknowns and the state before)
 EXPECTED = {
     "plastic_viscous_inertia": ["material[1].stress_free_length_sq",
@@ -234,6 +235,12 @@ def test_restart_continues_as_the_uninterrupted_run(name, shared_tmp):
     # the displacement of every step in the step files, matched by node position
     if name not in FIELDS:
         return
+    if name == "contact_friction":                   # the tools' series, continued too
+        times = [r["load_factor"] for r in full["steps"] if r["converged"]]
+        assert [s["time"] for s in read_steps(cut_dir / "contact.xdmf")] == times
+        for folder in (full_dir, cut_dir):
+            pvd = (folder / "tools" / "plate.pvd").read_text()
+            assert pvd.count("<DataSet") == len(times)
     for p, q in zip(read_steps(full_dir / series), read_steps(cut_dir / series), strict=True):
         assert p["time"] == q["time"]
         if series.endswith(".pvd"):
