@@ -225,8 +225,8 @@ def build_mesh(scene: dict, comm: MPI.Comm) -> MeshData:
                                     if spec[k] is not None) if source != "inline" else (
                     "mesh.cells", "inline")
                 warnings = validate_model(gmsh.model, field, value, source == "inline",
-                                          scene["kinematics"]["kind"],
-                                          spec["flat_cell_quality"])
+                                          scene.get("kinematics", {}).get("kind"),
+                                          spec.get("flat_cell_quality", FLAT_DEFAULT))
                 names = _physical_names(gmsh.model)
             except SceneError as exc:     # builder-detected bad parameters: share with all ranks
                 error = exc

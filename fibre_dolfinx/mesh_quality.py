@@ -238,19 +238,20 @@ def model_cells(model) -> ModelCells | str:
     return ModelCells(types.pop(), np.concatenate(tags), np.concatenate(nodes), points)
 
 
-def validate_model(model, field: str, value, inline: bool, kind: str,
+def validate_model(model, field: str, value, inline: bool, kind: str | None,
                    flat_threshold: float) -> list[str]:
     """The cells of a gmsh model (on rank 0) against what dolfinx and the kinematics `kind`
     need: cells there are, of one type, of the right dimension, in the plane z = 0 for plane
-    kinematics, none degenerate, non-convex or inverted. Raises a SceneError naming `field`
-    (the mesh source) and `value`; returns the warnings (very flat cells)."""
+    kinematics, none degenerate, non-convex or inverted (kind None: a mesh built for no
+    scene's kinematics, e.g. a study's; surfaces in 3D are then taken as membranes). Raises
+    a SceneError naming `field` (the mesh source) and `value`; returns the warnings."""
     cells = model_cells(model)
     if isinstance(cells, str):
         hint = " (a .geo file must be meshed first: gmsh -2 FILE.geo)" if str(value).endswith(
             ".geo") else ""
         raise SceneError(field, value, f"not a usable mesh: {cells}{hint}")
     tdim = TDIM[cells.cell_type]
-    wanted = 3 if kind == "solid" else 2
+    wanted = tdim if kind is None else 3 if kind == "solid" else 2
     if tdim != wanted:
         raise SceneError("kinematics.kind", kind, f"needs {'volume' if wanted == 3 else 'surface'}"
                          f" cells, but the mesh ({field} = {value!r}) has {cells.cell_type}s")
@@ -265,11 +266,12 @@ def validate_model(model, field: str, value, inline: bool, kind: str,
         raise SceneError("kinematics.kind", kind, f"plane kinematics need a mesh in the plane "
                          f"z = 0, but {field} = {value!r} has a node at "
                          f"({', '.join(f'{c:.6g}' for c in worst)})")
-    report = check_cells(cells.points, cells.nodes, cells.cell_type, surface=kind == "membrane")
+    used_z = np.ptp(used[:, 2]) if len(used) else 0.0
+    surface = kind == "membrane" or (kind is None and tdim == 2 and used_z > 0.0)
+    report = check_cells(cells.points, cells.nodes, cells.cell_type, surface=surface)
     labels = np.arange(len(cells.tags)) if inline else cells.tags
     what = "cell" if inline else "cell (gmsh element)"
-    centroids = cells.points[cells.nodes].mean(axis=1)[:, :3 if kind in ("membrane", "solid")
-                                                         else 2]
+    centroids = cells.points[cells.nodes].mean(axis=1)[:, :3 if surface or tdim == 3 else 2]
     if report.bad:
         first = report.bad[0][0]
         where = f"mesh.cells[{first}]" if inline else field
