@@ -92,14 +92,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scene = load_scene(args.scene, args.set)
         if args.command == "check":
-            simulation = Simulation(scene, comm)   # mesh, problem, tags: no JIT yet
+            simulation = Simulation(scene, comm, from_rest=True)   # mesh, tags: no JIT yet
             for text in simulation.warnings:
                 warn(comm, text)
             if comm.rank == 0:
                 print(f"scene OK: {scene['title']}")
             return 0
         out, saved = _outputs(args, scene, comm)   # paths and checkpoint: before any JIT
-        simulation = Simulation(scene, comm, petsc_options=_petsc_options(args.petsc))
+        simulation = Simulation(scene, comm, petsc_options=_petsc_options(args.petsc),
+                                from_rest=saved is None)
         for text in simulation.warnings:
             warn(comm, text)
         simulation.run(out, args.json, verbose=args.verbose, restart=saved)

@@ -34,7 +34,7 @@ from .paths import check_outputs
 from .petsc_options import base_options, check_options
 from .probes import Probes
 from .problem import MechanicsProblem
-from .scene_checks import check_scene_on_mesh
+from .scene_checks import check_scene_on_mesh, check_start
 from .solver import SNESSolver
 from .stepping import LoadPath, run_load_path
 
@@ -73,14 +73,20 @@ class Simulation:
     every tag checked) here, before any JIT compilation; run() compiles, solves and writes."""
 
     def __init__(self, scene: dict, comm: MPI.Comm = MPI.COMM_WORLD,
-                 petsc_options: dict | None = None):
+                 petsc_options: dict | None = None, from_rest: bool = False):
+        """`from_rest`: check now (before any JIT) what a load path from rest needs, as the
+        command line does; run() checks it otherwise (before compiling the forms)."""
         self.scene, self.comm = scene, comm
         self.petsc_options = dict(petsc_options or {})
+        self.start_checked = False
         check_solver_options(scene, self.petsc_options, comm)
         self.mesh_data = build_mesh(scene, comm)
         validate_locations(scene, self.mesh_data, ("bc", "probe", "tool"))
         check_scene_on_mesh(scene, self.mesh_data,
                             resolve(scene["element"]["type"], self.mesh_data.cell_type).degree)
+        if from_rest:
+            check_start(scene, self.mesh_data)
+            self.start_checked = True
         self.warnings: list[str] = list(self.mesh_data.warnings)
         self.problem = MechanicsProblem(scene, self.mesh_data)
         self.probes = Probes(scene["probe"], self.problem)
@@ -106,6 +112,8 @@ class Simulation:
         if restart is not None and not isinstance(restart, checkpoints.Saved):
             restart = checkpoints.read(Path(restart), self.comm)
             checkpoints.check_scene(restart, self.scene)
+        if restart is None and not self.start_checked:
+            check_start(self.scene, self.mesh_data)
         with self.stop.handling():
             return self._run(Path(out_dir), json_path, verbose,
                              {**self.petsc_options, **(petsc_options or {})}, quiet, restart)

@@ -8,7 +8,7 @@ in a silent wrong answer or in a failure deep inside the solver.
 * a membrane on a flat mesh that nothing holds out of its plane: a flat membrane at rest has
   no out-of-plane stiffness (its tangent is singular, MUMPS fails on the first step), unless
   every node's normal component is supported, inertia ([dynamics]) regularises it, or tools
-  touch it.
+  touch it. This one concerns a load path from rest only (`check_start`).
 
 Every check is collective and raises the same SceneError on every rank.
 """
@@ -185,6 +185,11 @@ def _vertex_to_node(msh) -> np.ndarray:
 
 
 def check_scene_on_mesh(scene: dict, mesh_data: MeshData, degree: int = 1) -> None:
-    """All the checks of this module (degree: of the displacement)."""
+    """What any use of the scene needs (degree: of the displacement's elements)."""
     check_points(scene, mesh_data, degree)
+
+
+def check_start(scene: dict, mesh_data: MeshData) -> None:
+    """What a load path from rest needs (a problem set up only to be evaluated at a deformed
+    state, as the tangent tests do, does not)."""
     check_flat_membrane(scene, mesh_data)
