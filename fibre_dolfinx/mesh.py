@@ -100,7 +100,10 @@ class MeshData:
                 d = x[:, 3]
                 size += 0.5 * np.linalg.norm(np.cross(c - d, b - d), axis=1)
         else:
-            a, b, c, d = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+            # the corner tetrahedron at vertex 0; dolfinx numbers a hexahedron's vertices in
+            # tensor order (0, 1, 2, 3 a face), so its corner is 0, 1, 2, 4
+            top = 4 if cell == "hexahedron" else 3
+            a, b, c, d = x[:, 0], x[:, 1], x[:, 2], x[:, top]
             size = np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)) / 6.0
             if cell == "hexahedron":
                 size = size * 6.0                       # an affine hexahedron's volume
