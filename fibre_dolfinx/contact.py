@@ -290,6 +290,13 @@ class ForceControl:
     def set_load_factor(self, lam: float) -> None:
         self.target = self.force * (1.0 if self.curve is None else amplitude(self.curve, lam))
 
+    def get_state(self) -> dict:
+        """The tool's extra stroke s [mm], the unknown (checkpoint)."""
+        return {"stroke": float(self.constant.value)}
+
+    def set_state(self, values: dict) -> None:
+        self.constant.value = values["stroke"]
+
 class ToolContacts:
     """Every tool of a scene in contact with the sheet: the residual terms, the geometry
     update before each assembly, the tools' time, and what they report."""

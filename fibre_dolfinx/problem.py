@@ -289,17 +289,18 @@ class MechanicsProblem:
         """The parts with history of their own, by the prefix of their names in a state."""
         parts = {f"material[{i}].": law for i, (_, law) in enumerate(self.laws)}
         parts.update({"dynamics.": self.inertia, "element.": self.prolongation,
-                      "volume_control.": self.scalar, "": self.contacts})
+                      "scalar.": self.scalar, "": self.contacts})
         return {prefix: part for prefix, part in parts.items()
                 if part is not None and hasattr(part, "get_state")}
 
     def get_state(self) -> dict:
         """The committed state, read right after a commit: the unknowns and the state before
         (the extrapolating predictor's), the load factor, and every part's history (laws,
-        inertia, SQTR normals, volume control, tools). Values: (space, local array), a
+        inertia, SQTR normals, the bordered scalar, tools). Values: (space, local array), a
         fem.Function or a number (fibre_dolfinx.checkpoint keys them by mesh entity)."""
         state = {"committed_load_factor": self.committed_load_factor,
-                 "committed_pressure": self._committed_pressure}
+                 "committed_scalar": (math.nan if self._committed_scalar is None
+                                      else self._committed_scalar)}
         for k, (u, values) in enumerate(zip(self.unknowns, self._committed, strict=True)):
             state[f"unknown[{k}]"] = (u.function_space, values)
         # the state before (NaN load factor: none yet); always present, so that every state
@@ -322,7 +323,8 @@ class MechanicsProblem:
         self._previous = None if math.isnan(lam_p) else (
             lam_p, [np.array(values[f"previous[{k}]"], dtype=float)
                     for k in range(len(self.unknowns))])
-        self._committed_pressure = float(values["committed_pressure"])
+        scalar = float(values["committed_scalar"])
+        self._committed_scalar = None if math.isnan(scalar) else scalar
         for u, saved in zip(self.unknowns, self._committed, strict=True):
             u.x.array[:] = saved
         for prefix, part in self._stateful().items():

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_contact import SHEET
 from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.checkpoint import FILE
@@ -98,8 +99,26 @@ def _contact_scene() -> dict:
     return raw
 
 
+def _force_control_scene() -> dict:
+    """tests/test_contact.py's blank holder under a prescribed force, over 4 steps: its extra
+    stroke is the bordered unknown (each step starts from the last one's)."""
+    raw = copy.deepcopy(SHEET)
+    raw.update(
+        bc=[{"where": "x > -1", "fix": ["x", "y"]}],
+        tool=[{"name": "table", "shape": "plane", "position": [0.0, 0.0, -0.5],
+               "penalty": 100.0},
+              {"name": "holder", "shape": "plane", "position": [0.0, 0.0, 0.5],
+               "axis": [0.0, 0.0, -1.0], "direction": [0.0, 0.0, -1.0], "force": 1.0,
+               "penalty": 100.0}],
+        probe=[{"name": "holder", "type": "tool_force", "tool": "holder",
+                "component": "stroke"}],
+        steps={"count": 4})
+    return raw
+
+
 SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
-          "volume_control": _volume_scene, "contact_friction": _contact_scene}
+          "volume_control": _volume_scene, "contact_friction": _contact_scene,
+          "force_control": _force_control_scene}
 # the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
 # quadratic displacement goes to VTK, the tools write contact.xdmf and a VTU of the tool per
 # step: every kind of series is continued
@@ -111,10 +130,10 @@ EXPECTED = {
                                 "dynamics.displacement_previous", "dynamics.velocity",
                                 "previous[0]", "previous_load_factor"],
     "sqtr_cmf": ["element.edge_normals", "unknown[1]", "unknown[2]"],
-    "volume_control": ["volume_control.pressure", "volume_control.reference_volume",
-                       "committed_pressure"],
+    "volume_control": ["scalar.pressure", "scalar.reference_volume", "committed_scalar"],
     "contact_friction": ["tool[0].contact.penalty",
                          "tool[0].friction.displacement_previous"],
+    "force_control": ["scalar.stroke", "committed_scalar", "tool[1].contact.penalty"],
 }
 
 
