@@ -5,6 +5,7 @@ their strokes (``tools/<name>.pvd``, a VTU per written step, written on rank 0 w
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -13,7 +14,7 @@ import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
-from . import _compat
+from .step_files import StepSeries
 
 EXTENT_MARGIN = 1.25        # unbounded tool parts are drawn to this times the blank's reach
 
@@ -26,8 +27,9 @@ class ToolOutput:
         self.contacts = problem.contacts.contacts
         self.duration = problem.scene["steps"]["duration"]
         self.files: dict[str, str] = {}
-        path = out_dir / "contact.xdmf"
-        self.xdmf = _compat.xdmf_file(self.comm, str(path))
+        path = out_dir / "contact.xdmf"            # one file per step: survives a kill
+        self.xdmf = StepSeries(self.comm, path, [name for c in self.contacts for name in (
+            c.gap_k.name, f"pressure_{c.tool.name}")])
         self.xdmf.write_mesh(problem.mesh)
         self.files["contact"] = str(path)
         self.pressures = [fem.Function(c.gap_k.function_space, name=f"pressure_{c.tool.name}")
@@ -84,6 +86,20 @@ class ToolOutput:
         tmp = path.with_suffix(".pvd.tmp")
         tmp.write_text(text)
         tmp.replace(path)
+
+    def resume(self, lam: float) -> None:
+        """Continue the series of a restarted run after its checkpoint at load factor lam
+        (later steps are dropped; they are written again)."""
+        self.xdmf.resume(lam)
+        if self.comm.rank == 0:
+            for contact, series in zip(self.contacts, self.series, strict=True):
+                path = self.folder / f"{contact.tool.name}.pvd"
+                if path.is_file():
+                    series[:] = [(float(d.get("timestep")), d.get("file"))
+                                 for d in ET.parse(path).getroot().iter("DataSet")
+                                 if float(d.get("timestep")) <= lam + 1e-12]
+                    self._collection(contact.tool.name, series)
+        self.count = self.comm.bcast(max((len(s) for s in self.series), default=0), root=0)
 
     def close(self) -> None:
         self.xdmf.close()
