@@ -29,7 +29,7 @@ PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
                        "pressure", "volume", "tool_force", "penetration", "profile",
-                       "inertia_force"),
+                       "inertia_force", "kinetic_energy"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
@@ -39,7 +39,8 @@ PROBE_SPEC: Spec = {
                 "penetration of the sheet's contact face into it [mm]), inertia_force "
                 "(component: the resultant ∫ρa dV0 of the d'Alembert forces [N]), profile "
                 "(field along points: a line probe, per converged step, in the JSON's "
-                "steps[k].profiles)"),
+                "steps[k].profiles), kinetic_energy (1/2 int rho v.v dV0 [N mm = mJ], needs "
+                "[dynamics])"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
                      "component"),
@@ -82,6 +83,9 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
     elif kind == "pressure":
         if not any(load.get("type") == "pressure" for load in scene["load"]):
             raise SceneError(f"{path}.type", kind, "the scene has no pressure load")
+    elif kind == "kinetic_energy":
+        if scene["dynamics"] is None:
+            raise SceneError(f"{path}.type", kind, "the scene has no [dynamics]")
     elif kind == "volume":
         if scene["kinematics"]["kind"] != "membrane":
             raise SceneError(f"{path}.type", kind, "an enclosed volume needs a membrane")
@@ -148,6 +152,8 @@ class Probes:
             elif kind == "penetration":
                 contact = problem.contacts.by_name[spec["tool"]]
                 self._evaluators[spec["name"]] = contact.extreme_penetration
+            elif kind == "kinetic_energy":     # of the iterate's velocity (dynamics.py)
+                self._evaluators[spec["name"]] = problem.inertia.kinetic_energy
             elif kind == "volume":
                 self._evaluators[spec["name"]] = self._volume()
             elif kind == "inertia_force":

@@ -89,6 +89,8 @@ class MechanicsProblem:
         self.unknowns = [self.u, *self.assumed_strain.values()]
         self.residuals = [self.internal_virtual_work(), *self.fibre_strain_constraints()]
         w = ufl.TestFunction(self.V)
+        if self.inertia:                      # the internal work of its energy balance
+            self.inertia.track_internal_work(self.material_work(w))
         self.external = ([self.pressures.work(w) if self.pressures else None]
                          + [None] * (len(self.residuals) - 1))
         tangent = scene["solver"]["tangent"]
@@ -138,12 +140,16 @@ class MechanicsProblem:
         """ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of a fibre family, from the displacement (eq. 2.30)."""
         return law.kinematics(self.kin).strain
 
-    def internal_virtual_work(self) -> ufl.Form:
-        """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i (eq. B.1, 2.47), and the inertia."""
-        w = ufl.TestFunction(self.V)
+    def material_work(self, w) -> ufl.Form:
+        """Σ_i ν_i ∫_V0 σ_i : grad_x w (dV/dV0) h0 dX_i (eq. B.1, 2.47): the material's part."""
         grad_w = self.kin.grad_x(w)
-        work = sum(nu * ufl.inner(self.cauchy(law), grad_w) * self.kin.dV()
+        return sum(nu * ufl.inner(self.cauchy(law), grad_w) * self.kin.dV()
                    * self.measure(law) for nu, law in self.stiff)
+
+    def internal_virtual_work(self) -> ufl.Form:
+        """The material's internal virtual work, the inertia and the tools' contact."""
+        w = ufl.TestFunction(self.V)
+        work = self.material_work(w)
         if self.inertia:
             work += self.inertia.work(w)
         if self.contacts:
@@ -279,9 +285,9 @@ class MechanicsProblem:
         self.u.x.scatter_forward()
         self._committed[0] = self.u.x.array.copy()
         self._previous = None
-        if self.inertia:
-            self.inertia.u_n.x.array[:] = self.u.x.array
-            self.inertia.v_n.x.array[:] = 0.0
+        if self.inertia:                      # at rest; the laws at u for its internal force
+            self.before_assembly()
+            self.inertia.start_at_rest()
         if self.prolongation is not None:
             self.prolongation.update(self.u)
 
@@ -292,6 +298,8 @@ class MechanicsProblem:
             self.scalar.constant.value = self._committed_scalar
         for _, law in self.laws:
             law.restore()
+        if self.inertia:
+            self.inertia.restore()
 
     # -- output fields ---------------------------------------------------------------------------
     def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:

@@ -97,6 +97,8 @@ class Simulation:
             "versions": {"fibre_dolfinx": __version__, "dolfinx": _compat.DOLFINX_VERSION,
                          "python": platform.python_version()},
         }
+        if problem.inertia:                       # [dynamics]: scheme, density, mass scaling
+            summary["dynamics"] = problem.inertia.summary()
         count = scene["steps"]["count"]
         converged = {"n": 0}
         journal = StepJournal(out_dir / "steps.jsonl", comm)
@@ -108,6 +110,8 @@ class Simulation:
             return f"step {record['step']} (increment {record['increment']:.3g})"
 
         def on_step(record: dict) -> None:
+            if record["converged"] and problem.inertia:     # N·mm = mJ (fibre_dolfinx.dynamics)
+                record["energy"] = problem.inertia.energy()
             summary["steps"].append(record)
             elapsed = time.perf_counter() - t_start
             lam = record["load_factor"]
@@ -117,8 +121,10 @@ class Simulation:
                 if probes.profiles:
                     record["profiles"] = probes.last_profiles
                 eta = elapsed / lam * (1.0 - lam) if lam > 0 else 0.0
+                ratio = record.get("energy", {}).get("ratio")
+                kinetic = "" if ratio is None else f"  KE/W {ratio:.1e}"
                 self._say(f"{label(record)}  load factor {lam:.4f}  {n_it} Newton its  "
-                          f"eps_u {_fmt(last.get('eps_u'))}  elapsed {elapsed:.1f} s  "
+                          f"eps_u {_fmt(last.get('eps_u'))}{kinetic}  elapsed {elapsed:.1f} s  "
                           f"left ~{eta:.1f} s")
                 converged["n"] += 1
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0

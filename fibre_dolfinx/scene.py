@@ -54,8 +54,8 @@ SCENE_SPEC: Spec = {
     "kinematic_drape": Key(nested(drape_baseline.KINEMATIC_SPEC), None, "the pin-jointed net "
                            "of a tool's surface beside the FE (optional)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
-    "dynamics": Key(nested(dynamics.DYNAMICS_SPEC), None,
-                    "inertia (optional): [dynamics] density = ..."),
+    "dynamics": Key(dynamics.validate_dynamics, None,
+                    "inertia (optional): [dynamics] density = ..., scheme = ..."),
     "output": Key(nested(output.OUTPUT_SPEC), defaults(output.OUTPUT_SPEC)),
 }
 
