@@ -24,7 +24,7 @@ Schemes (``scheme``):
     and the balance at the generalised mid-point
         M a_{n+1−α_m} = (1 − α_f) F_{n+1} + α_f F_n,     a_{n+1−α_m} = (1 − α_m) a_{n+1} + α_m a_n,
     F = f_ext + reactions − f_int the out-of-balance force at the step's ends. Why this one: it
-    is second order in time (measured: the error falls 4 × when Δt halves), unconditionally
+    is second order in time (measured: the error falls 3.95 × when Δt halves), unconditionally
     stable for linear problems, and its high-frequency dissipation is set by one number: modes
     with ωΔt ≫ 1 (spurious mesh/contact modes a forming run does not want) are multiplied by
     ρ∞ per step, while the low modes are hardly touched (ξ = 1.8e-5 at ωΔt = 0.1 for
@@ -64,8 +64,8 @@ What PETSc offers: TS has ``TSALPHA2`` (generalised-α for second-order systems,
 calls the user's I2Function at X_a = X_0 + α(X_1 − X_0) (PETSc's α_f is 1 − CH's): the
 mid-point form, with the history problem above; and TS owns the Newton loop and the step
 control. The project's Newton (its own SNES wrapper with layouts for the semi-quadratic
-element, rigid parts and volume control, eq. 2.48 convergence measures) and its load path (cut
--backs, adaptive increments, re-solves when a penalty is raised, probes per iteration) live
+element, rigid parts and volume control, eq. 2.48 convergence measures) and its load path
+(cut-backs, adaptive increments, re-solves when a penalty is raised, probes per iteration) live
 outside TS, so the scheme is written as UFL residual terms and a state update in commit().
 
 Start: at rest and in balance (v_0 = a_0 = z_0 = 0; TSALPHA2 instead computes a_0 from two
@@ -75,8 +75,10 @@ Energies (per converged step, `energy()`): the kinetic energy ½∫ρ v·v dV0 (
 internal work W = Σ_steps ½ (f_int(u_{n+1}) + f_int(u_n))·(u_{n+1} − u_n) (stored plus
 dissipated; f_int the material forces only, without inertia, contact or loads; trapezoidal
 rule), both in N·mm = mJ, and their ratio: a quasi-static run keeps it ≪ 1 (e.g. < 5 %) once
-the first steps from rest are past. With ρ∞ = 1 the discrete balance
-KE + W = Σ ½ (f_ext,n+1 + f_ext,n)·Δu holds exactly (to the solver tolerance).
+the first steps from rest are past (a ramp from rest starts inertia-dominated: on a linear
+oscillator the ratio is (1 − cos ωt)²/(ωt − sin ωt)², 9/(ωt)² at first, 1 at ωt ≈ 2.4, below
+5 % for ωt > 9). With ρ∞ = 1 the discrete balance KE + W = Σ ½ (F_n+1 + F_n)·Δu,
+F the loads and reactions, holds exactly (to the solver tolerance).
 """
 
 from __future__ import annotations
