@@ -158,10 +158,9 @@ class Inertia:
         self._force = fem.Function(V)          # f_int assembled at a commit
         msh = V.mesh
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
-        # a Constant, not a float in the form: other densities reuse the compiled kernels
-        self.rho = fem.Constant(msh, _compat.ScalarType(
-            spec["density"] * spec["mass_scaling"] * KG_PER_M3))
-        self.density = self.rho * kin.h0       # mass per reference area (volume for solids)
+        # mass per reference area (volume for solids) [t/mm²]; a float in the forms, as before
+        # mass scaling existed, so that backward Euler runs stay bit for bit what they were
+        self.density = spec["density"] * spec["mass_scaling"] * KG_PER_M3 * kin.h0
         if self.scheme == "generalized_alpha":
             self.parameters = chung_hulbert(spec["spectral_radius"])
             self._alpha = {key: fem.Constant(msh, _compat.ScalarType(value))
@@ -175,7 +174,7 @@ class Inertia:
         else:
             self.parameters = {}
             self.acceleration = (u - self.u_n - self.dt * self.v_n) / self.dt ** 2
-            self._shift = 1.0 / self.dt ** 2
+            self._shift = None
         self._internal_form: ufl.Form | None = None
         self._compiled: dict[str, list] = {}
         self._f_n = np.zeros(self.n_owned)     # owned f_int(u_n)
@@ -190,6 +189,8 @@ class Inertia:
 
     def tangent(self, w, v) -> ufl.Form:
         """Its derivative: the mass matrix times 1/Δt² or (1 − α_m)/((1 − α_f) β Δt²)."""
+        if self._shift is None:                # backward Euler: the expression it always had
+            return self.density * ufl.dot(v, w) / self.dt ** 2 * self.measure
         return self.density * self._shift * ufl.dot(v, w) * self.measure
 
     def track_internal_work(self, internal: ufl.Form) -> None:
