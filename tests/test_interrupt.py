@@ -5,7 +5,7 @@ JSON (status "interrupted" wherever the process could still write it) and the ru
 from its checkpoint to the answer of the uninterrupted run.
 
 The jobs are started from rank 0 of this job (a child MPI job of 2 ranks, or one process) and
-stopped as soon as their summary shows two converged steps of 20; every process signalled is
+stopped as soon as their summary shows two converged steps of 40 (many: mpirun forwards a signal late, a short run may end first); every process signalled is
 one this test started, by its id.
 """
 
@@ -30,9 +30,9 @@ from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.step_files import read_steps
 
-STEPS = 12
+STEPS = 40
 ARGS = ["--set", "output.plots=false"]
-# a small plane-stress block pulled in 12 steps: two fields per step (displacement and
+# a small plane-stress block pulled in STEPS steps: two fields per step (displacement and
 # thickness), so that the stop, not the writing, is what the test times
 SCENE = f"""
 title = "interrupted block"
@@ -120,7 +120,7 @@ def scene_file(tmp_path_factory) -> Path:
 
 
 def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> dict:
-    """Start `fibre-dolfinx run` (the block, 20 steps) on `ranks` ranks, wait until `after`
+    """Start `fibre-dolfinx run` (the block, STEPS steps) on `ranks` ranks, wait until `after`
     steps converged, stop it `how`; rank 0 returns what happened, every rank gets it."""
     result = None
     if COMM.rank == 0:

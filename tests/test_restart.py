@@ -237,11 +237,13 @@ def test_restart_continues_as_the_uninterrupted_run(name, shared_tmp):
     assert meta_a["load_path"] == meta_b["load_path"]
     assert scalars_a.keys() == scalars_b.keys() and saved_a.keys() == saved_b.keys()
     for key, value in scalars_a.items():          # load factors, penalties, pressure, V0
-        if isinstance(value, float) and COMM.size > 1:
-            assert abs(value - scalars_b[key]) <= 1e-9 * max(1.0, abs(value)), key
+        other = scalars_b[key]
+        if value != value or other != other:      # NaN: no state before, no bordered scalar
+            assert value != value and other != other, key
+        elif isinstance(value, float) and COMM.size > 1:
+            assert abs(value - other) <= 1e-9 * max(1.0, abs(value)), key
         else:
-            assert value == scalars_b[key] or (value != value and scalars_b[key] != scalars_b[
-                key]), key                        # (NaN: no state before yet)
+            assert value == other, key
     for key in saved_a:
         a_values, b_values = saved_a[key], saved_b[key]
         if key.endswith("/keys") or COMM.size == 1:
