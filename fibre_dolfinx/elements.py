@@ -10,6 +10,11 @@ locking of chapter 3:
          the bulk fully integrated (complete reduced integration would hourglass)
   _CMF   multi-field (section 3.2.3): per fibre family a constant (DG0) assumed fibre strain,
          tied to the displacement by the weighted constraint of eq. 3.3/3.5
+  _TMF   multi-field with an assumed fibre strain per family and element that is constant along
+         the fibre and linear across it, ε̄ = ε̄_0 + ε̄_1 b0·(X − X_c)/h (QTR only; not in the
+         thesis): the constraint then keeps every fibre crossing the element at its length, to
+         first order, not only the one through the centroid; r = 1 instead of 2 (README, "Large
+         shear in unaligned meshes")
   SQTR   the semi-quadratic triangle (section 3.3.3): vector P2 whose mid-edge nodes move only
          normal to their edge (in the element plane) relative to the edge's mean corner motion,
          built by a prolongation of vector P2 (:mod:`fibre_dolfinx.semi_quadratic`)
@@ -51,6 +56,9 @@ class Technology:
     description: str
     fibre_quadrature: int | None = None   # SRI: degree of the fibre fractions' rule
     assumed_fibre_strain: bool = False    # CMF: a DG0 fibre-strain unknown per fibre family
+    # the assumed strain within an element: "constant" (CMF) or "transverse" (TMF: constant
+    # along the fibre, linear across it; two DG0 unknowns per family and element)
+    assumed_strain_variation: str = "constant"
     semi_quadratic: bool = False          # SQTR: mid-edge nodes move normal to the edge only
     kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
 
@@ -88,6 +96,9 @@ def _family(name: str, cell: str, degree: int, quadrature: int, description: str
 TECHNOLOGIES: dict[str, Technology] = {t.name: t for t in (
     Technology("LTR", "triangle", 1, 1, "linear (simplex) triangle, one point"),
     *_family("QTR", "triangle", 2, 2, "quadratic triangle, three points"),
+    Technology("QTR_TMF", "triangle", 2, 2, "quadratic triangle, three points, assumed fibre "
+               "strain per family constant along the fibre and linear across it (TMF)",
+               assumed_fibre_strain=True, assumed_strain_variation="transverse"),
     *_family("QUAD", "quadrilateral", 1, 2, "bilinear quadrilateral, 2x2 Gauss"),
     *_family("SQTR", "triangle", 2, 2, "semi-quadratic triangle (P2 with normal-only mid-edge "
              "motion), three points", semi_quadratic=True),

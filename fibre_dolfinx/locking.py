@@ -17,6 +17,15 @@ fibres its axial extent becomes 2 (D/√2) cos(θ/2). The specimen's centre line
 (W/2 at each end, undeformed) and II, so the elongation d is II's change of extent:
 
     D + d = √2 D cos(θ/2)  ⇒  θ = 2 acos((D + d) / (√2 D)),  shear angle γ = 90° − θ.
+
+The whole field of the net follows from the fibre coordinates s = (x + y)/√2, t = (y − x)/√2
+(along a1 = (1, 1)/√2 and a2 = (−1, 1)/√2): an inextensible net is x = f(s) + g(t) with unit
+f′, g′ (a Chebyshev net), and the clamps keep f′ = a1 for s < W/√2 or s > H/√2 and g′ = a2 for
+t < 0 or t > D/√2. Between, uniform rotations by γ/2 minimise the bulk energy, so that
+
+    u = clip(s − W/√2, 0, D/√2) (e(45° + γ/2) − a1) + clip(t, 0, D/√2) (e(135° − γ/2) − a2):
+
+region I where neither clip is active, III where one is, II where both are.
 """
 
 from __future__ import annotations
@@ -50,6 +59,29 @@ def pin_jointed_shear_angle(width: float, height: float, elongation: float) -> f
     D = height - width
     theta = 2.0 * math.acos((D + elongation) / (math.sqrt(2.0) * D))
     return 90.0 - math.degrees(theta)
+
+
+def pin_jointed_elongation(width: float, height: float, gamma: float) -> float:
+    """The elongation d [mm] at which the net's central region shears by γ [deg]."""
+    D = height - width
+    return math.sqrt(2.0) * D * math.cos(math.radians(90.0 - gamma) / 2.0) - D
+
+
+def pin_jointed_displacement(width: float, height: float, elongation: float):
+    """The displacement field of the pin-jointed net (module doc) as x → u for
+    Function.interpolate: x of shape (3, n) [mm], u of shape (2, n) [mm]."""
+    D = height - width
+    half = math.radians(pin_jointed_shear_angle(width, height, elongation)) / 2.0
+    a1, a2 = np.array([1.0, 1.0]) / math.sqrt(2.0), np.array([-1.0, 1.0]) / math.sqrt(2.0)
+    turned1 = np.array([math.cos(math.pi / 4 + half), math.sin(math.pi / 4 + half)]) - a1
+    turned2 = np.array([math.cos(3 * math.pi / 4 - half), math.sin(3 * math.pi / 4 - half)]) - a2
+
+    def displacement(x: np.ndarray) -> np.ndarray:
+        s, t = (x[0] + x[1]) / math.sqrt(2.0), (x[1] - x[0]) / math.sqrt(2.0)
+        S = np.clip(s - width / math.sqrt(2.0), 0.0, D / math.sqrt(2.0))
+        T = np.clip(t, 0.0, D / math.sqrt(2.0))
+        return np.outer(turned1, S) + np.outer(turned2, T)
+    return displacement
 
 
 def _counting_scene(element: str, n: int) -> dict:
@@ -86,7 +118,8 @@ def constraint_counts(element: str, n: int, comm: MPI.Comm = MPI.COMM_WORLD) -> 
         if law.kind != "fibre":
             continue
         if law in problem.assumed_strain:
-            constraints += problem.assumed_strain[law].function_space.dofmap.index_map.size_local
+            dofmap = problem.assumed_strain[law].function_space.dofmap
+            constraints += dofmap.index_map.size_local * dofmap.index_map_bs
         else:
             degree = problem.measure(law).metadata()["quadrature_degree"]
             points, _ = basix.make_quadrature(BASIX_CELL[problem.mesh_data.cell_type], degree)
@@ -103,12 +136,14 @@ def constraint_ratio(element: str, k: int = 2, comm: MPI.Comm = MPI.COMM_WORLD) 
 
 # -- the bias-extension studies --------------------------------------------------------------
 
-def mesh_overrides(pattern: str, nx: int | str, ny: int) -> list[str]:
+def mesh_overrides(pattern: str, nx: int | str, ny: int | float) -> list[str]:
     """Scene overrides of a structured mesh (pattern, nx, ny), or of a gmsh unstructured one
-    given as ("unstructured", cell type, target number of cells)."""
+    given as ("unstructured", cell type, target number of cells: an int, or element size [mm]:
+    a float)."""
     if pattern == "unstructured":
-        return ['mesh.params.pattern="unstructured"', f'mesh.params.cell="{nx}"',
-                f"mesh.params.elements={ny}"]
+        target = (f"mesh.params.size={ny}" if isinstance(ny, float)
+                  else f"mesh.params.elements={ny}")
+        return ['mesh.params.pattern="unstructured"', f'mesh.params.cell="{nx}"', target]
     return [f'mesh.params.pattern="{pattern}"', f"mesh.params.nx={nx}", f"mesh.params.ny={ny}"]
 
 
@@ -126,17 +161,22 @@ def refined(mesh: tuple[str, int, int], factor: int) -> tuple[str, int, int]:
 
 def bias_extension(raw: dict, element: str, mesh: tuple[str, int, int], elongation: float,
                    overrides: list[str] | None = None, out: Path | None = None,
-                   comm: MPI.Comm = MPI.COMM_WORLD, keep: bool = False) -> dict:
+                   comm: MPI.Comm = MPI.COMM_WORLD, keep: bool = False,
+                   central_shear: bool = False) -> dict:
     """Run the bias-extension scene `raw` (demos/locking_bias_extension.toml) with an element,
     a mesh (see mesh_overrides) and the top clamp displaced by `elongation` [mm]. Returns the
     summary of the run plus "force" (the probe force_N of the last converged step),
     "converged" (False when the load path failed), "setup_s" (meshing and forms, before JIT)
-    and, with keep, the Simulation."""
+    and, with keep, the Simulation; with central_shear, every converged step's probes hold
+    "central_shear_deg" (record_central_shear)."""
     scene = load_scene(None, [f"element.type={element}", *mesh_overrides(*mesh),
                               f"bc.1.displacement.y={elongation}", *(overrides or [])],
                        raw=copy.deepcopy(raw))
     t0 = time.perf_counter()
     simulation = Simulation(scene, comm)
+    if central_shear:
+        params = scene["mesh"]["params"]
+        record_central_shear(simulation, params["width"], params["height"])
     setup = time.perf_counter() - t0
     out = out or Path("/tmp/fibre_dolfinx_locking") / element
     try:
@@ -170,20 +210,54 @@ def richardson(values: list[float]) -> tuple[float, float]:
     return f3 + (f3 - f2) * ratio / (1.0 - ratio), -math.log2(ratio)
 
 
-def central_shear_angle(problem, width: float, height: float) -> float:
+class CentralShear:
     """Mean shear angle [deg] over the fibre quadrature points of the cells whose reference
     midpoint lies in the central region II of the pin-jointed net (|x − W/2| + |y − H/2| <
-    W/2)."""
-    expression = problem.field_expression("shear_angle")
-    cells = np.arange(problem.num_owned_cells, dtype=np.int32)
-    midpoints = _cell_midpoints(problem)
-    inside = (np.abs(midpoints[:, 0] - width / 2) + np.abs(midpoints[:, 1] - height / 2)
-              < width / 2)
-    values = expression.eval(cells[inside]).reshape(int(inside.sum()), -1).mean(axis=1) \
-        if inside.any() else np.zeros(0)
-    total = problem.comm.allreduce(float(values.sum()), op=MPI.SUM)
-    count = problem.comm.allreduce(len(values), op=MPI.SUM)
-    return total / count
+    W/2, H = 2W), each cell weighted alike; compiled once, evaluated on the current state."""
+
+    def __init__(self, problem, width: float, height: float):
+        self.problem = problem
+        midpoints = _cell_midpoints(problem)
+        inside = (np.abs(midpoints[:, 0] - width / 2) + np.abs(midpoints[:, 1] - height / 2)
+                  < width / 2)
+        self.cells = np.flatnonzero(inside).astype(np.int32)
+        self.count = problem.comm.allreduce(len(self.cells), op=MPI.SUM)
+        self.expression = None        # compiled at the first call: after every scene check
+
+    def __call__(self) -> float:
+        if self.expression is None:
+            self.expression = self.problem.field_expression("shear_angle")
+        values = (self.expression.eval(self.cells).reshape(len(self.cells), -1).mean(axis=1)
+                  if len(self.cells) else np.zeros(0))
+        return self.problem.comm.allreduce(float(values.sum()), op=MPI.SUM) / self.count
+
+    def of_net(self, width: float, height: float, elongation: float) -> float:
+        """The same measure of the pin-jointed net's field interpolated in the element's space:
+        what a mesh can show at best (cells astride the region borders count as central). The
+        problem's state is restored afterwards."""
+        u = self.problem.u
+        saved = u.x.array.copy()
+        u.interpolate(pin_jointed_displacement(width, height, elongation))
+        u.x.scatter_forward()
+        try:
+            return self()
+        finally:
+            u.x.array[:] = saved
+
+
+def central_shear_angle(problem, width: float, height: float) -> float:
+    """The mean central shear angle [deg] of the problem's current state (CentralShear)."""
+    return CentralShear(problem, width, height)()
+
+
+def record_central_shear(simulation, width: float, height: float,
+                         name: str = "central_shear_deg") -> CentralShear:
+    """Add the mean central shear to the probes of every converged step of a Simulation (not
+    to the per-iteration probes: it is a result, not a convergence measure)."""
+    shear = CentralShear(simulation.problem, width, height)
+    probes, at_step = simulation.probes, simulation.probes.at_step
+    probes.at_step = lambda: {**at_step(), name: shear()}
+    return shear
 
 
 def _cell_midpoints(problem) -> np.ndarray:

@@ -14,7 +14,10 @@ the constraint of eq. 3.3, weighted with q as in eq. 3.5, is ∫_V q (ε_f(u) �
 the Green–Lagrange fibre strain ε_f(u) = ½(ℓ² − ℓ0²)/ℓ0² of the split F = R·G (README:
 "Multi-field elements").
 The blocks are [u, ε̄_1, ε̄_2, ...]; the Jacobian (non-symmetric, as eq. 3.6) is ufl.derivative
-of every residual with respect to every unknown, empty blocks left out.
+of every residual with respect to every unknown, empty blocks left out. The _TMF element's ε̄_f
+is a two-component DG0 unknown (ε̄_0, ε̄_1): ε̄ = ε̄_0 + ε̄_1 φ_f with φ_f = b0·(X − X_c)/h the
+coordinate across the fibre (b0 ⊥ a0 in the sheet, X_c the cell's centroid, h its diameter),
+weighted by q_0 + q_1 φ_f.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from .drape_baseline import KinematicBaseline
 from .dynamics import Inertia
 from .elements import custom_rule, resolve
 from .errors import SceneError
-from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
+from .kinematics import VARYING_THICKNESS, Kinematics, kinematics, perpendicular
 from .loads import PointLoads, Pressures, VolumeControl
 from .materials import Setting, create_laws
 from .mesh import MeshData
@@ -120,18 +123,43 @@ class MechanicsProblem:
         return modulus * thickness / size ** 2
 
     def _assumed_fibre_strains(self) -> dict:
-        """CMF: {fibre law: DG0 assumed-strain Function} for the stiff fibre families only."""
+        """CMF: {fibre law: DG0 assumed-strain Function} for the stiff fibre families only
+        (TMF: a two-component DG0 Function, the mean and the slope across the fibre)."""
         if not self.technology.assumed_fibre_strain:
             return {}
         fibres = [law for _, law in self.stiff if law.kind == "fibre"]
-        W = _compat.scalar_space(self.mesh, "DG", 0)
+        if self.technology.assumed_strain_variation == "transverse":
+            W = _compat.vector_space(self.mesh, "DG", 0, 2)
+            gdim = self.mesh.geometry.dim
+            # the centroid of every cell: DG0 interpolates at the reference midpoint
+            self._centroid = fem.Function(_compat.vector_space(self.mesh, "DG", 0, gdim))
+            self._centroid.interpolate(lambda x: x[:gdim])
+        else:
+            W = _compat.scalar_space(self.mesh, "DG", 0)
         return {law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}")
                 for law in fibres}
 
+    def _across_fibre(self, law) -> ufl.core.expr.Expr:
+        """TMF: φ_f = b0·(X − X_c)/h, the dimensionless coordinate across the fibre (b0 the
+        in-sheet normal of a0: perpendicular in 2D, N × a0 on a membrane)."""
+        a0 = law.reference_direction(self.kin)
+        a0 = ufl.as_vector([float(c) for c in a0]) if isinstance(a0, np.ndarray) else a0
+        b0 = ufl.cross(self.kin.N, a0) if self.kind == "membrane" else perpendicular(a0)
+        X = ufl.SpatialCoordinate(self.mesh)
+        return ufl.dot(b0, X - self._centroid) / ufl.CellDiameter(self.mesh)
+
+    def assumed_fibre_strain(self, law, unknown=None) -> ufl.core.expr.Expr:
+        """ε̄ of a CMF/TMF family at a point (of `unknown`, default its assumed-strain
+        Function: a TestFunction gives the constraint's weight q_0 + q_1 φ_f)."""
+        e = self.assumed_strain[law] if unknown is None else unknown
+        if self.technology.assumed_strain_variation == "transverse":
+            return e[0] + e[1] * self._across_fibre(law)
+        return e
+
     def cauchy(self, law) -> ufl.core.expr.Expr:
-        """σ_i of a fraction: at the assumed fibre strain for a CMF fibre family."""
+        """σ_i of a fraction: at the assumed fibre strain for a CMF/TMF fibre family."""
         if law in self.assumed_strain:
-            return law.cauchy(self.kin, strain=self.assumed_strain[law])
+            return law.cauchy(self.kin, strain=self.assumed_fibre_strain(law))
         return law.cauchy(self.kin)
 
     def fibre_strain(self, law) -> ufl.core.expr.Expr:
@@ -154,7 +182,8 @@ class MechanicsProblem:
         """∫_V q (ε_f(u) − ε̄_f) dV per CMF family (eq. 3.3 weighted as in eq. 3.5), fully
         integrated: for P2 and Q1 the rule integrates ε_f of a homogeneous strain exactly."""
         dx = self.technology.measure(self.mesh, "bulk", self.quadrature)
-        return [ufl.TestFunction(e.function_space) * (self.fibre_strain(law) - e)
+        return [self.assumed_fibre_strain(law, ufl.TestFunction(e.function_space))
+                * (self.fibre_strain(law) - self.assumed_fibre_strain(law))
                 * self.kin.dV() * dx for law, e in self.assumed_strain.items()]
 
     def multi_field_jacobian(self) -> list[list]:
@@ -308,7 +337,7 @@ class MechanicsProblem:
                 directions.append((law, degree))
             if law in self.assumed_strain:       # CMF: the element's strain and its stress
                 k, a_hat = law.family, out[f"fibre_direction_{law.family}"][0]
-                out[f"fibre_strain_{k}"] = (self.assumed_strain[law], degree)
+                out[f"fibre_strain_{k}"] = (self.assumed_fibre_strain(law), degree)
                 out[f"fibre_stress_{k}"] = (ufl.dot(a_hat, self.cauchy(law) * a_hat), degree)
         if len(directions) >= 2:
             (law1, degree), (law2, _) = directions[:2]

@@ -13,7 +13,8 @@ from fibre_dolfinx.locking import pin_jointed_shear_angle
 RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
                  "mckibben_free": "test_mckibben.py", "mckibben_force": "test_mckibben.py",
                  "mckibben_plastic": "test_mckibben.py", "convection_bump": "test_convection.py",
-                 "hemisphere_drape": "test_drape.py"}
+                 "hemisphere_drape": "test_drape.py",
+                 "bias_extension_large_shear": "test_locking_large_shear.py"}
 
 
 def check_appendix_c(results):

@@ -17,7 +17,7 @@ from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.solver import SNESSolver
 from fibre_dolfinx.supports import rotation_matrix
 
-ELEMENTS = ["LTR", "QTR", "QTR_SRI", "QTR_CMF", "QUAD", "QUAD_SRI", "QUAD_CMF",
+ELEMENTS = ["LTR", "QTR", "QTR_SRI", "QTR_CMF", "QTR_TMF", "QUAD", "QUAD_SRI", "QUAD_CMF",
             "SQTR", "SQTR_SRI", "SQTR_CMF"]
 # A stretch U that puts the bulk and both fibre families in tension (a compressed stiff fibre
 # could buckle: the homogeneous state would not be the only equilibrium), then a rotation:
@@ -89,7 +89,10 @@ def test_patch(element, kind):
     problem.u.interpolate(lambda x: gradient @ x[:dim] + 0.003 * np.sin(
         7.0 * x[0] + 3.0 * x[1] + np.arange(dim)[:, None]))
     for law, strain in problem.assumed_strain.items():
-        strain.interpolate(lambda x, e=fibre_strain[law]: e + 0.003 * np.cos(5.0 * x[0] - x[1]))
+        def wave(x, e=fibre_strain[law], bs=strain.function_space.dofmap.index_map_bs):
+            mean = e + 0.003 * np.cos(5.0 * x[0] - x[1])      # TMF: also a slope across
+            return mean if bs == 1 else np.vstack([mean, 0.002 * np.sin(3.0 * x[0])])
+        strain.interpolate(wave)
     if problem.prolongation is not None:      # SQTR solves for increments in its space: T·L·δ
         sq, n = problem.prolongation, problem.V.dofmap.index_map.size_local * dim
         delta, reduced = sq.T.createVecLeft(), sq.T.createVecRight()
@@ -107,9 +110,14 @@ def test_patch(element, kind):
     assert len(history) - 1 <= 10                             # quadratic from close by
 
     for law, strain in problem.assumed_strain.items():
-        deviation = COMM.allreduce(np.abs(strain.x.array - fibre_strain[law]).max(), op=MPI.MAX)
+        # CMF: ε̄ = a0·E·a0; TMF: its mean is, and its slope across the fibre vanishes
+        bs = strain.function_space.dofmap.index_map_bs
+        expected = np.array([fibre_strain[law], 0.0][:bs])
+        values = strain.x.array.reshape(-1, bs)
+        deviation = COMM.allreduce(np.abs(values - expected).max(), op=MPI.MAX)
         assert deviation < 1e-12, (element, law.family, deviation)
-    assert (len(problem.unknowns) > 1) == element.endswith("_CMF")
+    assert (len(problem.unknowns) > 1) == problem.technology.assumed_fibre_strain
+    assert (len(problem.unknowns) > 1) == element.endswith(("_CMF", "_TMF"))
     solver.close()
 
 
