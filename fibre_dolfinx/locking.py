@@ -253,7 +253,10 @@ def central_shear_angle(problem, width: float, height: float) -> float:
 def record_central_shear(simulation, width: float, height: float,
                          name: str = "central_shear_deg") -> CentralShear:
     """Add the mean central shear to the probes of every converged step of a Simulation (not
-    to the per-iteration probes: it is a result, not a convergence measure)."""
+    to the per-iteration probes: it is a result, not a convergence measure). The runner asks
+    for step probes only when the scene has some: it needs one, e.g. the clamp force."""
+    if not simulation.probes:
+        raise ValueError("record_central_shear needs a scene with at least one probe")
     shear = CentralShear(simulation.problem, width, height)
     probes, at_step = simulation.probes, simulation.probes.at_step
     probes.at_step = lambda: {**at_step(), name: shear()}
