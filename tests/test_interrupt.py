@@ -5,8 +5,9 @@ JSON (status "interrupted" wherever the process could still write it) and the ru
 from its checkpoint to the answer of the uninterrupted run.
 
 The jobs are started from rank 0 of this job (a child MPI job of 2 ranks, or one process) and
-stopped as soon as their summary shows two converged steps of 40 (many: mpirun forwards a signal late, a short run may end first); every process signalled is
-one this test started, by its id.
+stopped as soon as their summary shows two converged steps of 40 (many: mpirun forwards a
+signal late, and a short run may end first); every process signalled is one this test started,
+by its id.
 """
 
 from __future__ import annotations
