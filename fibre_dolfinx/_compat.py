@@ -94,43 +94,63 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     return [ufl.Form(integrals) for integrals in groups.values()]
 
 
+class FormSum(list):
+    """A form (or a block array of forms) given as a sum of parts compiled one by one: every
+    part becomes its own kernels, and parts of the same structure (the plies of a laminate: the
+    same integrand of other coefficients of the same elements, Constants for what differs)
+    share one compiled kernel through FFCx's signature cache. One kernel of the whole sum
+    would repeat the integrand per part: the Jacobian of a two-ply laminate took 8 times the
+    compile time of one ply (79 s against 10 s, measured cold)."""
+
+
 def forms_by_rule(expr, jit_options: dict | None = None) -> list:
-    """Compiled forms, one per quadrature rule, whose sum is `expr` (see split_by_quadrature)."""
+    """Compiled forms, one per quadrature rule, whose sum is `expr` (see split_by_quadrature);
+    a FormSum: those of every part."""
+    if isinstance(expr, FormSum):
+        return [f for part in expr for f in forms_by_rule(part, jit_options)]
     return [form(part, jit_options) for part in split_by_quadrature(expr)]
 
 
 def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> list[list[list]]:
-    """A block array of bilinear forms as a list of block arrays, one per quadrature rule,
-    each holding its rule's part of every block (None where a block has no such integrals)."""
-    parts: dict[tuple, dict] = {}
-    metadata: dict[tuple, dict] = {}
+    """A block array of bilinear forms (or a FormSum of block arrays) as a list of block arrays
+    of compiled forms whose sum is the Jacobian: every block's integrals compiled one form per
+    quadrature rule (split_by_quadrature), the m-th compiled form of every block in array m
+    (None where a block has fewer). Forms compiled apart may share an array, whatever their
+    rules: the FFCx trap concerns rules inside one kernel."""
+    parts = list(blocks) if isinstance(blocks, FormSum) else [blocks]
+    n = len(parts[0])
+    compiled: dict[tuple, list] = {}
     tests, trials = {}, {}                  # the arguments of every block row and column
-    for i, row in enumerate(blocks):
-        for j, block in enumerate(row):
-            if block is None:
-                continue
-            test, trial = sorted(ufl.algorithms.extract_arguments(block),
-                                 key=lambda a: a.number())
-            tests[i], trials[j] = test, trial
-            for part in split_by_quadrature(block):
-                key = _rule_key(part.integrals()[0].metadata())
-                metadata[key] = part.integrals()[0].metadata()
-                parts.setdefault(key, {})[i, j] = part
-    n = len(blocks)
-    for key, rule in parts.items():
-        # dolfinx's block assembly needs every row and column of a block array reached: a
-        # rule that misses one (a contact rule on the displacement only) gets a zero diagonal
-        # block there, with a Constant 0 that UFL cannot simplify away
+    for part in parts:
+        for i, row in enumerate(part):
+            for j, block in enumerate(row):
+                if block is None:
+                    continue
+                test, trial = sorted(ufl.algorithms.extract_arguments(block),
+                                     key=lambda a: a.number())
+                tests[i], trials[j] = test, trial
+                compiled.setdefault((i, j), []).extend(
+                    form(sub, jit_options) for sub in split_by_quadrature(block))
+    arrays = [[[None] * n for _ in range(n)]
+              for _ in range(max(len(f) for f in compiled.values()))]
+    for (i, j), forms in compiled.items():
+        for m, f in enumerate(forms):
+            arrays[m][i][j] = f
+    zeros: dict[int, object] = {}
+    for array in arrays:
+        # dolfinx's block assembly needs every row and column of a block array reached: an
+        # array that misses one (a contact rule on the displacement only, a ply's part) gets a
+        # zero diagonal block there, with a Constant 0 that UFL cannot simplify away
         for i in range(n):
-            if all(rule.get((i, j)) is None for j in range(n)) or all(
-                    rule.get((k, i)) is None for k in range(n)):
-                mesh = tests[i].ufl_function_space().mesh
-                zero = fem.Constant(mesh, ScalarType(0.0))
-                dx = ufl.dx(domain=mesh, metadata=metadata[key])
-                rule[i, i] = zero * ufl.inner(trials[i], tests[i]) * dx if (i, i) not in rule \
-                    else rule[i, i]
-    return [[[None if (i, j) not in rule else form(rule[i, j], jit_options)
-              for j in range(n)] for i in range(n)] for rule in parts.values()]
+            if array[i][i] is None and (all(a is None for a in array[i])
+                                        or all(row[i] is None for row in array)):
+                if i not in zeros:
+                    mesh = tests[i].ufl_function_space().mesh
+                    zero = fem.Constant(mesh, ScalarType(0.0))
+                    dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": 0})
+                    zeros[i] = form(zero * ufl.inner(trials[i], tests[i]) * dx, jit_options)
+                array[i][i] = zeros[i]
+    return arrays
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:

@@ -13,6 +13,12 @@ locking of chapter 3:
   SQTR   the semi-quadratic triangle (section 3.3.3): vector P2 whose mid-edge nodes move only
          normal to their edge (in the element plane) relative to the edge's mean corner motion,
          built by a prolongation of vector P2 (:mod:`fibre_dolfinx.semi_quadratic`)
+  ML_    the multi-layer element (section 4.2, :mod:`fibre_dolfinx.laminate`): the plies of
+         [[ply]] in one element through the thickness. ML_QTR: the thesis' top ply, quadratic
+         in-plane and linear out-of-plane (15 unknowns per triangle: the in-plane variant of
+         the semi-quadratic prolongation); ML_SQTR: the top ply semi-quadratic (12). Every
+         other ply slides in the top ply's tangent plane (12 unknowns per triangle). _SRI and
+         _CMF per ply, as above. Membranes only.
 
 Quadrature degrees are always set through measure metadata: FFCx 0.5 ignores form-level
 quadrature options (cookbook r04). Degree 1 is the one-point rule on triangles (centroid) and on
@@ -53,6 +59,8 @@ class Technology:
     assumed_fibre_strain: bool = False    # CMF: a DG0 fibre-strain unknown per fibre family
     semi_quadratic: bool = False          # SQTR: mid-edge nodes move normal to the edge only
     kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
+    multi_layer: bool = False             # ML_: the plies of [[ply]] in one element
+    mid_edge_tangential: bool = False     # ML_QTR: mid-edge nodes also move along the edge
 
     def measure(self, mesh, kind: str, degree: int | None = None, state: bool = False,
                 rule: tuple | None = None):
@@ -71,17 +79,17 @@ class Technology:
 
 
 def _family(name: str, cell: str, degree: int, quadrature: int, description: str,
-            semi_quadratic: bool = False) -> list[Technology]:
+            semi_quadratic: bool = False, **options) -> list[Technology]:
     """The fully integrated element and its _SRI and _CMF variants."""
     return [
         Technology(name, cell, degree, quadrature, f"{description}, full integration",
-                   semi_quadratic=semi_quadratic),
+                   semi_quadratic=semi_quadratic, **options),
         Technology(f"{name}_SRI", cell, degree, quadrature,
                    f"{description}, fibre fractions at one point (SRI)", fibre_quadrature=1,
-                   semi_quadratic=semi_quadratic),
+                   semi_quadratic=semi_quadratic, **options),
         Technology(f"{name}_CMF", cell, degree, quadrature,
                    f"{description}, constant assumed fibre strain per family (CMF)",
-                   assumed_fibre_strain=True, semi_quadratic=semi_quadratic),
+                   assumed_fibre_strain=True, semi_quadratic=semi_quadratic, **options),
     ]
 
 
@@ -91,6 +99,13 @@ TECHNOLOGIES: dict[str, Technology] = {t.name: t for t in (
     *_family("QUAD", "quadrilateral", 1, 2, "bilinear quadrilateral, 2x2 Gauss"),
     *_family("SQTR", "triangle", 2, 2, "semi-quadratic triangle (P2 with normal-only mid-edge "
              "motion), three points", semi_quadratic=True),
+    *_family("ML_QTR", "triangle", 2, 2, "multi-layer, top ply quadratic in-plane and linear "
+             "out-of-plane (15 unknowns), the other plies in-plane slips (12 each), three "
+             "points", semi_quadratic=True, multi_layer=True, mid_edge_tangential=True,
+             kinds=("membrane",)),
+    *_family("ML_SQTR", "triangle", 2, 2, "multi-layer, top ply semi-quadratic (12 unknowns), "
+             "the other plies in-plane slips (12 each), three points", semi_quadratic=True,
+             multi_layer=True, kinds=("membrane",)),
     Technology("TET4", "tetrahedron", 1, 1, "linear tetrahedron, one point", kinds=("solid",)),
     Technology("TET10", "tetrahedron", 2, 2, "quadratic 10-node tetrahedron, four points",
                kinds=("solid",)),

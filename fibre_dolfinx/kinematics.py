@@ -52,6 +52,10 @@ class Kinematics:
     I: ufl.core.expr.Expr    # identity, or the reference tangent projector on a membrane
     N: ufl.core.expr.Expr | None = None  # reference unit normal (membrane)
     n: ufl.core.expr.Expr | None = None  # current unit normal (membrane)
+    # Green–Lagrange strain of the same material at the last converged state, for rate laws,
+    # when it does not follow from the law's own copy of the displacement (a ply of the
+    # multi-layer element moves relative to the mesh: laminate.py gives it); None: the law's
+    E_previous: ufl.core.expr.Expr | None = None
 
     def grad_x(self, w) -> ufl.core.expr.Expr:
         """Spatial gradient grad_x w = grad w · F⁻¹ (tangential on a membrane)."""

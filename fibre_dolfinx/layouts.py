@@ -21,7 +21,14 @@ reactions (internal minus external nodal forces of the displacement) in `reactio
                 rigid parts): Newton on Pᵀ·R and Pᵀ·K·P (PETSc PtAP), P = diag(T, I, ...), T as
                 the prolongation holds it when the solve begins; supports are rows Δq_k − Δg_k;
                 reactions are the work-consistent nodal forces Lᵀ·Tᵀ·R; ε_d of block 0 is
-                ||T·δq|| / ||u|| in the full space.
+                ||T·δq|| / ||u|| in the full space. A prolongation with `blocks` (a list, one
+                prolongation or None per leading block) reduces several blocks alike, P =
+                diag(T_0, T_1, ..., I): the multi-layer element's plies (their in-plane slips
+                in nodal tangent frames), with the supports of each block on its own rows.
+
+Every layout keeps the reactions of every block (`reactions`, owned full-space entries; block
+0's is `reaction`): the nodal forces of the internal minus external forces before the supports
+act, e.g. the force that holds a ply's slip at a clamp.
 """
 
 from __future__ import annotations
@@ -57,7 +64,8 @@ class Blocks:
         self.x, self.work = self.b.duplicate(), self.b.duplicate()
         self.A = self._create_matrix()
         self.internal = np.zeros(assembly.owned_sizes[0])   # internal nodal forces of block 0
-        self.reaction = np.zeros(assembly.owned_sizes[0])   # internal minus external forces
+        self.reactions = [np.zeros(n) for n in assembly.owned_sizes]
+        self.reaction = self.reactions[0]                    # internal minus external forces
 
     # hooks of the bordered layout
     def _extra_maps(self) -> list:
@@ -102,7 +110,8 @@ class Blocks:
         self.internal[:] = self.blocks(b)[0]
         assembly.add_external(b, self.work, self.vector_maps, self.blocks(b)[0],
                               self._tail(0.0))
-        self.reaction[:] = self.blocks(b)[0]   # the residual before the supports act
+        for reaction, block in zip(self.reactions, self.blocks(b), strict=False):
+            reaction[:] = block                 # the residual before the supports act
         assembly.into(self.work, self.vector_maps, [], lifting=x_local, tail=self._tail(0.0))
         b.axpy(1.0, self.work)
         for owned, block_bcs, x0 in zip(self.blocks(b), assembly.bcs_by_block, x_local,
@@ -221,23 +230,29 @@ class Bordered(Blocks):
 
 
 class Prolonged(Blocks):
-    """Reduced unknowns of block 0, u = u_n + T·Δq (module doc). `prolongation` provides:
-    size (owned reduced unknowns), T (full ← reduced), L (reduced ← full, L·T = I) and
-    dirichlet(bcs) → an object with `rows` (reduced rows of the supports) and
-    targets(u_local, base_local) (their increments g − u_n)."""
+    """Reduced unknowns of the leading blocks, u_b = u_b,n + T_b·Δq_b (module doc).
+    `prolongation` provides: size (owned reduced unknowns), T (full ← reduced), L (reduced ←
+    full, L·T = I) and dirichlet(bcs) → an object with `rows` (reduced rows of the supports)
+    and targets(u_local, base_local) (their increments g − u_n); or `blocks`, a list of such
+    prolongations (None: the identity) for the first blocks."""
 
     def __init__(self, assembly: Assembly, prolongation):
-        if any(assembly.bcs_by_block[1:]):
-            raise ValueError("with a prolongation, supports act on block 0 only")
+        blocks = list(getattr(prolongation, "blocks", [prolongation]))
+        blocks += [None] * (len(assembly.maps) - len(blocks))
+        if any(bcs for bcs, p in zip(assembly.bcs_by_block, blocks, strict=True) if p is None):
+            raise ValueError("with a prolongation, supports act on prolonged blocks only")
+        self.prolongations = blocks
         self.prolongation, self.assembly, self.comm = prolongation, assembly, assembly.comm
         self.vector_maps = list(assembly.maps)
         self.full_sizes = list(assembly.owned_sizes)
         self.full_offsets = np.concatenate([[0], np.cumsum(self.full_sizes)]).astype(int)
-        self.sizes = [prolongation.size] + self.full_sizes[1:]
+        self.sizes = [n if p is None else p.size for p, n in zip(blocks, self.full_sizes,
+                                                                  strict=True)]
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
-        self.free = [None] + [np.ones(n, dtype=bool) for n in self.sizes[1:]]   # see begin
-        self.P = block_diagonal(prolongation.T, self.full_sizes, self.sizes, self.comm)
-        self.R = block_diagonal(prolongation.L, self.sizes, self.full_sizes, self.comm)
+        self.free = [None if p is not None else np.ones(n, dtype=bool)
+                     for p, n in zip(blocks, self.sizes, strict=True)]      # see begin
+        self.P = block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm)
+        self.R = block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm)
         self.A_full = assembly.create_matrix()
         assembly.matrix(self.A_full, [])     # entries (even zero) fix the structure for PtAP
         self.A = self.A_full.ptap(self.P)
@@ -249,21 +264,27 @@ class Prolonged(Blocks):
         self.work2 = self.full.duplicate()
         self.reduced_internal = self.x.duplicate()
         self.internal_vector = self.full.duplicate()
-        self.reaction = np.zeros(self.full_sizes[0])
+        self.reactions = [np.zeros(n) for n in self.full_sizes]
+        self.reaction = self.reactions[0]
+
+    def _matrices(self, name: str) -> list:
+        return [None if p is None else getattr(p, name) for p in self.prolongations]
 
     def full_blocks(self, vec: PETSc.Vec) -> list[np.ndarray]:
         array = vec.array
         return [array[a:b] for a, b in itertools.pairwise(self.full_offsets)]
 
     def begin(self) -> None:
-        """P, R and the reduced supports from the prolongation's current T and L."""
-        prolongation = self.prolongation
-        block_diagonal(prolongation.T, self.full_sizes, self.sizes, self.comm, out=self.P)
-        block_diagonal(prolongation.L, self.sizes, self.full_sizes, self.comm, out=self.R)
-        self.reduced_bcs = prolongation.dirichlet(self.assembly.bcs_by_block[0])
-        mask = np.ones(self.sizes[0], dtype=bool)
-        mask[self.reduced_bcs.rows] = False
-        self.free[0] = mask
+        """P, R and the reduced supports from the prolongations' current T and L."""
+        block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm, out=self.P)
+        block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm, out=self.R)
+        self.reduced_bcs = [None if p is None else p.dirichlet(bcs) for p, bcs in
+                            zip(self.prolongations, self.assembly.bcs_by_block, strict=True)]
+        for k, reduced in enumerate(self.reduced_bcs):
+            if reduced is not None:
+                mask = np.ones(self.sizes[k], dtype=bool)
+                mask[reduced.rows] = False
+                self.free[k] = mask
 
     def to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
         self.P.mult(x, self.x_full)            # u = u_n + T·Δq
@@ -271,13 +292,17 @@ class Prolonged(Blocks):
         return super().to_functions(self.x_full)
 
     def from_functions(self, x: PETSc.Vec) -> None:
-        """Start: u_n in base, Δq = 0, the other blocks as they are."""
+        """Start: u_n in base and Δq = 0 for the prolonged blocks, the others as they are."""
         super().from_functions(self.x_full)
-        self.base_local = self.assembly.unknowns[0].x.array.copy()
-        _compat.scatter_local_vectors(self.base, [self.base_local] + [
-            np.zeros(n) for n in self.assembly.local_sizes[1:]], self.vector_maps)
+        self.base_local = [None if p is None else u.x.array.copy() for p, u in
+                           zip(self.prolongations, self.assembly.unknowns, strict=True)]
+        _compat.scatter_local_vectors(self.base, [
+            np.zeros(n) if base is None else base for base, n in
+            zip(self.base_local, self.assembly.local_sizes, strict=True)], self.vector_maps)
         self.R.mult(self.x_full, x)
-        self.blocks(x)[0][:] = 0.0
+        for p, block in zip(self.prolongations, self.blocks(x), strict=True):
+            if p is not None:
+                block[:] = 0.0
 
     def residual(self, x: PETSc.Vec, b: PETSc.Vec, x_local: list[np.ndarray]) -> None:
         full = self.full
@@ -286,28 +311,40 @@ class Prolonged(Blocks):
         self.assembly.add_external(full, self.work, self.vector_maps, self.full_blocks(full)[0])
         self.P.multTranspose(full, b)                               # Pᵀ·R
         self.R.multTranspose(b, self.internal_vector)               # work-consistent: Lᵀ·Tᵀ·R
-        self.reaction[:] = self.full_blocks(self.internal_vector)[0]
-        owned = self.blocks(b)[0]                                   # supports: rows q_k − g_k
-        rows = self.reduced_bcs.rows
-        owned[rows] = self.blocks(x)[0][rows] - self.reduced_bcs.targets(x_local[0],
-                                                                         self.base_local)
+        for reaction, block in zip(self.reactions, self.full_blocks(self.internal_vector),
+                                   strict=True):
+            reaction[:] = block
+        for k, reduced in enumerate(self.reduced_bcs):              # supports: rows q_k − g_k
+            if reduced is not None and len(reduced.rows):
+                rows = reduced.rows
+                self.blocks(b)[k][rows] = self.blocks(x)[k][rows] - reduced.targets(
+                    x_local[k], self.base_local[k])
 
     def jacobian(self, A: PETSc.Mat) -> None:
         self.assembly.matrix(self.A_full, [])
         self.A_full.ptap(self.P, result=A)     # Pᵀ·K·P
         first = self.x.getOwnershipRange()[0]
-        A.zeroRows((first + self.reduced_bcs.rows).astype(PETSc.IntType), diag=1.0)
+        rows = [self.offsets[k] + reduced.rows for k, reduced in enumerate(self.reduced_bcs)
+                if reduced is not None]
+        A.zeroRows((first + np.concatenate(rows)).astype(PETSc.IntType), diag=1.0)
 
     def internal_norm(self) -> float:
         return self.norm(self.blocks(self.reduced_internal)[0])
 
     def increments(self, dx: PETSc.Vec, x: PETSc.Vec) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Block 0 in the full space: ||T·δq|| against ||u||."""
+        """Prolonged blocks in the full space: ||T·δq|| against ||u|| (a prolongation with
+        `norm_with_block0`, a ply's slip that may stay zero: against ||(s, u_0)||)."""
         pairs = super().increments(dx, x)
         self.P.mult(dx, self.work)
         self.P.mult(x, self.work2)
         self.work2.axpy(1.0, self.base)
-        pairs[0] = (self.full_blocks(self.work)[0], self.full_blocks(self.work2)[0])
+        totals = self.full_blocks(self.work2)
+        for k, p in enumerate(self.prolongations):
+            if p is not None:
+                total = totals[k]
+                if getattr(p, "norm_with_block0", False):   # a slip: against ||(s, u)||
+                    total = np.concatenate([total, totals[0]])
+                pairs[k] = (self.full_blocks(self.work)[k], total)
         return pairs
 
     def destroy(self) -> None:

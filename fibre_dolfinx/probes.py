@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from . import _compat, materials
+from . import _compat, laminate, materials
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS
 from .locations import locate_dofs, nearest_node, node_marker
@@ -48,11 +48,15 @@ PROBE_SPEC: Spec = {
     "where": Key(predicate, None, "reaction probe: coordinate predicate"),
     "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
                  "fibre_stress_2, shear_angle, thickness"),
+    "ply": Key(integer(2), None, "reaction probe of a multi-layer element: the force that holds "
+               "ply k's slip there (k >= 2; default: the top ply's displacement)"),
 }
 
 
 def scalar_field_names(scene: dict) -> list[str]:
     """Scalar output fields the scene's fractions provide (valid for field_max/field_min)."""
+    if scene.get("ply"):                       # a multi-layer element: per-ply fields
+        return laminate.field_names(scene)
     names = ["thickness"] if scene["kinematics"]["kind"] in VARYING_THICKNESS else []
     names += materials.field_names(scene["material"])
     if sum(1 for f in scene["material"] if materials.LAWS[f["law"]].kind == "fibre") >= 2:
@@ -88,6 +92,9 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
         need("at", "component")
     elif kind == "reaction":
         need("component")
+        if probe["ply"] is not None and not 2 <= probe["ply"] <= len(scene.get("ply") or []):
+            raise SceneError(f"{path}.ply", probe["ply"], "no such ply with a slip (2, 3, ... "
+                             "of a multi-layer element's [[ply]])")
         if (probe["tag"] is None) == (probe["where"] is None):
             raise SceneError(path, table, "a reaction probe needs exactly one of tag, where")
     else:
@@ -110,6 +117,7 @@ class Probes:
     def __init__(self, specs: list[dict], problem):
         self.problem, self.comm = problem, problem.comm
         self.reaction_force = None   # owned nodal forces, internal minus external, of block 0
+        self.reactions = None        # those of every block (a laminate's slips: blocks 1, ...)
         V = problem.V
         n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self._evaluators = {}
@@ -127,6 +135,12 @@ class Probes:
                 self._evaluators[spec["name"]] = self._displacement(owned)
             elif kind == "frame_force":
                 self._evaluators[spec["name"]] = self._frame_force(*problem.supports.frames[0][2:])
+            elif kind == "reaction" and spec["ply"] is not None:
+                slip = problem.laminate.plies[spec["ply"] - 1].slip
+                comp = COMPONENTS.index(spec["component"])
+                dofs = locate_dofs(path, spec, slip.function_space, problem.mesh_data, comp)
+                self._evaluators[spec["name"]] = self._reaction(
+                    dofs[dofs < n_owned], problem.laminate.block(slip))
             elif kind == "reaction":
                 comp = COMPONENTS.index(spec["component"])
                 dofs = locate_dofs(path, spec, V, problem.mesh_data, comp)
@@ -152,9 +166,9 @@ class Probes:
             return self.comm.allreduce(value, op=MPI.SUM)
         return evaluate
 
-    def _reaction(self, owned: np.ndarray):
+    def _reaction(self, owned: np.ndarray, block: int = 0):
         def evaluate() -> float:
-            force = self.reaction_force
+            force = self.reaction_force if block == 0 else self.reactions[block]
             return self.comm.allreduce(float(force[owned].sum()), op=MPI.SUM)
         return evaluate
 

@@ -35,6 +35,7 @@ from .dynamics import Inertia
 from .elements import custom_rule, resolve
 from .errors import SceneError
 from .kinematics import VARYING_THICKNESS, Kinematics, kinematics
+from .laminate import Laminate
 from .loads import PointLoads, Pressures, VolumeControl
 from .materials import Setting, create_laws
 from .mesh import MeshData
@@ -62,16 +63,24 @@ class MechanicsProblem:
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
         # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
-        self.prolongation = SemiQuadratic(self.V) if self.technology.semi_quadratic else None
+        self.prolongation = SemiQuadratic(
+            self.V, self.technology.mid_edge_tangential) if self.technology.semi_quadratic else None
         self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
                                           kin_spec["density_change"], msh)
-        self.laws = create_laws(scene["material"], Setting.of(scene))
+        # multi-layer element (laminate.py): the plies' slips, laws and forms; block 0 stays u
+        self.laminate = (Laminate(scene, self.u, mesh_data, self.technology, self.measure)
+                         if self.technology.multi_layer else None)
+        if self.laminate:
+            self.prolongation = self.laminate.prolongation(self.prolongation)
+        self.laws = (self.laminate.laws if self.laminate
+                     else create_laws(scene["material"], Setting.of(scene)))
         for _, law in self.laws:
             law.bind(self.u, self.measure(law).metadata()["quadrature_degree"])
         self.neglected_density = (kin_spec["density_change"] == "neglected"
                                   and self.kind in ("plane_strain", "solid"))
 
-        self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]   # ν = 0: a tracer
+        self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0   # ν = 0: a tracer
+                      and not self.laminate]                         # (the plies' own)
         self.pressures = Pressures(scene["load"], self.kin, mesh_data)
         # the consistent mass needs a rule exact for products of shape functions (2p)
         self.inertia = (Inertia(scene["dynamics"], self.V, self.u, self.kin,
@@ -87,12 +96,21 @@ class MechanicsProblem:
         self.assumed_strain = self._assumed_fibre_strains()
         self.unknowns = [self.u, *self.assumed_strain.values()]
         self.residuals = [self.internal_virtual_work(), *self.fibre_strain_constraints()]
+        if self.laminate:                 # blocks 1, 2, ...: the slips, then CMF strains
+            self.unknowns += self.laminate.unknowns
+            extra = self.residuals[0]     # inertia and contact (0 without them)
+            self.residuals = self.laminate.residuals(extra)
         w = ufl.TestFunction(self.V)
         self.external = ([self.pressures.work(w) if self.pressures else None]
                          + [None] * (len(self.residuals) - 1))
         tangent = scene["solver"]["tangent"]
-        self.jacobian = (self.multi_field_jacobian() if self.assumed_strain
-                         else [[self.tangent_form(tangent)]])
+        if self.laminate:                 # one block array per ply part, from UFL
+            if self.pressures and scene["solver"]["load_stiffness"]:
+                extra = -self.external[0] if isinstance(extra, int) else extra - self.external[0]
+            self.jacobian = self.laminate.jacobian(extra)
+        else:
+            self.jacobian = (self.multi_field_jacobian() if self.assumed_strain
+                             else [[self.tangent_form(tangent)]])
         self.scalar = (VolumeControl(self.pressures, self.u, self.V)
                        if self.pressures.controlled else None)
 
@@ -112,13 +130,15 @@ class MechanicsProblem:
         for a solid) over the element size squared; the default penalty is a factor times it
         (README "Tools and contact": the rule and its study)."""
         size = self.mesh_data.element_size()
+        if self.laminate:
+            return self.laminate.membrane_stiffness() / size ** 2
         modulus = sum(nu * law.modulus() for nu, law in self.laws)
         thickness = size if self.kind == "solid" else self.scene["kinematics"]["thickness"]
         return modulus * thickness / size ** 2
 
     def _assumed_fibre_strains(self) -> dict:
         """CMF: {fibre law: DG0 assumed-strain Function} for the stiff fibre families only."""
-        if not self.technology.assumed_fibre_strain:
+        if not self.technology.assumed_fibre_strain or self.laminate:
             return {}
         fibres = [law for _, law in self.stiff if law.kind == "fibre"]
         W = _compat.scalar_space(self.mesh, "DG", 0)
@@ -203,7 +223,7 @@ class MechanicsProblem:
 
     @property
     def bcs(self) -> list:
-        return self.supports.bcs
+        return self.supports.bcs + (self.laminate.bcs if self.laminate else [])
 
     # -- load path and state -------------------------------------------------------------------
     def set_load_factor(self, lam: float) -> None:
@@ -220,6 +240,8 @@ class MechanicsProblem:
             law.set_time(lam * duration, dt)
         if self.inertia:
             self.inertia.set_time_step(dt)
+        if self.laminate:
+            self.laminate.set_load_factor(lam, dt)
         self.contacts.set_time(self.committed_load_factor * duration, lam * duration)
 
     def predict(self) -> None:
@@ -242,8 +264,11 @@ class MechanicsProblem:
 
     def before_assembly(self) -> None:
         """Local updates at the new iterate: the laws' return mappings, the tools' gaps."""
-        for _, law in self.laws:
-            law.update(self.kin)
+        if self.laminate:                     # each ply's laws with its own kinematics
+            self.laminate.update()
+        else:
+            for _, law in self.laws:
+                law.update(self.kin)
         self.contacts.update()
 
     def admit(self) -> bool:
@@ -264,6 +289,8 @@ class MechanicsProblem:
             law.commit()
         if self.prolongation is not None:     # SQTR: mid-edge normals of the new configuration
             self.prolongation.update(self.u)
+        if self.laminate:                     # after the plies' frames: rates start here
+            self.laminate.commit()
 
     def start_from(self, displacement) -> None:
         """An initial state at rest other than the reference configuration: the displacement
@@ -290,6 +317,8 @@ class MechanicsProblem:
     # -- output fields ---------------------------------------------------------------------------
     def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
         """Named output fields → (UFL expression, quadrature degree of the fraction)."""
+        if self.laminate:                      # per ply and interface (laminate.fields)
+            return self.laminate.fields(self.quadrature)
         out = {}
         if self.kind in VARYING_THICKNESS:     # elsewhere a constant, which has no mesh
             out["thickness"] = (self.kin.h0 * self.kin.thickness_ratio, self.quadrature)

@@ -87,6 +87,7 @@ class Simulation:
 
         solver = self.solver = make_solver(problem, petsc_options or {}, on_iteration)
         probes.reaction_force = solver.reaction
+        probes.reactions = solver.layout.reactions
         writer = FieldOutput(problem, out_dir) if scene["output"]["fields"] else None
         summary = self.summary = {
             "title": scene["title"], "status": "running", "message": "",

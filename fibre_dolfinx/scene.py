@@ -23,6 +23,7 @@ from . import (
     elements,
     friction,
     kinematics,
+    laminate,
     loads,
     materials,
     mesh,
@@ -51,6 +52,10 @@ SCENE_SPEC: Spec = {
     "steps": Key(nested(stepping.STEPS_SPEC), defaults(stepping.STEPS_SPEC)),
     "solver": Key(nested(solver.SOLVER_SPEC), defaults(solver.SOLVER_SPEC)),
     "tool": Key(array_of_tables, [], "array of rigid tools [[tool]] (contact, friction)"),
+    "ply": Key(array_of_tables, [], "the plies of a multi-layer element [[ply]], top first "
+               "(fibre_dolfinx.laminate)"),
+    "laminate": Key(lambda path, value: value, None, "multi-layer element: inter-ply friction, "
+                    "re-map (fibre_dolfinx.laminate)"),
     "kinematic_drape": Key(nested(drape_baseline.KINEMATIC_SPEC), None, "the pin-jointed net "
                            "of a tool's surface beside the FE (optional)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
@@ -168,6 +173,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     scene["element"]["technology"] = elements.element_technology(scene)
     _check_element_against_laws(scene)
     scene["bc"] = [supports.validate_bc(f"bc[{i}]", t, dim) for i, t in enumerate(scene["bc"])]
+    laminate.validate_laminate(scene)
     _check_predictor(scene)
     scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
                      for i, t in enumerate(scene["load"])]
@@ -210,6 +216,7 @@ def describe_schema() -> str:
     tables += [(f"mesh.params, geometry = \"{name}\"", spec)
                for name, spec in mesh.builder_specs().items()]
     tables += [(f"[material] law = \"{law}\"", cls.PARAMS) for law, cls in materials.LAWS.items()]
+    tables += [("laminate", laminate.LAMINATE_SPEC), ("[ply]", laminate.PLY_SPEC)]
     tables += [("[bc]", supports.BC_SPEC), ("bc.rotation", supports.ROTATION_SPEC),
                ("bc.picture_frame", supports.FRAME_SPEC)]
     tables += [(f'[load] type = "{name}"', spec) for name, spec in loads.LOAD_SPECS.items()]

@@ -26,6 +26,15 @@ lies in the plane that bisects the two cells: the mid-edge node moves, relative 
 neither along the edge nor out of that mean plane, so the element stays linear out of plane.
 Cell orientations do not enter.
 
+The in-plane variant (``tangential=True``, the top ply of the multi-layer element, section
+4.2: "quadratic in-plane, linear out-of-plane", 15 unknowns per triangle) admits the mid-edge
+motion along the edge too:
+
+    u_mid(e) = ½ (q_i + q_j) + α_e n_e + β_e t_e,      β_e = t_e · (u_mid − ½ (u_i + u_j)),
+
+t_e the unit edge tangent (corner i to corner j): quadratic in the element plane, still linear
+out of it (the QTR membrane of fig. 3.7b before its tangential mid-edge motion is suppressed).
+
 Large rotations. Like the thesis' element, whose mid-edge displacement is defined in the
 current element plane, n_e follows the deformation: the problem calls update(u) after every
 converged step, which rebuilds n_e, T and L at the corners' current positions, and the solver
@@ -55,11 +64,14 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 class SemiQuadratic:
     """Prolongation T (full P2 ← reduced SQTR unknowns) and its left inverse L for vector P2 on
-    triangles, in the plane (bs = 2) or on a membrane in 3D (bs = 3)."""
+    triangles, in the plane (bs = 2) or on a membrane in 3D (bs = 3); `tangential`: the
+    in-plane variant (α_e, β_e per mid-edge node, see the module doc)."""
 
-    def __init__(self, V: fem.FunctionSpace):
+    def __init__(self, V: fem.FunctionSpace, tangential: bool = False):
         msh = V.mesh
         self.V, self.comm = V, msh.comm
+        self.tangential = tangential
+        self.k = 2 if tangential else 1              # reduced unknowns per mid-edge node
         bs = self.bs = V.dofmap.index_map_bs
         imap = V.dofmap.index_map
         n_owned, n_local = imap.size_local, imap.size_local + imap.num_ghosts
@@ -74,10 +86,11 @@ class SemiQuadratic:
         self.corner, self.ends, self.cells, self.reference = corner, ends, cells, x
         self.mid, self.n_owned = np.flatnonzero(~corner), n_owned
         self.normal = np.zeros((n_local, bs))
+        self.tangent = np.zeros((n_local, bs))
         self._check_ghosting()
 
-        # reduced numbering: bs unknowns per corner node, one (α) per mid-edge node
-        counts = np.where(corner, bs, 1)
+        # reduced numbering: bs unknowns per corner node, one (α) or two (α, β) per mid-edge node
+        counts = np.where(corner, bs, self.k)
         local_start = np.concatenate([[0], np.cumsum(counts[:n_owned])[:-1]]).astype(np.int64)
         self.size = int(counts[:n_owned].sum())                  # owned reduced unknowns
         offset = self.comm.exscan(self.size) or 0
@@ -95,6 +108,8 @@ class SemiQuadratic:
         """n_e, T and L at the configuration X + u (the reference configuration without u)."""
         x = self.reference if u is None else self.reference + u.x.array.reshape(-1, self.bs)
         self.normal[self.mid] = self._edge_normals(x)[self.mid]
+        i, j = self.ends[self.mid].T
+        self.tangent[self.mid] = _unit(x[j] - x[i])
         for M in (self.T, self.L):
             if M is not None:
                 M.destroy()
@@ -150,6 +165,10 @@ class SemiQuadratic:
             cols += [start[corner] + c, start[i] + c, start[j] + c, start[mid]]
             vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5),
                      self.normal[mid, c]]
+            if self.tangential:
+                rows.append(mid * bs + c)
+                cols.append(start[mid] + 1)
+                vals.append(self.tangent[mid, c])
         return csr_matrix(self.comm, (self.n_owned * bs, self.size),
                           *(np.concatenate(a) for a in (rows, cols, vals)))
 
@@ -160,17 +179,67 @@ class SemiQuadratic:
         corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
         i, j = self.ends[mid].T
         rows, cols, vals = [], [], []
+        directions = [self.normal] + ([self.tangent] if self.tangential else [])
         for c in range(bs):
-            n = self.normal[mid, c]
-            rows += [first[corner] + c] + [first[mid]] * 3
-            cols += [g[corner] * bs + c, g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
-            vals += [np.ones(len(corner)), n, -0.5 * n, -0.5 * n]
+            rows.append(first[corner] + c)
+            cols.append(g[corner] * bs + c)
+            vals.append(np.ones(len(corner)))
+            for d, direction in enumerate(directions):
+                n = direction[mid, c]
+                rows += [first[mid] + d] * 3
+                cols += [g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
+                vals += [n, -0.5 * n, -0.5 * n]
         return csr_matrix(self.comm, (self.size, self.n_owned * bs),
                           *(np.concatenate(a) for a in (rows, cols, vals)))
 
     # -- supports ------------------------------------------------------------------------------
-    def dirichlet(self, bcs: list) -> ReducedDirichlet:
-        return ReducedDirichlet(self, bcs)
+    def dirichlet(self, bcs: list) -> ReducedDirichlet | InPlaneDirichlet:
+        return InPlaneDirichlet(self, bcs) if self.tangential else ReducedDirichlet(self, bcs)
+
+    def directions(self, blocks: np.ndarray) -> np.ndarray:
+        """(m, bs, k): the directions of the reduced mid-edge unknowns of these node blocks."""
+        if self.tangential:
+            return np.stack([self.normal[blocks], self.tangent[blocks]], axis=2)
+        return self.normal[blocks][:, :, None]
+
+
+def fixed_unknowns(directions: np.ndarray, constrained: np.ndarray, where: np.ndarray,
+                   tol: float = 1e-8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which reduced unknowns of a node a support fixes, and by which weights of its target.
+
+    A node's motion relative to its base is D·a (D = `directions` (m, bs, k): the directions of
+    its k reduced unknowns a); a support prescribes the components `constrained` (m, bs) of that
+    motion: M·a = r with M = D restricted to those rows. Each direction j with a non-zero column
+    of M is fixed, by least squares over the fixed ones: a_J = pinv(M_J)·r, which is exact for
+    a target the node can reach (every prescribed rigid or linear motion). A direction along
+    which nothing is prescribed stays free. A support that fixes a combination of two directions
+    only (M_J of deficient rank) cannot be expressed by fixing unknowns: a SceneError naming the
+    node (`where`: its coordinates (m, 3)).
+    Returns (node index (f,), direction (f,), weights (f, bs)): a_j = weights · r."""
+    m, bs, k = directions.shape
+    M = directions * constrained[:, :, None]
+    active = np.linalg.norm(M, axis=1) > tol                       # (m, k)
+    nodes, dirs, weights = [], [], []
+    for pattern in {tuple(p) for p in active.tolist()}:
+        J = [j for j in range(k) if pattern[j]]
+        if not J:
+            continue
+        rows = np.flatnonzero((active == np.array(pattern)).all(axis=1))
+        sub = M[rows][:, :, J]                                     # (r, bs, |J|)
+        singular = np.linalg.svd(sub, compute_uv=False)
+        bad = singular[:, -1] < tol * singular[:, 0]
+        if np.any(bad):
+            raise SceneError("bc", np.round(where[rows[np.argmax(bad)]], 6).tolist(),
+                             "a support fixes only a combination of a node's in-plane "
+                             "unknowns there: prescribe both in-plane components (or none)")
+        pinv = np.linalg.pinv(sub)                                 # (r, |J|, bs)
+        for col, j in enumerate(J):
+            nodes.append(rows)
+            dirs.append(np.full(len(rows), j))
+            weights.append(pinv[:, col, :])
+    if not nodes:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, bs))
+    return np.concatenate(nodes), np.concatenate(dirs), np.concatenate(weights)
 
 
 class ReducedDirichlet:
@@ -222,3 +291,42 @@ class ReducedDirichlet:
         m, i, j = self.mid_dofs.T
         alpha = (target[m] - 0.5 * (target[i] + target[j])) / self.mid_normal
         return np.concatenate([target[self.corner_dofs], alpha])
+
+
+class InPlaneDirichlet:
+    """The scene's supports on the reduced unknowns of the in-plane variant: a constrained
+    corner component is its own reduced unknown; a mid-edge node's (α_e, β_e) are fixed as
+    :func:`fixed_unknowns` says from the constrained components of its motion relative to the
+    mean of its corners, with the corners at their targets (a straight edge moved by a linear or
+    rigid motion: α = β = 0)."""
+
+    def __init__(self, space: SemiQuadratic, bcs: list):
+        self.space, self.bcs = space, bcs
+        bs, n_owned = space.bs, space.n_owned
+        constrained = np.zeros(len(space.corner) * bs, dtype=bool)
+        for bc in bcs:
+            constrained[bc.dof_indices()[0]] = True
+        constrained = constrained.reshape(-1, bs)
+        owned = constrained[:n_owned]
+        blocks, components = np.nonzero(owned & space.corner[:n_owned, None])
+        corner_rows = space.local_start[blocks] + components
+        self.corner_dofs = (blocks * bs + components).astype(np.int64)
+        mid = np.flatnonzero(owned.any(axis=1) & ~space.corner[:n_owned])
+        where = space.V.tabulate_dof_coordinates()[mid]
+        node, direction, self.weights = fixed_unknowns(space.directions(mid), owned[mid], where)
+        mid = mid[node]
+        i, j = space.ends[mid].T
+        self.rows = np.concatenate([corner_rows, space.local_start[mid] + direction]).astype(
+            np.int32)
+        c = np.arange(bs)
+        self.mid_dofs = [(mid[:, None] * bs + c), (i[:, None] * bs + c), (j[:, None] * bs + c)]
+
+    def targets(self, u_local: np.ndarray, base_local: np.ndarray) -> np.ndarray:
+        """Targets of the reduced increments of self.rows (owned + ghost arrays)."""
+        target = u_local.copy()
+        _compat.set_bc(target, self.bcs)
+        target -= base_local
+        m, i, j = self.mid_dofs
+        relative = target[m] - 0.5 * (target[i] + target[j])           # (f, bs)
+        return np.concatenate([target[self.corner_dofs],
+                               np.einsum("fc,fc->f", self.weights, relative)])

@@ -30,21 +30,34 @@ def csr_matrix(comm, local_shape: tuple[int, int], rows, cols, vals,
     return M
 
 
-def block_diagonal(M: PETSc.Mat, row_sizes: list[int], col_sizes: list[int], comm,
+def block_diagonal(M, row_sizes: list[int], col_sizes: list[int], comm,
                    out: PETSc.Mat | None = None) -> PETSc.Mat:
-    """diag(M, I, I, ...) in dolfinx's monolithic block layout (on each rank the owned rows of
-    block 0, then of block 1, ...). M maps block 0; row_sizes/col_sizes: this rank's owned
-    sizes of every block (equal for the identity blocks). With `out` (built before from an M of
-    the same sparsity) its values are replaced in place, which keeps PtAP's reuse valid."""
-    indptr, cols, vals = M.getValuesCSR()
-    # columns of M are numbered block-0-only; find each one's owner and shift to the layout
-    col_ranges = np.asarray(M.getOwnershipRangesColumn())
+    """diag(M_0, M_1, ...) in dolfinx's monolithic block layout (on each rank the owned rows of
+    block 0, then of block 1, ...). M: one matrix for block 0 (the other blocks the identity) or
+    a list with one matrix or None (the identity) per block; row_sizes/col_sizes: this rank's
+    owned sizes of every block. With `out` (built before from matrices of the same sparsity)
+    its values are replaced in place, which keeps PtAP's reuse valid."""
+    blocks = list(M) if isinstance(M, (list, tuple)) else [M]
+    blocks += [None] * (len(row_sizes) - len(blocks))
     col_starts = np.asarray(comm.allgather(comm.exscan(sum(col_sizes)) or 0))
-    owner = np.searchsorted(col_ranges, cols, side="right") - 1
-    cols = col_starts[owner] + cols - col_ranges[owner]
-    extra = sum(row_sizes[1:])
-    rows = np.concatenate([np.repeat(np.arange(len(indptr) - 1), np.diff(indptr)),
-                           len(indptr) - 1 + np.arange(extra)])
-    cols = np.concatenate([cols, col_starts[comm.rank] + col_sizes[0] + np.arange(extra)])
-    vals = np.concatenate([vals, np.ones(extra)])
-    return csr_matrix(comm, (sum(row_sizes), sum(col_sizes)), rows, cols, vals, out)
+    row_offset = np.concatenate([[0], np.cumsum(row_sizes)]).astype(np.int64)
+    col_offset = np.concatenate([[0], np.cumsum(col_sizes)]).astype(np.int64)
+    rows, cols, vals = [], [], []
+    for b, block in enumerate(blocks):
+        if block is None:                                   # the identity
+            n = row_sizes[b]
+            rows.append(row_offset[b] + np.arange(n))
+            cols.append(col_starts[comm.rank] + col_offset[b] + np.arange(n))
+            vals.append(np.ones(n))
+            continue
+        indptr, c, v = block.getValuesCSR()
+        # the block's columns are numbered block-only; find each one's owner, shift to the
+        # layout (that rank's start, plus the owned sizes of the blocks before b there)
+        ranges = np.asarray(block.getOwnershipRangesColumn())
+        before = np.asarray(comm.allgather(int(col_offset[b])))
+        owner = np.searchsorted(ranges, c, side="right") - 1
+        rows.append(row_offset[b] + np.repeat(np.arange(len(indptr) - 1), np.diff(indptr)))
+        cols.append(col_starts[owner] + before[owner] + c - ranges[owner])
+        vals.append(v)
+    return csr_matrix(comm, (sum(row_sizes), sum(col_sizes)), np.concatenate(rows),
+                      np.concatenate(cols), np.concatenate(vals), out)

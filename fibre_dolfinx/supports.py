@@ -26,6 +26,7 @@ from .spec import (
     components,
     exactly_one,
     free_table,
+    integer,
     number,
     positive,
     predicate,
@@ -48,6 +49,9 @@ BC_SPEC: Spec = {
                     "ramped; with it, displacement is the rigid translation"),
     "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
                          "nodes follow a pin-jointed square frame { side, crosshead, hinge }"),
+    "ply": Key(integer(2), None, "multi-layer element: the support acts on the slip of ply k "
+               "(k >= 2) relative to the top ply (fix: the ply held to it; displacement: "
+               "pulled relative to it); see fibre_dolfinx.laminate"),
 }
 
 FRAME_SPEC: Spec = {
@@ -68,6 +72,11 @@ ROTATION_SPEC: Spec = {
 def validate_bc(path: str, table: dict, dim: int) -> dict:
     bc = validate_table(path, table, BC_SPEC)
     exactly_one(path, bc, LOCATIONS)
+    if bc["ply"] is not None:
+        others = [k for k in ("rigid", "rotation", "picture_frame") if bc[k]]
+        if others:
+            raise SceneError(f"{path}.{others[0]}", table[others[0]], "a ply support holds or "
+                             "moves the ply's slip: fix and displacement only")
     if bc["point"] is not None:
         check_point(f"{path}.point", bc["point"], dim)
     if bc["picture_frame"] is not None:
@@ -171,6 +180,8 @@ class Supports:
         msh = V.mesh
         for i, spec in enumerate(specs):
             path = f"bc[{i}]"
+            if spec.get("ply") is not None:       # a ply's slip: fibre_dolfinx.laminate
+                continue
             if spec["picture_frame"] is not None:
                 g, dg = fem.Function(V, name=f"frame_{i}"), fem.Function(V)
                 dofs = locate_dofs(path, spec, V, mesh_data, None)
