@@ -435,7 +435,14 @@ class Prolongations:
 # -- the laminate -----------------------------------------------------------------------------
 
 class Ply:
-    """One ply: its displacement u + s, kinematics, laws and (CMF) assumed strains."""
+    """One ply: its displacement u + s, kinematics, laws and (CMF) assumed strains.
+
+    The forms see the ply's displacement as a Function of its own, `displacement` = u + s,
+    kept equal to it before every assembly (Laminate.update): the Jacobian blocks by u and by
+    s are then derivatives by that one Function with trial functions of the same element, so
+    all four blocks (u-u, u-s, s-u, s-s) of every ply are one compiled kernel (derivatives
+    by u and by s of an expression in u + s sign differently in FFCx's cache: two plies
+    compiled in twice the time of one, measured)."""
 
     def __init__(self, index: int, spec: dict, laminate: Laminate, slip: fem.Function):
         self.index, self.spec, self.slip = index, spec, slip
@@ -443,14 +450,17 @@ class Ply:
         self.label = spec["name"] or f"ply{index}"
         self.thickness = fem.Constant(msh, _compat.ScalarType(spec["thickness"]))
         self.slip_n = fem.Function(slip.function_space, name=f"slip_previous_ply{index}")
+        W = slip.function_space
+        self.displacement = fem.Function(W, name=f"displacement_ply{index}")        # u + s
+        self.displacement_n = fem.Function(W, name=f"displacement_previous_ply{index}")
         self.laws = create_laws(spec["materials"], laminate.setting)
         for _, law in self.laws:
             if law.kind == "fibre" and isinstance(getattr(law, "a0", None), np.ndarray):
                 # a Constant direction: every ply's forms share one kernel (module doc)
                 law.a0 = fem.Constant(msh, _compat.ScalarType(law.a0))
-        u, u_n = laminate.u, laminate.u_n
-        self.kin: Kinematics = kinematics(u + slip, "membrane", self.thickness, mesh=msh)
-        self.kin.E_previous = green_lagrange(ufl.grad(u_n + self.slip_n), self.kin.I)
+        self.kin: Kinematics = kinematics(self.displacement, "membrane", self.thickness,
+                                          mesh=msh)
+        self.kin.E_previous = green_lagrange(ufl.grad(self.displacement_n), self.kin.I)
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]
         self.assumed_strain = {}
         if laminate.technology.assumed_fibre_strain:
@@ -458,6 +468,10 @@ class Ply:
             self.assumed_strain = {
                 law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}_ply{index}")
                 for _, law in self.stiff if law.kind == "fibre"}
+
+    def sync(self, u: fem.Function) -> None:
+        """displacement = u + s (local arrays: owned and ghost entries are current)."""
+        self.displacement.x.array[:] = u.x.array + self.slip.x.array
 
     def cauchy(self, law) -> ufl.core.expr.Expr:
         if law in self.assumed_strain:
@@ -479,8 +493,7 @@ class Laminate:
         self.comm = msh.comm
         self.spec = scene["laminate"]
         self.setting = Setting.of(scene)
-        V = u.function_space
-        self.u_n = fem.Function(V, name="displacement_last_converged_laminate")
+        self.top_kin = kinematics(u, "membrane", 1.0, mesh=msh)   # the interfaces' normal, area
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
         self.pressure = fem.Constant(msh, _compat.ScalarType(self.spec["pressure"]))
         self.spaces = [_compat.vector_space(msh, "Lagrange", 2, 3) for _ in scene["ply"]]
@@ -543,7 +556,7 @@ class Laminate:
         """τ on ply k + 1 from ply k (eq. 4.3–4.5), from the slip rate over the step."""
         upper, lower = self.plies[k - 1], self.plies[k]
         rate = ((lower.slip - upper.slip) - (lower.slip_n - upper.slip_n)) / self.dt
-        n = self.plies[0].kin.n
+        n = self.top_kin.n
         rate = rate - ufl.dot(rate, n) * n               # in the top ply's tangent plane
         if self.spec["friction"] == "none":
             return None
@@ -565,16 +578,19 @@ class Laminate:
         return ufl.TestFunction(e.function_space) * (strain - e) * ply.kin.dV() * dx
 
     def residual_parts(self) -> list[list[tuple[ufl.Form, list]]]:
-        """Per block of Newton's vector, the parts of its residual with the unknowns each
-        depends on: (form, [unknowns])."""
+        """Per block of Newton's vector, the parts of its residual with their dependencies:
+        (form, [(coefficient, unknown)]): the form's derivative by `coefficient` in the
+        direction of `unknown`'s trial function is its Jacobian block in that unknown's
+        column (a ply's displacement u + s stands for u and for s alike)."""
         u = self.u
         w = ufl.TestFunction(u.function_space)
         blocks: list[list] = [[] for _ in range(1 + len(self.unknowns))]
-        area = 1.0 / self.plies[0].kin.thickness_ratio       # dA/dA0 of the top ply
+        area = 1.0 / self.top_kin.thickness_ratio           # dA/dA0 of the top ply
         dA = self.interface_measure()
         for ply in self.plies:
-            depends = [u] + ([ply.slip] if ply.index > 1 else []) + list(
-                ply.assumed_strain.values())
+            d = ply.displacement
+            depends = [(d, u)] + ([(d, ply.slip)] if ply.index > 1 else []) + [
+                (e, e) for e in ply.assumed_strain.values()]
             blocks[0].append((self._material_work(ply, w), depends))
             if ply.index > 1:
                 v = ufl.TestFunction(ply.slip.function_space)
@@ -583,7 +599,8 @@ class Laminate:
             if tau is None:
                 continue
             upper, lower = self.plies[k - 1], self.plies[k]
-            depends = [u, lower.slip] + ([upper.slip] if upper.index > 1 else [])
+            depends = [(u, u), (lower.slip, lower.slip)] + (
+                [(upper.slip, upper.slip)] if upper.index > 1 else [])
             # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
             v = ufl.TestFunction(lower.slip.function_space)
             blocks[self.block(lower.slip)].append((-ufl.dot(tau, v) * area * dA, depends))
@@ -591,7 +608,8 @@ class Laminate:
                 v = ufl.TestFunction(upper.slip.function_space)
                 blocks[self.block(upper.slip)].append((ufl.dot(tau, v) * area * dA, depends))
         for ply, law, e in self.assumed:
-            depends = [u, e] + ([ply.slip] if ply.index > 1 else [])
+            d = ply.displacement
+            depends = [(d, u), (e, e)] + ([(d, ply.slip)] if ply.index > 1 else [])
             blocks[self.block(e)].append((self._constraint(ply, law, e), depends))
         return blocks
 
@@ -616,9 +634,9 @@ class Laminate:
         for i, block in enumerate(self.residual_parts()):
             for form, depends in block:
                 array = [[None] * n for _ in range(n)]
-                for unknown in depends:
+                for coefficient, unknown in depends:
                     array[i][self.block(unknown)] = ufl.derivative(
-                        form, unknown, ufl.TrialFunction(unknown.function_space))
+                        form, coefficient, ufl.TrialFunction(unknown.function_space))
                 arrays.append(array)
         if not isinstance(extra, (int, float)):
             array = [[None] * n for _ in range(n)]
@@ -628,16 +646,19 @@ class Laminate:
 
     # -- state over the load path -----------------------------------------------------------
     def update(self) -> None:
-        """The plies' laws at the new iterate (return mappings), with each ply's kinematics."""
+        """The plies' displacements and laws at the new iterate (return mappings), with each
+        ply's kinematics."""
         for ply in self.plies:
+            ply.sync(self.u)
             for _, law in ply.laws:
                 law.update(ply.kin)
 
     def commit(self) -> None:
         """A converged step: the state the next step's rates start from."""
-        self.u_n.x.array[:] = self.u.x.array
         for ply in self.plies:
+            ply.sync(self.u)
             ply.slip_n.x.array[:] = ply.slip.x.array
+            ply.displacement_n.x.array[:] = ply.displacement.x.array
 
     def membrane_stiffness(self) -> float:
         """Σ_k h_k Σ_i ν_i E_i [N/mm]: the laminate's membrane stiffness scale."""

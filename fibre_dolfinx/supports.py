@@ -47,8 +47,9 @@ BC_SPEC: Spec = {
                  "components neither fixed nor prescribed, e.g. a free rigid end cap"),
     "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
                     "ramped; with it, displacement is the rigid translation"),
-    "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
-                         "nodes follow a pin-jointed square frame { side, crosshead, hinge }"),
+    "picture_frame": Key(free_table, None, "trellis (picture) frame in the xy-plane: the "
+                         "nodes follow a pin-jointed square frame { side, crosshead, hinge } (z "
+                         "untouched: hold it with fix on a membrane)"),
     "ply": Key(integer(2), None, "multi-layer element: the support acts on the slip of ply k "
                "(k >= 2) relative to the top ply (fix: the ply held to it; displacement: "
                "pulled relative to it); see fibre_dolfinx.laminate"),
@@ -84,9 +85,9 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
         if others:
             raise SceneError(f"{path}.{others[0]}", bc[others[0]],
                              "a picture_frame moves all components itself")
-        if dim != 2:
-            raise SceneError(f"{path}.picture_frame", table["picture_frame"],
-                             "the picture frame is for plane kinematics")
+        if bc["ply"] is not None:
+            raise SceneError(f"{path}.picture_frame", table["picture_frame"], "the frame moves "
+                             "the top ply; hold another ply's slip with fix")
         frame = validate_table(f"{path}.picture_frame", bc["picture_frame"], FRAME_SPEC)
         check_point(f"{path}.picture_frame.hinge", frame["hinge"], dim)
         closed = (2.0 - math.sqrt(2.0)) * frame["side"]
@@ -133,7 +134,7 @@ def rotation_matrix(axis, angle: float, dim: int) -> np.ndarray:
 
 
 class PictureFrame:
-    """A pin-jointed square frame (trellis frame, section 4.3.1) of side L, hinged at X_h, arms
+    """A pin-jointed square frame in the xy-plane (trellis frame, section 4.3.1) of side L, hinged at X_h, arms
     initially along x and y, pulled at the opposite corner along the diagonal by d: the
     clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h), F = [[c, s], [s, c]] with
     c = cos(γ/2), s = sin(γ/2) (each arm turns by γ/2 towards the diagonal, unstretched), and
@@ -156,14 +157,16 @@ class PictureFrame:
         """dγ/dd = √2 / (L (c − s)) [rad/mm]."""
         return math.sqrt(2.0) / (self.L * (math.cos(0.5 * gamma) - math.sin(0.5 * gamma)))
 
-    def displacement(self, gamma: float):
-        M = self.deformation_gradient(gamma) - np.eye(2)
+    def displacement(self, gamma: float, dim: int = 2):
+        M = np.zeros((dim, 2))
+        M[:2] = self.deformation_gradient(gamma) - np.eye(2)
         return lambda x: ((x[:2].T - self.hinge) @ M.T).T
 
-    def velocity_per_speed(self, gamma: float):
+    def velocity_per_speed(self, gamma: float, dim: int = 2):
         """∂u/∂d: the virtual displacement that turns nodal forces into the crosshead force."""
         c, s = math.cos(0.5 * gamma), math.sin(0.5 * gamma)
-        dF = 0.5 * self.shear_rate_per_speed(gamma) * np.array([[-s, c], [c, -s]])
+        dF = np.zeros((dim, 2))
+        dF[:2] = 0.5 * self.shear_rate_per_speed(gamma) * np.array([[-s, c], [c, -s]])
         return lambda x: ((x[:2].T - self.hinge) @ dF.T).T
 
 
@@ -241,5 +244,5 @@ class Supports:
             g.interpolate(motion)
         for frame, g, dg, _ in self.frames:
             gamma = frame.shear_angle(lam * frame.d_final)
-            g.interpolate(frame.displacement(gamma))
-            dg.interpolate(frame.velocity_per_speed(gamma))
+            g.interpolate(frame.displacement(gamma, self.dim))
+            dg.interpolate(frame.velocity_per_speed(gamma, self.dim))

@@ -326,6 +326,7 @@ TANGENT_CASES = {
     "plastic fibre plane stress": ("plane_stress", {**PLASTIC, "angle": 30.0}, SQUARE),
     "plastic fibre membrane": ("membrane", {**PLASTIC, "direction": [1.0, 0.5, 0.0]}, PATCH),
     "viscous Cross": ("plane_stress", CROSS, SQUARE),
+    "viscous Cross membrane": ("membrane", CROSS, PATCH),
 }
 
 

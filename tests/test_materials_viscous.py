@@ -1,10 +1,11 @@
 """Section 4.3.1: the Cross-model matrix in a trellis-frame pure-shear test (table 4.1), against
 the analytic pure-shear response of the mixture derived in demos/trellis_frame_cross.py."""
 
+import copy
 import math
 
 import numpy as np
-from util import load_demo
+from util import load_demo, run_raw
 
 
 def test_trellis_frame_cross(shared_tmp):
@@ -42,3 +43,20 @@ def test_trellis_frame_cross(shared_tmp):
             mixture.continuous_force(a["crosshead_mm"], 100.0)
         assert abs(a["force_N"] / b["force_N"] / cross - 1.0) < 1e-3
         assert 7.0 < cross < 9.5 and not math.isclose(cross, 10.0, rel_tol=0.05)
+
+
+def test_trellis_frame_cross_membrane(shared_tmp):
+    """The same law on a membrane (σ = 2η(D + tr D P) in the current tangent plane), held in
+    its plane: the crosshead force of the 10-step run at 1000 mm/s equals the analytic
+    response of the time-discrete law to 1e-10, as in plane stress (the same homogeneous,
+    converged state; the frame now holds z as well)."""
+    demo = load_demo("trellis_frame_cross")
+    raw = copy.deepcopy(demo.read_toml(demo.SCENE))
+    raw["kinematics"]["kind"] = "membrane"
+    raw["bc"].append({"where": "z < 1", "fix": ["z"]})    # a flat membrane: no bending
+    raw["steps"]["count"] = 10
+    raw["output"] = {"fields": False, "plots": False}
+    summary = run_raw(raw, shared_tmp / "membrane")
+    exact = demo.Mixture(raw).discrete_response(10, 1000.0)
+    force = np.array([s["probes"]["crosshead_force_N"] for s in summary["steps"]])
+    assert np.allclose(force, [f for _, _, f in exact], rtol=1e-10, atol=0.0)

@@ -1,0 +1,365 @@
+"""The multi-layer element (section 4.2, fibre_dolfinx/laminate.py): patch tests against
+single-layer elements, the ply pull-out of section 4.3.2 against the film's closed form, a
+trellis frame of the four lay-ups of table 4.4, the tangent of every block by central
+differences, and the scene's errors."""
+
+import copy
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+from util import COMM, load_demo, run_raw
+
+from fibre_dolfinx import _compat
+from fibre_dolfinx.assembly import Assembly
+from fibre_dolfinx.errors import SceneError
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene, read_toml
+
+# table 4.1: 8H satin glass/PPS at 300 °C (two fibre families, Cross matrix)
+GLASS_PPS = [
+    {"name": "glass 0", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
+     "angle": 0.0},
+    {"name": "glass 90", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
+     "angle": 90.0},
+    {"name": "PPS", "law": "viscous_cross", "volume_fraction": 0.5, "eta0": 1.55, "C": 0.0062,
+     "n": 0.2}]
+FILM = {"law": "viscous_film", "film": 0.02, "eta0": 7.5e-4, "C": 0.833, "n": 0.75}  # table 4.2
+QUIET = {"fields": False, "plots": False}
+
+
+def film_traction(v: float) -> float:
+    """τ = η(γ̇) γ̇ with γ̇ = v/h and the Cross viscosity of table 4.2 (eq. 4.4, 4.5, 4.11)."""
+    rate = v / FILM["film"]
+    return FILM["eta0"] / (1.0 + (FILM["C"] * rate) ** FILM["n"]) * rate
+
+
+def probes(summary: dict) -> list[dict]:
+    return [s["probes"] for s in summary["steps"] if s["converged"]]
+
+
+# -- a. patch tests ---------------------------------------------------------------------------
+
+def strip(element: str, thickness: float) -> dict:
+    """A 10 x 10 mm square, clamped at y = 0, pulled at y = 10 (x held) at a constant speed:
+    a non-homogeneous state (free edges at x = 0, 10), fibres at 30/-60 deg, a Cross matrix."""
+    materials = copy.deepcopy(GLASS_PPS)      # (as elsewhere here: the kernels are shared)
+    materials[0]["angle"], materials[1]["angle"] = 30.0, -60.0
+    return {"mesh": {"geometry": "rectangle", "params": {"width": 10.0, "height": 10.0,
+                                                         "nx": 2, "ny": 2}},
+            "kinematics": {"kind": "membrane", "thickness": thickness},
+            "element": {"type": element}, "material": materials,
+            "bc": [{"where": "z < 1", "fix": ["z"]}, {"tag": "bottom", "fix": ["x", "y"]},
+                   {"tag": "top", "fix": ["x"], "displacement": {"y": 0.5}}],
+            "steps": {"count": 2, "duration": 1.0},
+            "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+            "probe": [{"name": f"f{c}", "type": "reaction", "tag": "top", "component": c}
+                      for c in ("x", "y")]
+            + [{"name": f"u{c}", "type": "displacement", "at": [5.0, 5.0], "component": c}
+               for c in ("x", "y")]}
+
+
+@pytest.mark.parametrize(("element", "single"), [("ML_SQTR_SRI", "SQTR_SRI"),
+                                                  ("ML_QTR_SRI", "QTR_SRI")])
+def test_equal_bonded_plies_are_one_ply(element, single, shared_tmp):
+    """Two equal plies of 0.5 mm, held together at the clamps (their slip fixed there), under
+    the film of table 4.2, give the single-layer element of 1 mm (an independent element:
+    SQTR_SRI, and QTR_SRI, which equals the top ply's quadratic in-plane / linear out-of-plane
+    space on a flat sheet held in its plane): the slip stays zero and the clamp forces and
+    displacements agree to round-off (1e-12 relative: Newton converged to 1e-12, and the two
+    runs assemble the same sums in a different order). With the semi-quadratic top ply the
+    slips are semi-quadratic too (laminate.SlipFrames): with full mid-edge slips the bonded
+    plies relax into the richer space, measured 21 % softer."""
+    one = run_raw(strip(single, 1.0), shared_tmp / "single")
+    raw = strip(element, 0.5)
+    raw["ply"] = [{}, {}]
+    raw["laminate"] = {"friction": FILM}
+    raw["bc"] += [{"tag": t, "ply": 2, "fix": ["x", "y"]} for t in ("bottom", "top")]
+    raw["probe"].append({"name": "slip", "type": "field_max", "field": "slip_magnitude_ply1"})
+    two = run_raw(raw, shared_tmp / "two")
+    for a, b in zip(probes(one), probes(two), strict=True):
+        for name, value in a.items():
+            assert abs(b[name] - value) <= 1e-12 * max(1.0, abs(a["fy"])), (name, value, b[name])
+        assert b["slip"] < 1e-13 * 0.5
+    assert abs(probes(one)[-1]["fy"]) > 1.0         # the clamps carry a real force
+
+
+def test_film_off_plies_independent(shared_tmp):
+    """Without the film the plies act independently: a 0/90 top ply pulled by 0.5 mm and a
+    +-45 ply (the same fabric at 45 deg) pulled by 0.3 mm, each held by its own clamps, carry
+    the forces of the two plies computed alone (one-ply ML_QTR_SRI, 0.5 mm each) to
+    round-off; the top
+    clamp holds both (ply 2's slip is fixed relative to it), so the top ply's own force is the
+    top reaction less ply 2's."""
+    alone = []
+    for angle, pull in ((0.0, 0.5), (45.0, 0.3)):
+        raw = strip("ML_QTR_SRI", 0.5)               # one ply: the single-layer element
+        for m in raw["material"][:2]:
+            m["angle"] -= 30.0
+        raw["ply"] = [{"angle": angle}]
+        raw["bc"][2]["displacement"]["y"] = pull
+        alone.append(probes(run_raw(raw, shared_tmp / f"alone{angle:g}")))
+    raw = strip("ML_QTR_SRI", 0.5)
+    for m in raw["material"][:2]:
+        m["angle"] -= 30.0
+    raw["ply"] = [{}, {"angle": 45.0}]
+    raw["laminate"] = {"friction": "none"}
+    raw["bc"] += [{"tag": "bottom", "ply": 2, "fix": ["x", "y"]},
+                  {"tag": "top", "ply": 2, "fix": ["x"], "displacement": {"y": 0.3 - 0.5}}]
+    raw["probe"] += [{"name": f"f{c}2", "type": "reaction", "tag": "top", "component": c,
+                      "ply": 2} for c in ("x", "y")]
+    both = probes(run_raw(raw, shared_tmp / "both"))
+    for top, second, step in zip(alone[0], alone[1], both, strict=True):
+        scale = max(abs(top["fy"]), abs(second["fy"]))
+        for c in ("x", "y"):
+            assert abs(step[f"f{c}"] - step[f"f{c}2"] - top[f"f{c}"]) < 1e-11 * scale
+            assert abs(step[f"f{c}2"] - second[f"f{c}"]) < 1e-11 * scale
+            assert abs(step[f"u{c}"] - top[f"u{c}"]) < 1e-12
+    assert abs(alone[0][-1]["fy"] / alone[1][-1]["fy"] - 1.0) > 0.1   # two different plies
+
+
+# -- b. ply pull-out (section 4.3.2, fig. 4.11) ------------------------------------------------
+
+W, H = 20.0, 10.0                      # the pulled ply's area A = W H [mm²] (both faces)
+# the pulled ply's slip against the load factor: four decades of velocity, each for 1/4 of
+# the 4 s: 0.001, 0.01, 0.1, 1 mm/s
+SPEEDS = [0.001, 0.01, 0.1, 1.0]
+RAMP = [[0.0, 0.0]] + [[0.25 * (i + 1), sum(SPEEDS[:i + 1]) / sum(SPEEDS)]
+                       for i in range(len(SPEEDS))]
+
+
+def pull_out(element: str, friction: dict, rigid: bool) -> dict:
+    """Three plies of table 4.1; plies 1 and 3 held, ply 2 pulled along x at the velocities
+    of SPEEDS (2 steps each): as a rigid ply (its slip prescribed everywhere) or by a clamp at
+    its end x = W (then its own compliance enters)."""
+    pulled = ({"where": "z < 1"} if rigid else {"tag": "right"}) | {"ply": 2, "fix": ["y"]}
+    pulled |= {"displacement": {"x": sum(SPEEDS)}, "ramp": RAMP}
+    return {"mesh": {"geometry": "rectangle", "params": {"width": W, "height": H, "nx": 2,
+                                                         "ny": 1}},
+            "kinematics": {"kind": "membrane", "thickness": 0.2375},
+            "element": {"type": element}, "material": GLASS_PPS, "ply": [{}, {}, {}],
+            "laminate": {"friction": friction, "pressure": 0.02},       # 20 kPa
+            "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                   {"where": "z < 1", "ply": 3, "fix": ["x", "y"]}, pulled],
+            "steps": {"count": 8, "duration": 4.0},
+            "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+            "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2}
+                      | ({"where": "z < 1"} if rigid else {"tag": "right"})]}
+
+
+@pytest.mark.parametrize("law", ["viscous_film", "coulomb"])
+def test_pull_out_rigid_ply(law, shared_tmp):
+    """The middle ply pulled rigidly between two held plies: at every step the pull force is
+    the closed form 2 A τ(v) (two faces), τ = η(γ̇) v/h for the film of table 4.2 and μ p
+    v/√(v² + v_ε²) for Coulomb at 20 kPa, to solver tolerance (1e-9 relative: eps_u = 1e-12
+    of the internal forces, which are the film forces themselves). The film's rate dependence
+    is the Cross law's: from 0.001 to 1 mm/s (γ̇ = 0.05..50 1/s) the force per decade of
+    velocity grows by 7.2 near the Newtonian limit (10) and by 2.25 at the top, on its way to
+    the power law's 10^(1−n) = 1.8."""
+    friction = FILM if law == "viscous_film" else {"law": "coulomb", "mu": 0.3,
+                                                   "slip_velocity": 0.01}
+    summary = run_raw(pull_out("ML_QTR_SRI", friction, rigid=True), shared_tmp / law)
+    forces = [p["force"] for p in probes(summary)]
+    velocities = np.repeat(SPEEDS, 2)
+    if law == "viscous_film":
+        exact = [2.0 * W * H * film_traction(v) for v in velocities]
+    else:
+        exact = [2.0 * W * H * 0.3 * 0.02 * v / math.hypot(v, 0.01) for v in velocities]
+    assert np.allclose(forces, exact, rtol=1e-9, atol=0.0), (forces, exact)
+    if law == "viscous_film":
+        decade = np.array(forces[2::2]) / np.array(forces[0:-2:2])
+        assert 7.0 < decade[0] < 7.5 and 2.0 < decade[-1] < 2.5, decade
+
+
+# -- d. trellis frame, lay-ups A-D (table 4.4) -------------------------------------------------
+
+LAYUPS = {"A": [0, 90, 90, 0], "B": [0, 75, 75, 0], "C": [0, 60, 60, 0], "D": [0, 45, 45, 0]}
+CROSSHEAD = 22.4                    # mm: a shear angle of 20 deg on the 100 mm frame
+
+
+def trellis(layup: str, speed: float, steps: int) -> tuple[dict, object]:
+    """The trellis frame of demos/trellis_frame_cross.toml (side 100 mm) around a four-ply
+    laminate of table 4.1 plies under the film of table 4.2. The frame clamps the plies whose
+    fibres run along its arms (0/90): all four of the cross-ply A, the outer two of B-D, whose
+    inner plies are carried by the film alone."""
+    demo = load_demo("trellis_frame_cross")
+    raw = read_toml(demo.SCENE)
+    raw["bc"][0]["picture_frame"]["crosshead"] = CROSSHEAD
+    mixture = demo.Mixture(raw)
+    edge = raw["bc"][0]["where"]
+    raw["kinematics"] = {"kind": "membrane", "thickness": 0.2375}
+    raw["element"] = {"type": "ML_QTR_SRI"}
+    raw["ply"] = [{"angle": a} for a in LAYUPS[layup]]
+    raw["laminate"] = {"friction": FILM}
+    clamped = [2, 3, 4] if layup == "A" else [4]
+    raw["bc"] += [{"where": edge, "ply": k, "fix": ["x", "y"]} for k in clamped]
+    raw["bc"].append({"where": "z < 1", "fix": ["z"]})
+    raw["steps"].update(count=steps, duration=CROSSHEAD / speed)
+    raw["output"] = QUIET
+    raw["probe"] = [raw["probe"][0]] + [
+        {"name": f"slip{k}", "type": "field_max", "field": f"slip_magnitude_ply{k}"}
+        for k in (1, 2, 3)]
+    return raw, mixture
+
+
+def test_trellis_frame_layups(shared_tmp):
+    """At 10 mm/s to 20 deg of shear (2 steps):
+    * A, the cross-ply, shears freely: no slip (1e-13 mm), and the force is four times the
+      single ply's analytic time-discrete pure-shear response (demos/trellis_frame_cross.py)
+      to 1e-10 relative (a homogeneous state converged to 1e-12);
+    * B, C, D: the inner plies, carried by the film, cannot follow the frame's shear without
+      stretching their fibres, slip against the outer plies (up to a fifth of the 50 mm
+      element at 20 deg) and resist through the film: the force exceeds the two clamped
+      plies' 2F1 at every step, and grows with the offset of the lay-up angle, B < C < D, at
+      every step (at 10 deg: 1.09, 1.35, 1.47 times A's);
+    * rate dependence: at 1 mm/s, A's force is the single ply's Cross-law response again
+      (F(10)/F(1) = 4F1(10)/4F1(1)), while D's ratio is far from the matrix's: the film
+      (C = 0.833 s, n = 0.75) thins out much more over this decade than the matrix (C = 6.2
+      ms, n = 0.2), whose rates stay below 1/C."""
+    runs = {}
+    for layup, speed in (("A", 10.0), ("B", 10.0), ("C", 10.0), ("D", 10.0), ("A", 1.0),
+                         ("D", 1.0)):
+        raw, mixture = trellis(layup, speed, 2)
+        runs[layup, speed] = probes(run_raw(raw, shared_tmp / f"{layup}{speed:g}"))
+    one_ply = {speed: np.array([f for _, _, f in mixture.discrete_response(2, speed)])
+               for speed in (10.0, 1.0)}
+    force = {key: np.array([p["crosshead_force_N"] for p in rows]) for key, rows in runs.items()}
+    for speed in (10.0, 1.0):
+        assert np.allclose(force["A", speed], 4.0 * one_ply[speed], rtol=1e-10, atol=0.0)
+        assert max(max(p[f"slip{k}"] for k in (1, 2, 3)) for p in runs["A", speed]) < 1e-13
+    for layup in "BCD":
+        assert np.all(force[layup, 10.0] > 2.0 * one_ply[10.0])
+        slip = max(p["slip1"] for p in runs[layup, 10.0])
+        assert 0.5 < slip < 0.25 * 50.0, slip
+    assert np.all(force["B", 10.0] < force["C", 10.0])
+    assert np.all(force["C", 10.0] < force["D", 10.0])
+    assert force["D", 10.0][0] > 1.3 * force["A", 10.0][0]
+    matrix = force["A", 10.0] / force["A", 1.0]
+    assert np.allclose(matrix, one_ply[10.0] / one_ply[1.0], rtol=1e-10)
+    assert np.all(np.abs(force["D", 10.0] / force["D", 1.0] / matrix - 1.0) > 0.2)
+
+
+# -- f. the tangent of every block -----------------------------------------------------------
+
+def test_tangent_by_central_differences():
+    """Three plies (0/90, 45/-45, 30/-60) with CMF assumed strains, the Cross matrix and the
+    viscous film, after a converged-like step: the Jacobian of all blocks (displacement, the
+    slips, the assumed strains) times a random direction equals the central difference of the
+    residual, (R(x + h d) − R(x − h d))/2h, to O(h²): the error falls by 100 (±20 %) from h =
+    1e-4 to 1e-5 and is below 1e-7 at 1e-5 (the consistent tangent; a missing term such as
+    the frame of the film's area or the matrix's E_n shows as an O(1) error)."""
+    raw = strip("ML_QTR_CMF", 0.2375)
+    raw["material"] = copy.deepcopy(GLASS_PPS)
+    raw["ply"] = [{}, {"angle": 45.0}, {"angle": 30.0}]        # (the kernels of two plies)
+    raw["laminate"] = {"friction": FILM}
+    problem = Simulation(load_scene(None, raw=raw), COMM).problem
+    rng = np.random.default_rng(7 + COMM.rank)
+    for u in problem.unknowns:                     # a converged state ...
+        u.x.array[:] = 0.05 * rng.standard_normal(len(u.x.array))
+    for slip in problem.laminate.slips:            # (slips in the plane, z held)
+        slip.x.array.reshape(-1, 3)[:, 2] = 0.0
+    problem.u.x.array.reshape(-1, 3)[:, 2] *= 0.1
+    for u in problem.unknowns:
+        u.x.scatter_forward()
+    problem.commit()
+    problem.set_load_factor(0.5)                   # ... and a step of Δt = 0.5 s from it
+    for u in problem.unknowns:
+        u.x.array[:] += 0.02 * rng.standard_normal(len(u.x.array))
+        u.x.scatter_forward()
+    start = [u.x.array.copy() for u in problem.unknowns]
+    direction = [rng.standard_normal(len(a)) for a in start]
+    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [])
+    b = _compat.create_vector_from_maps(assembly.maps)
+
+    def residual(h: float) -> np.ndarray:
+        for u, x0, d in zip(problem.unknowns, start, direction, strict=True):
+            u.x.array[:] = x0 + h * d
+            u.x.scatter_forward()
+        problem.before_assembly()
+        assembly.internal(b, assembly.maps)
+        return b.array.copy()
+
+    A = assembly.create_matrix()
+    residual(0.0)
+    assembly.matrix(A, [])
+    d_vec = b.duplicate()
+    _compat.scatter_local_vectors(d_vec, direction, assembly.maps)
+    d_vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    Kd = b.duplicate()
+    A.mult(d_vec, Kd)
+    reference = math.sqrt(COMM.allreduce(float(Kd.array @ Kd.array), op=MPI.SUM))
+    errors = []
+    for h in (1e-4, 1e-5):
+        difference = (residual(h) - residual(-h)) / (2.0 * h) - Kd.array
+        errors.append(math.sqrt(COMM.allreduce(float(difference @ difference), op=MPI.SUM))
+                      / reference)
+    assert errors[1] < 1e-7, errors
+    assert 80.0 < errors[0] / errors[1] < 120.0, errors
+
+
+# -- scene errors ------------------------------------------------------------------------------
+
+def _bad(mutate):
+    raw = strip("ML_QTR_SRI", 0.5)
+    raw["ply"] = [{}, {}]
+    mutate(raw)
+    return raw
+
+
+BAD = {
+    "ply_without_ml_element": (lambda r: r["element"].update(type="QTR_SRI"), "element.type"),
+    "ml_in_plane_stress": (lambda r: r["kinematics"].update(kind="plane_stress"),
+                           "element.type"),
+    "no_plies": (lambda r: r.update(ply=[]), "ply"),
+    "ply_fractions": (lambda r: r["ply"][1].update(materials=GLASS_PPS[:2]),
+                      "ply[1].materials[*].volume_fraction"),
+    "ply_thickness": (lambda r: r["ply"][0].update(thickness=0.0), "ply[0].thickness"),
+    "ply_unknown_key": (lambda r: r["ply"][0].update(orientation=45), "ply[0].orientation"),
+    "bc_ply_out_of_range": (lambda r: r["bc"].append({"tag": "top", "ply": 3, "fix": ["x"]}),
+                            "bc[3].ply"),
+    "bc_ply_one": (lambda r: r["bc"].append({"tag": "top", "ply": 1, "fix": ["x"]}),
+                   "bc[3].ply"),
+    "bc_ply_rigid": (lambda r: r["bc"].append({"tag": "top", "ply": 2, "rigid": True}),
+                     "bc[3].rigid"),
+    "friction_law": (lambda r: r.update(laminate={"friction": {"law": "glue"}}),
+                     "laminate.friction.law"),
+    "friction_text": (lambda r: r.update(laminate={"friction": "off"}), "laminate.friction"),
+    "laminate_key": (lambda r: r.update(laminate={"remapping": True}), "laminate.remapping"),
+    "thesis_tangent": (lambda r: r.update(solver={"tangent": "thesis"}), "solver.tangent"),
+    "probe_ply": (lambda r: r["probe"].append({"name": "r", "type": "reaction", "tag": "top",
+                                               "component": "x", "ply": 4}), "probe[4].ply"),
+    "probe_field": (lambda r: r["probe"].append({"name": "s", "type": "field_max",
+                                                 "field": "shear_angle"}), "probe[4].field"),
+    "helix_turned": (lambda r: r["ply"][1].update(angle=10.0, materials=[
+        {"law": "elastic_fibre", "volume_fraction": 1.0, "modulus": 1.0,
+         "helix": {"axis": [0, 0, 1], "angle": 30.0}}]), "ply[1].angle"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_scene_errors(name):
+    """A bad laminate scene is one SceneError naming the field, before any mesh or JIT."""
+    mutate, field = BAD[name]
+    with pytest.raises(SceneError) as caught:
+        load_scene(None, raw=_bad(mutate))
+    assert caught.value.field == field, str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+def test_four_short_lines():
+    """[0/90, 45/-45]s of the [[material]] fabric in four short lines, turned per ply."""
+    text = """
+ply = [{ angle = 0 },
+       { angle = 45 },
+       { angle = 45 },
+       { angle = 0 }]
+"""
+    raw = strip("ML_QTR_SRI", 0.2375) | tomllib.loads(text)
+    raw["material"] = copy.deepcopy(GLASS_PPS)
+    scene = load_scene(None, raw=raw)
+    angles = [[f["angle"] for f in ply["materials"][:2]] for ply in scene["ply"]]
+    assert angles == [[0.0, 90.0], [45.0, 135.0], [45.0, 135.0], [0.0, 90.0]]
+    assert all(ply["thickness"] == 0.2375 for ply in scene["ply"])
