@@ -56,10 +56,14 @@ class Kinematics:
     # when it does not follow from the law's own copy of the displacement (a ply of the
     # multi-layer element moves relative to the mesh: laminate.py gives it); None: the law's
     E_previous: ufl.core.expr.Expr | None = None
+    # the inverse of the mesh → current map when the material's own reference is not the mesh
+    # (a re-mapped ply: F = F_mesh·Ĝ⁻¹ below); grad_x = grad · X_inv; None: F_inv serves
+    X_inv: ufl.core.expr.Expr | None = None
 
     def grad_x(self, w) -> ufl.core.expr.Expr:
-        """Spatial gradient grad_x w = grad w · F⁻¹ (tangential on a membrane)."""
-        return ufl.grad(w) * self.F_inv
+        """Spatial gradient grad_x w = grad w · F⁻¹ (tangential on a membrane) of a field on
+        the mesh (with X_inv: grad w · X_inv)."""
+        return ufl.grad(w) * (self.F_inv if self.X_inv is None else self.X_inv)
 
     @property
     def J(self) -> ufl.core.expr.Expr:
@@ -84,8 +88,14 @@ def green_lagrange(H, P0) -> ufl.core.expr.Expr:
 
 
 def kinematics(u, kind: str, h0: float = 1.0, density_change: str = "consistent",
-               mesh=None) -> Kinematics:
-    """Kinematic quantities of the displacement u for the scene's kind of kinematics."""
+               mesh=None, G=None) -> Kinematics:
+    """Kinematic quantities of the displacement u for the scene's kind of kinematics.
+
+    Membrane with G (a tensor field, G·N = 0): the material at mesh point X came from its
+    own reference point Y(X) with G = ∂Y/∂X in the tangent plane (a re-mapped ply of the
+    multi-layer element, laminate.py); the material's deformation gradient is then
+    F = F_mesh·Ĝ⁻¹ (Ĝ = G + N⊗N), its strain E = ½(FᵀF − P0), its volume per mesh area
+    h0·det Ĝ (constant volume) and its thickness h0·det Ĝ/(da/dA); G = P0 is the mesh itself."""
     H = ufl.grad(u)
     if kind == "membrane":
         N = ufl.CellNormal(mesh)
@@ -96,9 +106,19 @@ def kinematics(u, kind: str, h0: float = 1.0, density_change: str = "consistent"
         area_ratio = ufl.sqrt(ufl.dot(nda, nda))
         n = nda / area_ratio
         F_hat = F + ufl.outer(n, N)            # invertible extension: N ↦ n
-        return Kinematics(kind, 3, H, F, ufl.inv(F_hat), green_lagrange(H, P0),
-                          volume_ratio=ufl.as_ufl(1.0), rho_ratio=ufl.as_ufl(1.0),
-                          thickness_ratio=1.0 / area_ratio, h0=h0, I=P0, N=N, n=n)
+        if G is None:
+            return Kinematics(kind, 3, H, F, ufl.inv(F_hat), green_lagrange(H, P0),
+                              volume_ratio=ufl.as_ufl(1.0), rho_ratio=ufl.as_ufl(1.0),
+                              thickness_ratio=1.0 / area_ratio, h0=h0, I=P0, N=N, n=n)
+        G_hat = G + ufl.outer(N, N)
+        material = F * ufl.inv(G_hat)          # reference of the material → current
+        H_material = material - P0
+        det_G = ufl.det(G_hat)
+        return Kinematics(kind, 3, H_material, material,
+                          ufl.inv(material + ufl.outer(n, N)),
+                          green_lagrange(H_material, P0), volume_ratio=det_G,
+                          rho_ratio=ufl.as_ufl(1.0), thickness_ratio=det_G / area_ratio,
+                          h0=h0, I=P0, N=N, n=n, X_inv=ufl.inv(F_hat))
     dim = 2 if kind in ("plane_stress", "plane_strain") else 3
     I = ufl.Identity(dim)
     F = I + H

@@ -82,10 +82,11 @@ from dolfinx import la as dla
 from . import _compat, friction
 from .curves import amplitude
 from .errors import SceneError
-from .kinematics import Kinematics, green_lagrange, kinematics
+from .kinematics import Kinematics, kinematics
 from .locations import locate_dofs
 from .materials import LAWS, Setting, create_laws, validate_fraction
 from .materials import field_names as law_field_names
+from .ply_remap import PlyRemap
 from .semi_quadratic import SemiQuadratic, fixed_unknowns
 from .sparse import csr_matrix
 from .spec import (
@@ -453,14 +454,21 @@ class Ply:
         W = slip.function_space
         self.displacement = fem.Function(W, name=f"displacement_ply{index}")        # u + s
         self.displacement_n = fem.Function(W, name=f"displacement_previous_ply{index}")
+        # re-mapped plies: G = ∂Y/∂X, where the material now at mesh point X came from (its
+        # own reference Y), linear per cell; the mesh itself (P0) until the first re-map
+        self.G = None
+        if laminate.spec["remap"] and index > 1:
+            self.G = fem.Function(laminate.remapper.DG1, name=f"reference_map_ply{index}")
+            laminate.remapper.reset(self.G)
         self.laws = create_laws(spec["materials"], laminate.setting)
         for _, law in self.laws:
             if law.kind == "fibre" and isinstance(getattr(law, "a0", None), np.ndarray):
                 # a Constant direction: every ply's forms share one kernel (module doc)
                 law.a0 = fem.Constant(msh, _compat.ScalarType(law.a0))
         self.kin: Kinematics = kinematics(self.displacement, "membrane", self.thickness,
-                                          mesh=msh)
-        self.kin.E_previous = green_lagrange(ufl.grad(self.displacement_n), self.kin.I)
+                                          mesh=msh, G=self.G)
+        self.kin.E_previous = kinematics(self.displacement_n, "membrane", 1.0, mesh=msh,
+                                         G=self.G).E
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]
         self.assumed_strain = {}
         if laminate.technology.assumed_fibre_strain:
@@ -497,6 +505,7 @@ class Laminate:
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
         self.pressure = fem.Constant(msh, _compat.ScalarType(self.spec["pressure"]))
         self.spaces = [_compat.vector_space(msh, "Lagrange", 2, 3) for _ in scene["ply"]]
+        self.remapper = Remapper(self) if self.spec["remap"] else None
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
                       for k, (spec, slip) in enumerate(zip(scene["ply"], slips, strict=True), 1)]
@@ -508,6 +517,7 @@ class Laminate:
         self.top: SemiQuadratic | None = None       # the top ply's prolongation (see below)
         self.frames = []
         self.bcs, self._ramped = self._supports()
+        self.load_factor = self.committed_factor = 0.0
         self.tractions = [self._traction(k) for k in range(1, len(self.plies))]
 
     # -- unknowns and supports --------------------------------------------------------------
@@ -545,9 +555,12 @@ class Laminate:
         return bcs, ramped
 
     def set_load_factor(self, lam: float, dt: float) -> None:
-        """Prescribed slips at λ; Δt of the step (friction rates)."""
+        """Prescribed slips at λ; Δt of the step (friction rates). With remap a prescribed
+        slip is that of the step, g(λ) − g(λ_n): each re-map starts the slips from zero."""
+        self.load_factor = lam
         for constant, value, curve in self._ramped:
-            constant.value = amplitude(curve, lam) * value
+            start = amplitude(curve, self.committed_factor) if self.remapper else 0.0
+            constant.value = (amplitude(curve, lam) - start) * value
         if dt > 0.0:            # dt = 0 only when the problem returns to a converged state
             self.dt.value = dt
 
@@ -654,7 +667,13 @@ class Laminate:
                 law.update(ply.kin)
 
     def commit(self) -> None:
-        """A converged step: the state the next step's rates start from."""
+        """A converged step: the state the next step's rates start from; with remap, the
+        plies re-mapped onto the mesh first (their state convected, their slips zero)."""
+        if self.remapper is not None:
+            for ply in self.plies[1:]:
+                ply.sync(self.u)
+                self.remapper.remap(ply)
+            self.committed_factor = self.load_factor
         for ply in self.plies:
             ply.sync(self.u)
             ply.slip_n.x.array[:] = ply.slip.x.array
@@ -722,3 +741,106 @@ def second_principal_stress(sigma) -> ufl.core.expr.Expr:
     half = 0.5 * ufl.tr(sigma)
     product = 0.5 * (ufl.tr(sigma) ** 2 - ufl.inner(sigma, sigma.T))
     return half - ufl.sqrt(ufl.max_value(half ** 2 - product, 0.0))
+
+
+# -- re-map and convection (section 4.2.2) -------------------------------------------------------
+
+VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])    # DG1 dofs: the reference corners
+
+
+class Remapper:
+    """After a converged step, every ply k ≥ 2 is re-mapped onto the mesh (fig. 4.5): the
+    material of ply k now at the top ply's point X had the mesh label X − d, d = F⁻¹·s_k the
+    slip pulled back to the mesh (per vertex, averaged over its cells), so its state is
+    convected by d with the second-order conservative remap of :mod:`fibre_dolfinx.ply_remap`
+    and its slip set back to zero. The state: its deformation gradient F_k = F(u_k)·Ĝ⁻¹
+    (linear per cell, at the vertices), from which the new reference map follows, Ĝ =
+    F̂_k⁻¹·F̂(u) (so that F(u)·Ĝ⁻¹ is the convected F_k: the ply's strain, fibre directions
+    and stresses move with it); every law's history (plastic state); CMF assumed strains.
+    Without it a ply cannot slide further than a fraction of an element (module doc)."""
+
+    def __init__(self, laminate: Laminate):
+        msh = laminate.mesh
+        self.laminate, self.comm = laminate, msh.comm
+        self.remap_data = PlyRemap(msh)
+        self.P1 = _compat.vector_space(msh, "Lagrange", 1, 3)
+        self.DG1 = _compat.tensor_space(msh, "DG", 1, (3, 3))
+        self.d = fem.Function(self.P1, name="remap_slip")
+        self.F = fem.Function(self.DG1, name="remap_deformation")
+        imap = self.P1.dofmap.index_map
+        self.sum, self.weight = dla.vector(imap, 3), dla.vector(imap, 1)
+        self.p1 = _compat.dofmap_array(self.P1)                    # (cells, 3) vertex dofs
+        self.dg1 = _compat.dofmap_array(self.DG1)                  # (cells, 3) blocks of 9
+        self.cells = np.arange(len(self.p1), dtype=np.int32)       # owned + ghost
+        self.num_owned_cells = msh.topology.index_map(2).size_local
+        x = msh.geometry.x[_compat.geometry_dofmap(msh)]
+        normal = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+        self.area = 0.5 * np.linalg.norm(normal, axis=1)
+        self.N = normal / (2.0 * self.area)[:, None]               # (cells, 3): sign free
+        self.top = None                                            # compiled at first use
+        self.plies: dict = {}
+        self.history: list[dict] = []
+
+    def reset(self, G: fem.Function) -> None:
+        """G = P0 = I − N⊗N in every cell (the mesh itself)."""
+        P0 = np.eye(3) - np.einsum("ci,cj->cij", self.N, self.N)
+        values = G.x.array.reshape(-1, 9)
+        values[self.dg1] = P0.reshape(-1, 1, 9)
+
+    def _top(self) -> dict:
+        """The top ply's F, F̂ = F + n⊗N and n at the vertices (compiled at the first re-map)."""
+        if self.top is None:
+            top = self.laminate.top_kin
+            self.top = {"F": self._at_vertices(top.F), "n": self._at_vertices(top.n),
+                        "F_hat": self._at_vertices(top.F + ufl.outer(top.n, top.N))}
+        return self.top
+
+    def _at_vertices(self, expr) -> fem.Expression:
+        return _compat.expression(expr, VERTICES)
+
+    def _eval(self, compiled: fem.Expression, shape: tuple) -> np.ndarray:
+        return compiled.eval(self.cells).reshape(len(self.cells), 3, *shape)
+
+    def pulled_back(self, ply: Ply) -> None:
+        """self.d ← d = F̂⁻¹·s at the vertices (F̂ of the top ply, per cell, area-averaged)."""
+        F_hat = self._eval(self._top()["F_hat"], (3, 3))
+        self.d.interpolate(ply.slip)
+        s = self.d.x.array.reshape(-1, 3)[self.p1]                 # (cells, 3, 3)
+        pulled = np.linalg.solve(F_hat, s[..., None])[..., 0]
+        owned = slice(0, self.num_owned_cells)
+        total, weight = self.sum.array.reshape(-1, 3), self.weight.array
+        total[:], weight[:] = 0.0, 0.0
+        area = self.area[owned, None]
+        for corner in range(3):
+            np.add.at(total, self.p1[owned, corner], area * pulled[owned, corner])
+            np.add.at(weight, self.p1[owned, corner], area[:, 0])
+        for vec in (self.sum, self.weight):
+            vec.scatter_reverse(dla.ScatterMode.add)
+            vec.scatter_forward()
+        self.d.x.array[:] = (total / weight[:, None]).ravel()
+
+    def remap(self, ply: Ply) -> None:
+        """Convect ply k's state by its slip, make the convected F_k its deformation, s = 0."""
+        if ply.index not in self.plies:
+            self.plies[ply.index] = self._at_vertices(ply.kin.F)
+        self.pulled_back(ply)
+        self.F.x.array.reshape(-1, 9)[self.dg1] = self._eval(self.plies[ply.index],
+                                                             (9,)).reshape(-1, 3, 9)
+        moved = {"deformation": self.remap_data(self.F, self.d)}
+        for _, law in ply.laws:
+            for i, state in enumerate(law.history()):
+                moved[f"{law.label}[{i}]"] = self.remap_data(state, self.d)
+            law.restore()                         # the convected history is the current one
+        for law, e in ply.assumed_strain.items():
+            moved[f"assumed_strain_{law.family}"] = self.remap_data(e, self.d)
+        self.history.append({"ply": ply.index, "courant": self.remap_data.courant(self.d),
+                             "totals": moved})
+        # the new reference map: Ĝ = F̂_k⁻¹·F̂(u) at every vertex (owned and ghost cells)
+        F_k = self.F.x.array.reshape(-1, 9)[self.dg1].reshape(-1, 3, 3, 3)
+        F_mesh = self._eval(self._top()["F"], (3, 3))
+        n = self._eval(self._top()["n"], (3,))
+        nN = np.einsum("cvi,cj->cvij", n, self.N)
+        G_hat = np.linalg.solve(F_k + nN, F_mesh + nN)
+        G = G_hat - np.einsum("ci,cj->cij", self.N, self.N)[:, None]
+        ply.G.x.array.reshape(-1, 9)[self.dg1] = G.reshape(-1, 3, 9)
+        ply.slip.x.array[:] = 0.0

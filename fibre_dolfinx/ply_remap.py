@@ -11,7 +11,8 @@ of the owned cells, ``scatter_forward`` gives the ghosts their owners' new value
 Data: a Function on a Quadrature space of the default scheme with 1, 3 or 7 points per cell
 (degree 1, 2, 5: the thesis' reduced, material and interface rules, fig. 4.4), any value shape
 (scalar, vector, tensor: the components are convected alike), or on a discontinuous Lagrange
-degree-1 space (values at the cell's vertices). The 1- and 7-point data are convected as
+degree-1 space (values at the cell's vertices), or DG0 (cell values, as one-point data: an
+assumed strain of a multi-field element). The 1- and 7-point data are convected as
 section 4.2.2 says: fitted linear field, remapped, the increment added at the points.
 The displacement is a vector P1 Function (3 components): the ply's slip relative to the mesh,
 i.e. where the ply's material now at each mesh vertex was before the re-map (minus the vertex).
@@ -113,6 +114,8 @@ class PlyRemap:
             return "quadrature", points, dofs, bs
         if family in ("Discontinuous Lagrange", "DG") and degree == 1:
             return "dg1", 3, dofs, bs
+        if family in ("Discontinuous Lagrange", "DG") and degree == 0:
+            return "quadrature", 1, dofs, bs          # a cell value: the one-point rule's
         raise ValueError(f"unsupported data space {family} {degree}")
 
     def local_data(self, u: fem.Function) -> np.ndarray:

@@ -290,7 +290,8 @@ class MechanicsProblem:
         if self.prolongation is not None:     # SQTR: mid-edge normals of the new configuration
             self.prolongation.update(self.u)
         if self.laminate:                     # after the plies' frames: rates start here
-            self.laminate.commit()
+            self.laminate.commit()            # (and the re-map: the slips back to zero)
+            self._committed = [u.x.array.copy() for u in self.unknowns]
 
     def start_from(self, displacement) -> None:
         """An initial state at rest other than the reference configuration: the displacement

@@ -134,9 +134,9 @@ def rotation_matrix(axis, angle: float, dim: int) -> np.ndarray:
 
 
 class PictureFrame:
-    """A pin-jointed square frame in the xy-plane (trellis frame, section 4.3.1) of side L, hinged at X_h, arms
-    initially along x and y, pulled at the opposite corner along the diagonal by d: the
-    clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h), F = [[c, s], [s, c]] with
+    """A pin-jointed square frame in the xy-plane (trellis frame, section 4.3.1) of side L,
+    hinged at X_h, arms initially along x and y, pulled at the opposite corner along the
+    diagonal by d: the clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h), F = [[c, s], [s, c]] with
     c = cos(γ/2), s = sin(γ/2) (each arm turns by γ/2 towards the diagonal, unstretched), and
     d = √2 L (c + s − 1)."""
 

@@ -14,8 +14,10 @@ from petsc4py import PETSc
 from util import COMM, load_demo, run_raw
 
 from fibre_dolfinx import _compat
+from fibre_dolfinx import convection as cv
 from fibre_dolfinx.assembly import Assembly
 from fibre_dolfinx.errors import SceneError
+from fibre_dolfinx.ply_remap import serial_copy
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
 
@@ -363,3 +365,80 @@ ply = [{ angle = 0 },
     angles = [[f["angle"] for f in ply["materials"][:2]] for ply in scene["ply"]]
     assert angles == [[0.0, 90.0], [45.0, 135.0], [45.0, 135.0], [0.0, 90.0]]
     assert all(ply["thickness"] == 0.2375 for ply in scene["ply"])
+
+
+# -- c. re-map and convection of the ply state (section 4.2.2) ------------------------------
+
+def rotation(angle: np.ndarray) -> np.ndarray:
+    """In-plane rotations (..., 3, 3) by `angle` [rad] about z, zero in the z row and column."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(angle.shape + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1] = c, -s, s, c
+    return R
+
+
+def test_remapped_ply_slides_several_elements(shared_tmp):
+    """Two plies on a 40 x 10 mm strip of 5 mm elements, the top ply held, ply 2 slid rigidly
+    by 15 mm (three elements) in 15 steps, re-mapped onto the mesh after each (Courant 0.68).
+    Ply 2 starts with a bump of misaligned fibres: its material reference is turned by
+    θ = 0.3 exp(−r²/2σ²), σ = 3 mm, around (10, 5) (Ĝ = R(θ): the fibres at −θ, stress-free).
+    * The element's re-map is the convection kernel's: the ply's deformation F_k = F(u)·Ĝ⁻¹
+      after the last re-map equals the serial kernel (fibre_dolfinx.convection) applied to the
+      same initial data with the same slips, to 1e-12 (round-off of sums in another order on
+      a distributed mesh: tests/test_convection.py, RENUMBERED);
+    * conservative: every re-map's integrals balance to 1e-12 (its ledger: old + inflow);
+    * the bump moved with the ply: its peak is within an element of (25, 5), at 0.27 of 0.3
+      (peak loss 11 %, as the kernel gives for a bump of 0.6 elements' width);
+    * the mechanics do not notice: the pull force stays the closed form A τ(v) (one face) to
+      1e-9 at every step, though the ply has slid three elements."""
+    slide, steps, duration = 15.0, 15, 15.0
+    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 40.0, "height": 10.0,
+                                                        "nx": 8, "ny": 2}},
+           "kinematics": {"kind": "membrane", "thickness": 0.2375},
+           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
+           "laminate": {"friction": FILM, "remap": True},
+           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
+           "steps": {"count": steps, "duration": duration},
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
+                      "where": "z < 1"}]}
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    problem = simulation.problem
+    ply, remapper = problem.laminate.plies[1], problem.laminate.remapper
+
+    def theta(X):
+        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
+
+    msh = problem.mesh
+    vertices = msh.geometry.x[_compat.geometry_dofmap(msh)]         # (cells, 3, 3)
+    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = rotation(theta(vertices)).reshape(-1, 3, 9)
+    summary = simulation.run(shared_tmp / "slide", quiet=True)
+
+    forces = [p["force"] for p in probes(summary)]
+    assert np.allclose(forces, 40.0 * 10.0 * film_traction(slide / duration), rtol=1e-9)
+    for record in remapper.history:
+        for totals in record["totals"].values():
+            balance = totals.new_integral - totals.old_integral - totals.inflow
+            assert np.abs(balance).max() < 1e-12 * max(1.0, np.abs(totals.old_integral).max())
+    assert abs(max(r["courant"] for r in remapper.history) - 0.68) < 0.01
+
+    # the serial kernel on the same data and slips
+    points, triangles, index = serial_copy(msh)
+    neighbours = cv.build_neighbours(triangles)
+    data = rotation(-theta(points[triangles])).reshape(len(triangles), 3, 9)
+    slip = np.tile([slide / steps, 0.0, 0.0], (len(points), 1))
+    for _ in range(steps):
+        data = cv.corners_from_gauss(cv.remap(points, triangles, cv.gauss_from_corners(data),
+                                              slip, neighbours).data)
+    n = remapper.num_owned_cells
+    mine = remapper.F.x.array.reshape(-1, 9)[remapper.dg1][:n]
+    difference = np.abs(mine - data[index]).max() if n else 0.0
+    assert COMM.allreduce(difference, op=MPI.MAX) < 1e-12
+
+    G = ply.G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]
+    angle = np.arctan2(G[..., 1, 0], G[..., 0, 0])
+    local = (float(angle.max()), *vertices[:n].reshape(-1, 3)[np.argmax(angle)]) if n else (
+        -1.0, 0.0, 0.0, 0.0)
+    peak, x, y, _ = max(COMM.allgather(local))
+    assert abs(peak - 0.268) < 0.005 and math.hypot(x - 25.0, y - 5.0) <= 5.0, (peak, x, y)

@@ -97,6 +97,12 @@ class MaterialLaw(ABC):
     def set_time(self, time: float, dt: float) -> None:  # noqa: B027 (optional hook)
         """Time at the end of the current step and its increment [s]."""
 
+    def history(self) -> list:
+        """The committed quadrature-point state (fem.Functions) that moves with the material:
+        a re-map convects it (the plies of the multi-layer element, laminate.py), after which
+        restore() makes it the current state again. None by default."""
+        return []
+
     def commit(self) -> None:  # noqa: B027 (optional hook)
         """Accept the current state after a converged step."""
 

@@ -207,6 +207,9 @@ class ElastoplasticFibre(ElasticFibre):
         self.state["current"].x.array[dofs] = s
         self.state["yielding"].x.array[dofs] = yielding.astype(float)
 
+    def history(self) -> list:
+        return [self.state["committed"]]                     # ℓ*² at the quadrature points
+
     def commit(self) -> None:
         self.state["committed"].x.array[:] = self.state["current"].x.array
 
