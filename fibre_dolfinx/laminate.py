@@ -125,6 +125,11 @@ LAMINATE_SPEC: Spec = {
                  "and convect their state (section 4.2.2)"),
     "reference_direction": Key(vector(length=(3,), nonzero=True), [1.0, 0.0, 0.0],
                                "E1: the first axis of the slip frames, projected on the sheet"),
+    "stacked": Key(boolean, False, "the reference the element is measured against: every ply "
+                   "a membrane of its own (3D displacement, the top ply's element), held to "
+                   "its neighbours by a normal penalty (stacked plies with penalty contact)"),
+    "contact_penalty": Key(positive, 1e3, "stacked: the normal penalty κ as a factor of the "
+                           "membrane stiffness E h / h_e² (the contact rule's scale)"),
 }
 
 PLY_SPEC: Spec = {
@@ -187,6 +192,9 @@ def validate_laminate(scene: dict) -> None:
         laminate["friction"] = friction.validate_friction("laminate.friction",
                                                           laminate["friction"])
     scene["laminate"] = laminate
+    if laminate["stacked"] and laminate["remap"]:
+        raise SceneError("laminate.remap", True, "stacked plies are not re-mapped (each is a "
+                         "Lagrangian membrane of its own)")
     if not plies:
         raise SceneError("ply", [], f"{name} needs at least one [[ply]]")
     setting = Setting.of(scene)
@@ -531,6 +539,11 @@ class Laminate:
         """The prolongations of blocks 0..n−1: the top ply's and the plies' slip frames (semi-
         quadratic slips with a semi-quadratic top ply, ML_SQTR)."""
         self.top = top
+        if self.spec["stacked"]:        # every ply the top ply's element, 3D, of its own
+            self.frames = [SemiQuadratic(W, top.tangential) for W in self.spaces[1:]]
+            for frames in self.frames:
+                frames.norm_with_block0 = True
+            return Prolongations([top, *self.frames])
         sq = None if top.tangential else top
         self.frames = [SlipFrames(W, s, self.u, self.spec["reference_direction"], sq)
                        for W, s in zip(self.spaces[1:], self.slips, strict=True)]
@@ -624,7 +637,25 @@ class Laminate:
             d = ply.displacement
             depends = [(d, u), (e, e)] + ([(d, ply.slip)] if ply.index > 1 else [])
             blocks[self.block(e)].append((self._constraint(ply, law, e), depends))
+        if self.spec["stacked"]:       # normal contact of neighbouring stacked plies
+            n, kappa = self.top_kin.n, self.contact_penalty()
+            for upper, lower in zip(self.plies[:-1], self.plies[1:], strict=True):
+                gap = ufl.dot(lower.slip - upper.slip, n)
+                depends = [(u, u), (lower.slip, lower.slip)] + (
+                    [(upper.slip, upper.slip)] if upper.index > 1 else [])
+                for ply, sign in ((lower, 1.0), (upper, -1.0)):
+                    if ply.index > 1:
+                        v = ufl.TestFunction(ply.slip.function_space)
+                        blocks[self.block(ply.slip)].append(
+                            (sign * kappa * gap * ufl.dot(v, n) * area * dA, depends))
         return blocks
+
+    def contact_penalty(self) -> float:
+        """κ [N/mm³] of stacked plies: the factor times E h / h_e² of the stiffest ply."""
+        size = self.mesh_data.element_size()
+        stiffness = max(ply.spec["thickness"] * sum(nu * law.modulus() for nu, law in ply.laws)
+                        for ply in self.plies)
+        return self.spec["contact_penalty"] * stiffness / size ** 2
 
     def residuals(self, extra) -> list[_compat.FormSum]:
         """The residual of every block; `extra`: block 0's other terms (inertia, contact) or

@@ -12,7 +12,8 @@ from fibre_dolfinx.locking import pin_jointed_shear_angle
 # demos that a topic test already runs with its own asserts
 RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
                  "mckibben_free": "test_mckibben.py", "mckibben_force": "test_mckibben.py",
-                 "mckibben_plastic": "test_mckibben.py", "convection_bump": "test_convection.py"}
+                 "mckibben_plastic": "test_mckibben.py", "convection_bump": "test_convection.py",
+                 "laminate_studies": "test_laminate.py"}
 
 
 def check_appendix_c(results):

@@ -5,7 +5,9 @@ differences, and the scene's errors."""
 
 import copy
 import math
+import tempfile
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +21,7 @@ from fibre_dolfinx.assembly import Assembly
 from fibre_dolfinx.errors import SceneError
 from fibre_dolfinx.ply_remap import serial_copy
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import load_scene, read_toml
+from fibre_dolfinx.scene import load_scene
 
 # table 4.1: 8H satin glass/PPS at 300 °C (two fibre families, Cross matrix)
 GLASS_PPS = [
@@ -176,72 +178,66 @@ def test_pull_out_rigid_ply(law, shared_tmp):
         assert 7.0 < decade[0] < 7.5 and 2.0 < decade[-1] < 2.5, decade
 
 
-# -- d. trellis frame, lay-ups A-D (table 4.4) -------------------------------------------------
+# -- d, e: the demo's trellis lay-ups and stacked plies (demos/laminate_studies.py) ----------
 
-LAYUPS = {"A": [0, 90, 90, 0], "B": [0, 75, 75, 0], "C": [0, 60, 60, 0], "D": [0, 45, 45, 0]}
-CROSSHEAD = 22.4                    # mm: a shear angle of 20 deg on the 100 mm frame
-
-
-def trellis(layup: str, speed: float, steps: int) -> tuple[dict, object]:
-    """The trellis frame of demos/trellis_frame_cross.toml (side 100 mm) around a four-ply
-    laminate of table 4.1 plies under the film of table 4.2. The frame clamps the plies whose
-    fibres run along its arms (0/90): all four of the cross-ply A, the outer two of B-D, whose
-    inner plies are carried by the film alone."""
-    demo = load_demo("trellis_frame_cross")
-    raw = read_toml(demo.SCENE)
-    raw["bc"][0]["picture_frame"]["crosshead"] = CROSSHEAD
-    mixture = demo.Mixture(raw)
-    edge = raw["bc"][0]["where"]
-    raw["kinematics"] = {"kind": "membrane", "thickness": 0.2375}
-    raw["element"] = {"type": "ML_QTR_SRI"}
-    raw["ply"] = [{"angle": a} for a in LAYUPS[layup]]
-    raw["laminate"] = {"friction": FILM}
-    clamped = [2, 3, 4] if layup == "A" else [4]
-    raw["bc"] += [{"where": edge, "ply": k, "fix": ["x", "y"]} for k in clamped]
-    raw["bc"].append({"where": "z < 1", "fix": ["z"]})
-    raw["steps"].update(count=steps, duration=CROSSHEAD / speed)
-    raw["output"] = QUIET
-    raw["probe"] = [raw["probe"][0]] + [
-        {"name": f"slip{k}", "type": "field_max", "field": f"slip_magnitude_ply{k}"}
-        for k in (1, 2, 3)]
-    return raw, mixture
+@pytest.fixture(scope="module")
+def studies():
+    """demos/laminate_studies.py --short, once for the tests below (its trellis scenes: the
+    100 mm frame of demos/trellis_frame_cross.toml, 2 x 2 cells, 2 steps to 20 deg)."""
+    path = tempfile.mkdtemp(prefix="fibre_dolfinx_laminate_") if COMM.rank == 0 else None
+    return load_demo("laminate_studies").main(Path(COMM.bcast(path, root=0)), short=True)
 
 
-def test_trellis_frame_layups(shared_tmp):
-    """At 10 mm/s to 20 deg of shear (2 steps):
+def test_trellis_frame_layups(studies):
+    """Four plies of table 4.1 under the film of table 4.2 in the trellis frame; the frame
+    clamps the plies whose fibres run along its arms (all four of the cross-ply A, the outer
+    0/90 plies of B-D, whose inner plies are carried by the film alone).
     * A, the cross-ply, shears freely: no slip (1e-13 mm), and the force is four times the
       single ply's analytic time-discrete pure-shear response (demos/trellis_frame_cross.py)
-      to 1e-10 relative (a homogeneous state converged to 1e-12);
-    * B, C, D: the inner plies, carried by the film, cannot follow the frame's shear without
-      stretching their fibres, slip against the outer plies (up to a fifth of the 50 mm
-      element at 20 deg) and resist through the film: the force exceeds the two clamped
-      plies' 2F1 at every step, and grows with the offset of the lay-up angle, B < C < D, at
-      every step (at 10 deg: 1.09, 1.35, 1.47 times A's);
-    * rate dependence: at 1 mm/s, A's force is the single ply's Cross-law response again
-      (F(10)/F(1) = 4F1(10)/4F1(1)), while D's ratio is far from the matrix's: the film
-      (C = 0.833 s, n = 0.75) thins out much more over this decade than the matrix (C = 6.2
-      ms, n = 0.2), whose rates stay below 1/C."""
-    runs = {}
-    for layup, speed in (("A", 10.0), ("B", 10.0), ("C", 10.0), ("D", 10.0), ("A", 1.0),
-                         ("D", 1.0)):
-        raw, mixture = trellis(layup, speed, 2)
-        runs[layup, speed] = probes(run_raw(raw, shared_tmp / f"{layup}{speed:g}"))
-    one_ply = {speed: np.array([f for _, _, f in mixture.discrete_response(2, speed)])
-               for speed in (10.0, 1.0)}
-    force = {key: np.array([p["crosshead_force_N"] for p in rows]) for key, rows in runs.items()}
-    for speed in (10.0, 1.0):
-        assert np.allclose(force["A", speed], 4.0 * one_ply[speed], rtol=1e-10, atol=0.0)
-        assert max(max(p[f"slip{k}"] for k in (1, 2, 3)) for p in runs["A", speed]) < 1e-13
+      to 1e-10 relative (a homogeneous state converged to 1e-12), at 10 and at 1 mm/s;
+    * B, C, D: the inner plies cannot follow the frame's shear without stretching their
+      fibres, slip against the outer plies (up to a fifth of the 50 mm element at 20 deg)
+      and resist through the film: the force exceeds the two clamped plies' 2F1 at every
+      step and grows with the offset of the lay-up angle, B < C < D, at every step (at 10
+      deg: 1.08, 1.33, 1.44 times A's at 10 mm/s);
+    * rate dependence: A's F(10)/F(1) is the single ply's Cross-law ratio (9.3: the matrix's
+      rates stay below 1/C = 160 1/s, nearly Newtonian), D's is far below it (3.5): the film
+      (C = 0.833 s, n = 0.75) thins out over this decade; at 1 mm/s D carries 3.9 times A's
+      force at 10 deg: inter-ply friction dominates, as section 4.4 found in forming."""
+    runs = {k: {key: np.array(v) for key, v in r.items()} for k, r in studies["trellis"].items()}
+    for speed in ("10", "1"):
+        a = runs[f"A {speed} mm/s"]
+        assert np.allclose(a["force_N"], a["four_single_plies_N"], rtol=1e-10, atol=0.0)
+        assert a["max_slip_mm"].max() < 1e-13
+    force = {k: r["force_N"] for k, r in runs.items()}
     for layup in "BCD":
-        assert np.all(force[layup, 10.0] > 2.0 * one_ply[10.0])
-        slip = max(p["slip1"] for p in runs[layup, 10.0])
-        assert 0.5 < slip < 0.25 * 50.0, slip
-    assert np.all(force["B", 10.0] < force["C", 10.0])
-    assert np.all(force["C", 10.0] < force["D", 10.0])
-    assert force["D", 10.0][0] > 1.3 * force["A", 10.0][0]
-    matrix = force["A", 10.0] / force["A", 1.0]
-    assert np.allclose(matrix, one_ply[10.0] / one_ply[1.0], rtol=1e-10)
-    assert np.all(np.abs(force["D", 10.0] / force["D", 1.0] / matrix - 1.0) > 0.2)
+        r = runs[f"{layup} 10 mm/s"]
+        assert np.all(r["force_N"] > r["two_single_plies_N"])
+        assert 0.5 < r["max_slip_mm"].max() < 0.25 * 50.0
+    assert np.all(force["B 10 mm/s"] < force["C 10 mm/s"])
+    assert np.all(force["C 10 mm/s"] < force["D 10 mm/s"])
+    assert force["D 10 mm/s"][0] > 1.3 * force["A 10 mm/s"][0]
+    assert force["D 1 mm/s"][0] > 3.0 * force["A 1 mm/s"][0]
+    matrix = force["A 10 mm/s"] / force["A 1 mm/s"]
+    a10, a1 = runs["A 10 mm/s"], runs["A 1 mm/s"]
+    assert np.allclose(matrix, a10["four_single_plies_N"] / a1["four_single_plies_N"],
+                       rtol=1e-10)
+    assert np.all(force["D 10 mm/s"] / force["D 1 mm/s"] < 0.5 * matrix)
+
+
+def test_stacked_plies_agree(studies):
+    """e. The two-ply trellis problem (0/90 top ply in the frame, a 45/-45 ply carried by
+    the film) with each ply a membrane of its own, held to the other by a normal penalty
+    (stacked = true, 15 unknowns per triangle and ply), against the multi-layer element (12
+    for the second ply): on this flat sheet the normal gap stays zero, so the forces agree to
+    round-off (1e-10) with the same Newton iterations; the stacked model has one more
+    unknown per corner node of the second ply (the out-of-plane motion the multi-layer
+    element does not need). The time ratio is measured in the demo's full run."""
+    a, b = studies["stacked"]["multi-layer"], studies["stacked"]["stacked"]
+    assert studies["stacked"]["force_difference"] < 1e-10
+    assert a["newton_iterations"] == b["newton_iterations"]
+    corners = 3 * 3               # the 2 x 2 mesh's vertices
+    assert b["unknowns"] - a["unknowns"] == corners
 
 
 # -- f. the tangent of every block -----------------------------------------------------------

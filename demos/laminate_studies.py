@@ -1,0 +1,388 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # The multi-layer element (chapter 4): pull-out, trellis lay-ups, re-map, stacked plies
+#
+# Studies of fibre_dolfinx/laminate.py, each against a closed form or an independent run:
+#
+# 1. **Ply pull-out (section 4.3.2, fig. 4.11)**: the middle ply of three pulled between two
+#    held plies, at constant velocities and at a velocity that steps through four decades; the
+#    pull force against 2·A·τ(v), τ = η(γ̇)·γ̇, γ̇ = v/h (eq. 4.4, 4.5, 4.11, table 4.2), and the
+#    film's viscosity η(γ̇) as fig. 4.11 plots it.
+# 2. **Trellis frame, lay-ups A–D (table 4.4)**: four plies of table 4.1 in a 100 mm frame;
+#    the frame clamps the plies whose fibres run along its arms (all of the cross-ply A, the
+#    outer 0/90 plies of B–D). A against four times the single ply's analytic response
+#    (demos/trellis_frame_cross.py); B–D resist through the film.
+# 3. **Re-map (section 4.2.2)**: a ply with a bump of misaligned fibres slid by three
+#    elements, re-mapped after every step: the bump's profile before and after.
+# 4. **Stacked plies**: the same two-ply trellis problem with every ply a membrane of its own
+#    held to its neighbour by a normal penalty (`[laminate] stacked = true`), against the
+#    multi-layer element: the answers and the time.
+# 5. **SQTR in the laminate**: the bias extension of table 3.1 with two bonded ±45 plies on the
+#    unaligned mesh B, ML_SQTR_SRI against ML_QTR_SRI, normalised by the aligned LTR.
+#
+# `--short` (the test suite's run) keeps every study on the test meshes and step counts.
+# Measured (full run, 2 ranks on a shared 2-core machine): about 6 minutes.
+
+# %%
+from __future__ import annotations
+
+import copy
+import importlib.util
+import time
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fibre_dolfinx import _compat
+from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.friction import cross_viscosity
+from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene, read_toml
+
+HERE = Path(__file__).resolve().parent
+COMM = MPI.COMM_WORLD
+QUIET = {"fields": False, "plots": False}
+# table 4.1: 8H satin glass/PPS at 300 °C
+GLASS_PPS = [
+    {"name": "glass 0", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
+     "angle": 0.0},
+    {"name": "glass 90", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
+     "angle": 90.0},
+    {"name": "PPS", "law": "viscous_cross", "volume_fraction": 0.5, "eta0": 1.55, "C": 0.0062,
+     "n": 0.2}]
+FILM = {"law": "viscous_film", "film": 0.02, "eta0": 7.5e-4, "C": 0.833, "n": 0.75}  # table 4.2
+LAYUPS = {"A": [0, 90, 90, 0], "B": [0, 75, 75, 0], "C": [0, 60, 60, 0], "D": [0, 45, 45, 0]}
+
+
+def film_traction(v: float) -> float:
+    """τ = η(γ̇)·γ̇, γ̇ = v/h [MPa] at slip velocity v [mm/s] (eq. 4.4, 4.5, 4.11)."""
+    rate = v / FILM["film"]
+    return cross_viscosity(rate, FILM["eta0"], FILM["C"], FILM["n"]) * rate
+
+
+def run(raw: dict, out: Path) -> tuple[dict, Simulation]:
+    simulation = Simulation(load_scene(None, raw=copy.deepcopy(raw)), COMM)
+    return simulation.run(out, quiet=True), simulation
+
+
+def converged(summary: dict) -> list[dict]:
+    return [s for s in summary["steps"] if s["converged"]]
+
+
+# %% [markdown]
+# ## 1. Ply pull-out
+
+# %%
+W, H = 20.0, 10.0          # the pulled ply [mm]: the film acts on both faces, A = W·H each
+
+
+def pull_out(speeds: list[float], duration: float, steps: int) -> dict:
+    """Three plies, plies 1 and 3 held, ply 2 pulled rigidly along x, its velocity stepping
+    through `speeds` (equal times)."""
+    total = sum(speeds) * duration / len(speeds)
+    ramp = [[0.0, 0.0]] + [[(i + 1) / len(speeds), sum(speeds[:i + 1]) / sum(speeds)]
+                           for i in range(len(speeds))]
+    return {"mesh": {"geometry": "rectangle", "params": {"width": W, "height": H, "nx": 2,
+                                                         "ny": 1}},
+            "kinematics": {"kind": "membrane", "thickness": 0.2375},
+            "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}, {}],
+            "laminate": {"friction": FILM, "pressure": 0.02},
+            "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                   {"where": "z < 1", "ply": 3, "fix": ["x", "y"]},
+                   {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": total},
+                    "ramp": ramp}],
+            "steps": {"count": steps, "duration": duration},
+            "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+            "probe": [{"name": "force", "type": "reaction", "where": "z < 1",
+                       "component": "x", "ply": 2}]}
+
+
+def study_pull_out(out: Path, short: bool) -> dict:
+    varying = [0.001, 0.01, 0.1, 1.0]
+    summary, _ = run(pull_out(varying, 4.0, 8), out / "varying")
+    rows = []
+    for step, v in zip(converged(summary), np.repeat(varying, 2), strict=True):
+        rows.append({"velocity": float(v), "force_N": step["probes"]["force"],
+                     "closed_form_N": 2.0 * W * H * film_traction(v), "varying": True})
+    constant = [] if short else [0.003, 0.03, 0.3, 3.0, 10.0]
+    for v in constant:
+        summary, _ = run(pull_out([v], 1.0, 2), out / f"v{v:g}")
+        rows.append({"velocity": v, "force_N": converged(summary)[-1]["probes"]["force"],
+                     "closed_form_N": 2.0 * W * H * film_traction(v), "varying": False})
+    worst = max(abs(r["force_N"] / r["closed_form_N"] - 1.0) for r in rows)
+    say(f"pull-out: {len(rows)} points, largest deviation from 2·A·τ(v): {worst:.1e}")
+    say(f"{'v [mm/s]':>9} {'F FE [N]':>12} {'2Aτ(v) [N]':>12}")
+    for r in rows:
+        say(f"{r['velocity']:9.3g} {r['force_N']:12.6g} {r['closed_form_N']:12.6g}")
+    plot_pull_out(rows, out / "pull_out_fig_4_11.png")
+    return {"rows": rows, "worst_relative_deviation": worst}
+
+
+def plot_pull_out(rows: list[dict], path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9.0, 3.8))
+    v = np.logspace(-3.3, 1.3, 100)
+    rate = v / FILM["film"]
+    left.loglog(rate, cross_viscosity(rate, FILM["eta0"], FILM["C"], FILM["n"]) * 1e6, "-",
+                label="Cross, table 4.2")
+    left.set_xlabel("film shear rate γ̇ = v/h [1/s]")
+    left.set_ylabel("viscosity η [Pa·s]")
+    left.grid(True, which="both", alpha=0.3)
+    left.legend(fontsize=8)
+    right.loglog(v, [film_traction(x) * 1e3 for x in v], "-", label="τ = η(γ̇)γ̇")
+    for varying, marker, label in ((False, "o", "FE, constant v"), (True, "s", "FE, varying v")):
+        pts = [r for r in rows if r["varying"] == varying]
+        if pts:
+            right.loglog([r["velocity"] for r in pts],
+                         [r["force_N"] / (2 * W * H) * 1e3 for r in pts], marker,
+                         mfc="none", label=label)
+    right.set_xlabel("slip velocity v [mm/s]")
+    right.set_ylabel("interface traction [kPa]")
+    right.grid(True, which="both", alpha=0.3)
+    right.legend(fontsize=8)
+    fig.suptitle("Ply pull-out between two held plies (fig. 4.11)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# %% [markdown]
+# ## 2. Trellis frame, lay-ups A–D
+
+# %%
+def trellis(layup: str, speed: float, steps: int, cells: int, crosshead: float) -> tuple:
+    trellis_demo = read_toml(HERE / "trellis_frame_cross.toml")
+    raw = copy.deepcopy(trellis_demo)
+    raw["bc"][0]["picture_frame"]["crosshead"] = crosshead
+    edge = raw["bc"][0]["where"]
+    raw["mesh"]["params"].update(nx=cells, ny=cells)
+    raw["kinematics"] = {"kind": "membrane", "thickness": 0.2375}
+    raw["element"] = {"type": "ML_QTR_SRI"}
+    raw["ply"] = [{"angle": a} for a in LAYUPS[layup]]
+    raw["laminate"] = {"friction": FILM}
+    raw["bc"] += [{"where": edge, "ply": k, "fix": ["x", "y"]}
+                  for k in ([2, 3, 4] if layup == "A" else [4])]
+    raw["bc"].append({"where": "z < 1", "fix": ["z"]})
+    raw["steps"].update(count=steps, duration=crosshead / speed)
+    raw["output"] = QUIET
+    raw["probe"] = [raw["probe"][0], {"name": "slip", "type": "field_max",
+                                      "field": "slip_magnitude_ply1"}]
+    return raw
+
+
+def study_trellis(out: Path, short: bool) -> dict:
+    spec = importlib.util.spec_from_file_location("trellis_demo", HERE / "trellis_frame_cross.py")
+    single = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(single)
+    steps, cells, crosshead = (2, 2, 22.4) if short else (6, 4, 22.4)
+    raw = read_toml(HERE / "trellis_frame_cross.toml")
+    raw["bc"][0]["picture_frame"]["crosshead"] = crosshead
+    mixture = single.Mixture(raw)
+    results = {}
+    for speed in (10.0, 1.0):
+        one_ply = [f for _, _, f in mixture.discrete_response(steps, speed)]
+        gammas = [g for _, g, _ in mixture.discrete_response(steps, speed)]
+        for layup in ("ABCD" if speed == 10.0 or not short else "AD"):
+            summary, _ = run(trellis(layup, speed, steps, cells, crosshead),
+                             out / f"{layup}_{speed:g}")
+            results[f"{layup} {speed:g} mm/s"] = {
+                "shear_angle_deg": gammas, "force_N": [s["probes"]["crosshead_force_N"]
+                                                       for s in converged(summary)],
+                "max_slip_mm": [s["probes"]["slip"] for s in converged(summary)],
+                "four_single_plies_N": [4.0 * f for f in one_ply],
+                "two_single_plies_N": [2.0 * f for f in one_ply]}
+    say(f"{'lay-up':>12} {'gamma':>6} {'F [N]':>10} {'4 F1 [N]':>10} {'F/4F1':>7} "
+        f"{'slip [mm]':>9}")
+    for name, r in results.items():
+        for g, f, f4, s in zip(r["shear_angle_deg"], r["force_N"], r["four_single_plies_N"],
+                               r["max_slip_mm"], strict=True):
+            say(f"{name:>12} {g:6.1f} {f:10.4f} {f4:10.4f} {f / f4:7.3f} {s:9.3f}")
+    plot_trellis(results, out / "trellis_layups.png")
+    return results
+
+
+def plot_trellis(results: dict, path: Path) -> None:
+    if COMM.rank != 0:
+        return
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.8))
+    for ax, speed in zip(axes, ("10", "1"), strict=True):
+        for name, r in results.items():
+            if name.endswith(f" {speed} mm/s"):
+                ax.plot(r["shear_angle_deg"], r["force_N"], "o-", label=name.split()[0])
+                first = r
+        ax.plot(first["shear_angle_deg"], first["four_single_plies_N"], "k--", lw=0.8,
+                label="4 × single ply (analytic)")
+        ax.plot(first["shear_angle_deg"], first["two_single_plies_N"], "k:", lw=0.8,
+                label="2 × single ply")
+        ax.set_title(f"crosshead {speed} mm/s", fontsize=9)
+        ax.set_xlabel("shear angle [deg]")
+        ax.set_ylabel("crosshead force [N]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Trellis frame, four-ply laminates of table 4.4 (plies of table 4.1, film of "
+                 "table 4.2)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# %% [markdown]
+# ## 3. Re-map: a ply slid by three elements
+
+# %%
+def study_remap(out: Path, short: bool) -> dict:
+    nx, ny, steps = (8, 2, 15) if short else (32, 8, 60)
+    slide, duration, length = 15.0, 15.0, 40.0
+    raw = {"mesh": {"geometry": "rectangle", "params": {"width": length, "height": 10.0,
+                                                        "nx": nx, "ny": ny}},
+           "kinematics": {"kind": "membrane", "thickness": 0.2375},
+           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
+           "laminate": {"friction": FILM, "remap": True},
+           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
+           "steps": {"count": steps, "duration": duration},
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
+                      "where": "z < 1"}]}
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    problem = simulation.problem
+    ply, remapper = problem.laminate.plies[1], problem.laminate.remapper
+
+    def theta(X):
+        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
+
+    vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)]
+    c, s = np.cos(theta(vertices)), np.sin(theta(vertices))
+    G = np.zeros(vertices.shape[:2] + (3, 3))
+    G[..., 0, 0], G[..., 0, 1], G[..., 1, 0], G[..., 1, 1] = c, -s, s, c
+    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = G.reshape(-1, 3, 9)
+    summary = simulation.run(out / "slide", quiet=True)
+    n = remapper.num_owned_cells
+    final = ply.G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]
+    angle = np.arctan2(final[..., 1, 0], final[..., 0, 0]).ravel()
+    where = vertices[:n].reshape(-1, 3)
+    parts = COMM.gather((where, angle), root=0)
+    force = [s["probes"]["force"] for s in converged(summary)]
+    closed = 40.0 * 10.0 * film_traction(slide / duration)
+    results = {"courant": max(r["courant"] for r in remapper.history),
+               "worst_balance": max(float(np.abs(t.new_integral - t.old_integral
+                                                 - t.inflow).max())
+                                    for r in remapper.history for t in r["totals"].values()),
+               "force_deviation": max(abs(f / closed - 1.0) for f in force)}
+    if COMM.rank == 0:
+        X = np.concatenate([p[0] for p in parts])
+        A = np.concatenate([p[1] for p in parts])
+        line = np.abs(X[:, 1] - 5.0) < 1e-9
+        order = np.argsort(X[line, 0])
+        results["profile"] = {"x": X[line, 0][order].tolist(), "angle": A[line][order].tolist()}
+        results["peak"] = float(A.max())
+        results["peak_x"] = float(X[np.argmax(A), 0])
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6.0, 3.6))
+        xs = np.linspace(0.0, length, 400)
+        line_pts = np.column_stack([xs, np.full_like(xs, 5.0)])
+        ax.plot(xs, theta(line_pts), "k--", lw=0.8, label="initial")
+        ax.plot(xs, theta(line_pts - [slide, 0.0]), "k-", lw=0.8, label="exact, slid 15 mm")
+        ax.plot(results["profile"]["x"], results["profile"]["angle"], "o", mfc="none",
+                label=f"re-mapped ({steps} steps, Courant {results['courant']:.2f})")
+        ax.set_xlabel("x [mm] (y = 5)")
+        ax.set_ylabel("fibre misalignment θ [rad]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f"A ply slid three elements ({nx} x {ny} cells), its state convected",
+                     fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / "remap_slide.png", dpi=120)
+        plt.close(fig)
+    results = COMM.bcast(results, root=0)
+    say(f"re-map: peak {results['peak']:.3f} of 0.3 at x = {results['peak_x']:.1f} (exact "
+        f"25), balance {results['worst_balance']:.1e}, force vs A·τ(v) "
+        f"{results['force_deviation']:.1e}, max Courant {results['courant']:.2f}")
+    return results
+
+
+# %% [markdown]
+# ## 4. Stacked plies against the multi-layer element
+
+# %%
+def study_stacked(out: Path, short: bool) -> dict:
+    cells = 2 if short else 12
+    results = {}
+    for stacked in (False, True):
+        raw = trellis("D", 10.0, 2, cells, 22.4)
+        raw["ply"] = [{"angle": 0}, {"angle": 45}]
+        raw["bc"] = [b for b in raw["bc"] if b.get("ply") is None]
+        raw["laminate"]["stacked"] = stacked
+        t0 = time.perf_counter()
+        summary, _ = run(raw, out / ("stacked" if stacked else "multi_layer"))
+        timing = summary["timing"]
+        results["stacked" if stacked else "multi-layer"] = {
+            "unknowns": summary["dofs"], "force_N": [s["probes"]["crosshead_force_N"]
+                                                     for s in converged(summary)],
+            "newton_iterations": sum(len(s["iterations"]) - 1 for s in summary["steps"]),
+            "time_s": time.perf_counter() - t0 - timing["jit_s"], "jit_s": timing["jit_s"]}
+    a, b = results["multi-layer"], results["stacked"]
+    results["force_difference"] = max(abs(x / y - 1.0) for x, y in zip(a["force_N"],
+                                                                       b["force_N"],
+                                                                       strict=True))
+    results["time_ratio"] = b["time_s"] / a["time_s"]
+    say(f"stacked vs multi-layer: unknowns {b['unknowns']} / {a['unknowns']}, Newton "
+        f"{b['newton_iterations']} / {a['newton_iterations']}, time {b['time_s']:.2f} / "
+        f"{a['time_s']:.2f} s (ratio {results['time_ratio']:.2f}), forces agree to "
+        f"{results['force_difference']:.1e}")
+    return results
+
+
+# %% [markdown]
+# ## 5. The semi-quadratic top ply in the laminate (bias extension, table 3.1)
+
+# %%
+def study_sqtr(out: Path) -> dict:
+    raw0 = read_toml(HERE / "locking_bias_extension.toml")
+    reference, _ = run(raw0 | {"output": QUIET}, out / "ltr_aligned")
+    f_ref = converged(reference)[-1]["probes"]
+    name = next(iter(f_ref))
+    results = {}
+    for element in ("ML_SQTR_SRI", "ML_QTR_SRI"):
+        raw = copy.deepcopy(raw0)
+        raw["mesh"]["params"].update(pattern="right", nx=2, ny=4)
+        raw["kinematics"] = {"kind": "membrane", "thickness": 0.5}
+        raw["element"] = {"type": element}
+        raw["ply"] = [{}, {}]
+        raw["laminate"] = {"friction": FILM}
+        raw["bc"] += [{"tag": t, "ply": 2, "fix": ["x", "y"]} for t in ("bottom", "top")]
+        raw["bc"].append({"where": "z < 1", "fix": ["z"]})
+        raw["output"] = QUIET
+        summary, _ = run(raw, out / element)
+        results[element] = converged(summary)[-1]["probes"][name] / f_ref[name]
+    say("bias extension, two bonded plies on mesh B, force / aligned LTR: "
+        + ", ".join(f"{k} {v:.3f}" for k, v in results.items()) + " (thesis SQTR_SRI: 0.94)")
+    return results
+
+
+# %%
+def main(out: Path, short: bool = False) -> dict:
+    out = Path(out)
+    results = {"pull_out": study_pull_out(out / "pull_out", short),
+               "trellis": study_trellis(out / "trellis", short),
+               "remap": study_remap(out / "remap", short),
+               "stacked": study_stacked(out / "stacked", short)}
+    if not short:
+        results["sqtr"] = study_sqtr(out / "sqtr")
+    write_json(out / "laminate_studies.json", results, COMM)
+    return results
+
+
+if __name__ == "__main__":
+    command_line(main, "Chapter 4: the multi-layer element", Path("results") / "laminate")
