@@ -1,5 +1,6 @@
 """The multi-layer element (chapter 4, section 4.2): n plies in one element through the
-thickness, viscous (or dry) inter-ply friction, per-ply materials and lay-up angles.
+thickness, viscous (or dry) inter-ply friction, per-ply materials and lay-up angles, and the
+re-map and convection of the ply state (section 4.2.2).
 
 Representation (what Newton's vector is)
 -----------------------------------------
@@ -15,11 +16,16 @@ where s_k is a vector P2 Function (the slip as a 3D vector) and (α_k, β_k) its
 unknowns per P2 node in an orthonormal frame (T1, T2) of the top ply's tangent plane at the
 node: the thesis' 12 unknowns per triangle and ply. Newton works on (Δα_k, Δβ_k) through the
 same `layouts.Prolonged` as the top ply: s_k = s_k,n + Q_k·Δa_k with Q_k the 3x2 frame per node
-(:class:`SlipFrames`; Q_kᵀ is its left inverse). The slips are blocks 1..n−1 of Newton's vector,
-before any CMF assumed-strain blocks (ply by ply, family by family), so that block k is ply
-k + 1 whatever the element technology.
+(:class:`SlipFrames`; Q_kᵀ is its left inverse), so the plies stay parallel without a penalty.
+With the semi-quadratic top ply (ML_SQTR) the slips are semi-quadratic too (frames at the
+corners, s_mid = ½(s_i + s_j) + α_e n_e: 9 per triangle), so that every ply spans the top
+ply's space: bonded equal plies are then exactly one SQTR ply (with full mid-edge slips they
+relax into the richer space: measured 21 % softer). The slips are blocks 1..n−1 of Newton's
+vector, before any CMF assumed-strain blocks (ply by ply, family by family), so that block k
+is ply k + 1 whatever the element technology.
 
-Why nodal frames of the converged state, not t1 = F·E1/|F·E1| of the current iterate:
+The lead's design took t1 = F·E1/|F·E1|, t2 = n × t1 of the current iterate. Nodal frames of
+the converged state replace it, because
   * u_k stays a conforming P2 field: F (hence F·E1) jumps across element edges wherever the
     deformation is not homogeneous, and a slip built on it would tear each ply at every edge
     by α·[t1]; nodal frames are continuous, and on a flat (or locally flat) sheet equal for
@@ -46,27 +52,55 @@ Forms (eq. 4.1–4.6)
 with v projected on the top ply's current tangent plane. Materials are integrated as the
 element technology says (3 points, SRI: fibres at 1 point, CMF: a DG0 assumed fibre strain per
 ply and stiff family). Tangents: ufl.derivative of every part (the thesis gives none for the
-friction).
+friction); tests/test_laminate.py checks all blocks by central differences.
 
-Compile cost. The plies' forms are built alike (the top ply's as u + s_1 with a zero slip,
-fibre directions and thicknesses as Constants), and given as a `_compat.FormSum` of one part
-per ply and per interface: FFCx compiles one kernel per structure and every ply reuses it.
-One kernel of the whole laminate would repeat the integrand per ply (measured cold: a
-two-ply Jacobian 79 s, four plies 187 s, against 10 s for one ply).
+Compile cost. Every ply's displacement u + s_k is a Function of its own (kept equal to it
+before every assembly), its fibre directions and thickness are Constants, and the residual
+and Jacobian are a `_compat.FormSum` of one part per ply and interface: the four Jacobian
+blocks of every ply (u-u, u-s, s-u, s-s) are one kernel, and every ply reuses it. Measured
+cold: two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two
+plies and 187 s for four.
+
+Re-map and convection (section 4.2.2, :class:`Remapper`)
+---------------------------------------------------------
+Total-Lagrangian: ply k's material labelled X sits at X + u(X) + s_k(X). The labels stay
+"parallel" only while the slips are a fraction of an element. With ``remap = true`` every
+converged step ends with a re-map (fig. 4.5): the material of ply k now at the top ply's point
+X came from the label X − d, d = F⁻¹·s_k (the slip pulled back to the mesh); its state is
+convected by d with :class:`fibre_dolfinx.ply_remap.PlyRemap` (second-order, conservative,
+local), and its slip set back to zero. The state is the ply's deformation gradient F_k (linear
+per cell, at the vertices), every law's history (MaterialLaw.history: the plastic ℓ*), the CMF
+assumed strains. The ply then keeps a reference map G = ∂Y/∂X (Y: where the material came
+from in its own reference), rebuilt as Ĝ = F̂_k⁻¹·F̂(u) from the convected F_k, so that its
+kinematics, F = F(u + s_k)·Ĝ⁻¹ (kinematics.kinematics(..., G=)), carry on from the convected
+deformation: fibre directions, strains, stresses and the viscous law's E_n move with the ply.
+Prescribed slips are then those of the step, g(λ) − g(λ_n).
+
+Stacked plies (``stacked = true``): the reference the element is measured against. Every ply
+k ≥ 2 is a membrane of its own (3D slip, the top ply's element), held to its neighbours by a
+normal penalty κ ((s_{k+1} − s_k)·n) (penalty contact of stacked plies on coincident meshes),
+with the same friction.
 
 Scene
 -----
+    ply = [{ angle = 0 },               # [0/90, 45/-45]s of the [[material]] fabric: a
+           { angle = 45 },              # top-level key (before the first [table]), or
+           { angle = 45 },              # [[ply]] tables (angle, thickness, materials, name)
+           { angle = 0 }]
     [element]
     type = "ML_QTR_SRI"                 # ML_QTR, ML_SQTR (+ _SRI, _CMF)
     [laminate]                          # optional: these are the defaults (table 4.2)
     friction = { law = "viscous_film", film = 0.02, eta0 = 7.5e-4, C = 0.833, n = 0.75 }
-    ply = [{ angle = 0 }, { angle = 45 },        # [0/90, 45/-45]s of the [[material]] fabric
-           { angle = 45 }, { angle = 0 }]        # (or [[ply]] tables: thickness, materials)
+    remap = false
 A ply's `angle` turns every fibre fraction of its materials about the reference normal (z);
 `thickness` defaults to kinematics.thickness, `materials` to the scene's [[material]].
 `friction = "none"` switches the film off (the plies act independently). Supports of a ply's
 slip: [[bc]] with `ply = k` (k ≥ 2), `fix` or `displacement` of the slip's components (the
-ply held to, or pulled relative to, the top ply); reaction probes take `ply` too.
+ply held to, or pulled relative to, the top ply; a clamp that holds the whole laminate holds
+u and every ply's slip); reaction probes take `ply` too (the force on that ply's slip).
+Outputs per ply (suffix _ply<k>): the laws' fields (fibre directions, strains, stresses),
+thickness, fibre and shear angle, S2 (section 4.5); per interface k (plies k, k + 1): slip,
+slip_magnitude, interface_traction(_magnitude).
 """
 
 from __future__ import annotations
