@@ -99,7 +99,8 @@ slip: [[bc]] with `ply = k` (k ≥ 2), `fix` or `displacement` of the slip's com
 ply held to, or pulled relative to, the top ply; a clamp that holds the whole laminate holds
 u and every ply's slip); reaction probes take `ply` too (the force on that ply's slip).
 Outputs per ply (suffix _ply<k>): the laws' fields (fibre directions, strains, stresses),
-thickness, fibre and shear angle, S2 (section 4.5); per interface k (plies k, k + 1): slip,
+thickness, fibre and shear angle, principal_stress_2 (S2) and principal_stretch_2 (section
+4.5); per interface k (plies k, k + 1): slip,
 slip_magnitude, interface_traction(_magnitude).
 """
 
@@ -113,7 +114,7 @@ import ufl
 from dolfinx import fem
 from dolfinx import la as dla
 
-from . import _compat, friction
+from . import _compat, friction, indicators
 from .curves import amplitude
 from .errors import SceneError
 from .kinematics import Kinematics, kinematics
@@ -271,7 +272,8 @@ def field_names(scene: dict) -> list[str]:
     for k, ply in enumerate(plies, start=1):
         families = sum(1 for f in ply["materials"] if _is_fibre(f))
         names += [f"{n}_ply{k}" for n in law_field_names(ply["materials"])]
-        names += [f"thickness_ply{k}", f"S2_ply{k}"]
+        names += [f"thickness_ply{k}", f"principal_stress_2_ply{k}",
+                  f"principal_stretch_2_ply{k}"]
         if families >= 2:
             names += [f"fibre_angle_ply{k}", f"shear_angle_ply{k}"]
         if k < len(plies):
@@ -752,8 +754,9 @@ class Laminate:
     # -- outputs ----------------------------------------------------------------------------
     def fields(self, quadrature: int) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
         """Per ply (suffix _ply<k>): the laws' fields (fibre directions, strains, stresses),
-        thickness, fibre and shear angle (fig. 4.16), S2 (section 4.5); per interface k (to
-        ply k + 1): the slip s_{k+1} − s_k and the traction on ply k + 1."""
+        thickness, fibre and shear angle (fig. 4.16), S2 and the smaller principal stretch
+        (section 4.5); per interface k (to ply k + 1): the slip s_{k+1} − s_k and the
+        traction on ply k + 1."""
         out = {}
         for ply in self.plies:
             k, kin = ply.index, ply.kin
@@ -779,7 +782,11 @@ class Laminate:
                                          law2.reference_direction(kin))
                 out[f"fibre_angle_ply{k}"] = (angle, degree)
                 out[f"shear_angle_ply{k}"] = (angle - initial, degree)
-            out[f"S2_ply{k}"] = (second_principal_stress(ply.stress()), quadrature)
+            # the wrinkling indicators of section 4.5 per ply (fibre_dolfinx.indicators)
+            out[f"principal_stress_2_ply{k}"] = (
+                indicators.second_principal_stress(ply.stress()), quadrature)
+            out[f"principal_stretch_2_ply{k}"] = (
+                indicators.second_principal_stretch(kin.F), quadrature)
         for k, tau in enumerate(self.tractions, start=1):
             slip = self.plies[k].slip - self.plies[k - 1].slip
             out[f"slip_ply{k}"] = (slip, INTERFACE_DEGREE)
@@ -797,15 +804,6 @@ def enclosed_angle(a, b) -> ufl.core.expr.Expr:
             for v in (a, b))
     cosine = ufl.max_value(-1.0, ufl.min_value(1.0, ufl.dot(a, b)))
     return ufl.acos(cosine) * 180.0 / math.pi
-
-
-def second_principal_stress(sigma) -> ufl.core.expr.Expr:
-    """S2, the smaller in-plane principal stress of a membrane stress σ (3x3, σ·n = 0:
-    its principal values are 0 along n and λ1, λ2 with λ1 + λ2 = tr σ, λ1 λ2 = ½((tr σ)² −
-    σ:σᵀ)): the wrinkling indicator of section 4.5 [MPa]."""
-    half = 0.5 * ufl.tr(sigma)
-    product = 0.5 * (ufl.tr(sigma) ** 2 - ufl.inner(sigma, sigma.T))
-    return half - ufl.sqrt(ufl.max_value(half ** 2 - product, 0.0))
 
 
 # -- re-map and convection (section 4.2.2) -------------------------------------------------------
