@@ -65,7 +65,10 @@ class MechanicsProblem:
         # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
         self.prolongation = SemiQuadratic(
             self.V, self.technology.mid_edge_tangential) if self.technology.semi_quadratic else None
-        self.kin: Kinematics = kinematics(self.u, self.kind, kin_spec["thickness"],
+        # a laminate's sheet is all its plies (its mass, the tools' offset of its faces)
+        thickness = (sum(ply["thickness"] for ply in scene["ply"]) if scene.get("ply")
+                     else kin_spec["thickness"])
+        self.kin: Kinematics = kinematics(self.u, self.kind, thickness,
                                           kin_spec["density_change"], msh)
         # multi-layer element (laminate.py): the plies' slips, laws and forms; block 0 stays u
         self.laminate = (Laminate(scene, self.u, mesh_data, self.technology, self.measure)
@@ -87,10 +90,10 @@ class MechanicsProblem:
                                 self.technology.measure(msh, "bulk", 2 * self.technology.degree))
                         if scene["dynamics"] else None)
         self.contacts = ToolContacts(scene["tool"], self.u, self.kind == "membrane",
-                                     kin_spec["thickness"], mesh_data, self.penalty_scale(),
+                                     thickness, mesh_data, self.penalty_scale(),
                                      mesh_data.element_size())
         self.kinematic = (KinematicBaseline(scene["kinematic_drape"], self.contacts.tools,
-                                            mesh_data, kin_spec["thickness"],
+                                            mesh_data, thickness,
                                             scene["steps"]["duration"])
                           if scene["kinematic_drape"] else None)
         self.assumed_strain = self._assumed_fibre_strains()

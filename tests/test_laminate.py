@@ -19,6 +19,7 @@ from fibre_dolfinx import _compat
 from fibre_dolfinx import convection as cv
 from fibre_dolfinx.assembly import Assembly
 from fibre_dolfinx.errors import SceneError
+from fibre_dolfinx.laminate import field_names
 from fibre_dolfinx.ply_remap import serial_copy
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -438,3 +439,19 @@ def test_remapped_ply_slides_several_elements(shared_tmp):
         -1.0, 0.0, 0.0, 0.0)
     peak, x, y, _ = max(COMM.allgather(local))
     assert abs(peak - 0.268) < 0.005 and math.hypot(x - 25.0, y - 5.0) <= 5.0, (peak, x, y)
+
+
+def test_per_ply_fields_and_probe_names():
+    """The fields a laminate writes (per ply _ply<k>, per interface) are exactly the names
+    the probes accept as scalars, plus the vectors (fibre directions, slip, traction) that
+    outputs split into components: checked on the forms, without compiling them."""
+    raw = strip("ML_QTR_SRI", 0.5)
+    raw["ply"] = [{}, {"angle": 45.0}, {}]
+    scene = load_scene(None, raw=raw)
+    fields = Simulation(scene, COMM).problem.fields()
+    scalars = {name for name, (expr, _) in fields.items() if expr.ufl_shape == ()}
+    vectors = {name for name, (expr, _) in fields.items() if expr.ufl_shape == (3,)}
+    assert scalars == set(field_names(scene))
+    assert vectors == {f"fibre_direction_{f}_ply{k}" for f in (1, 2) for k in (1, 2, 3)} | {
+        f"{v}_ply{k}" for v in ("slip", "interface_traction") for k in (1, 2)}
+    assert {"principal_stress_2_ply3", "shear_angle_ply2", "slip_magnitude_ply2"} <= scalars
