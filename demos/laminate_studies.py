@@ -18,8 +18,9 @@
 #    the frame clamps the plies whose fibres run along its arms (all of the cross-ply A, the
 #    outer 0/90 plies of B–D). A against four times the single ply's analytic response
 #    (demos/trellis_frame_cross.py); B–D resist through the film.
-# 3. **Re-map (section 4.2.2)**: a ply with a bump of misaligned fibres slid by three
-#    elements, re-mapped after every step: the bump's profile before and after.
+# 3. **Re-map (section 4.2.2)**: a ply with a bump of misaligned fibres slid by 15 mm (three
+#    elements in the short run, twelve in the full one), re-mapped after every step: the
+#    bump's profile before and after.
 # 4. **Stacked plies**: the same two-ply trellis problem with every ply a membrane of its own
 #    held to its neighbour by a normal penalty (`[laminate] stacked = true`), against the
 #    multi-layer element: the answers and the time.
@@ -27,7 +28,7 @@
 #    unaligned mesh B, ML_SQTR_SRI against ML_QTR_SRI, normalised by the aligned LTR.
 #
 # `--short` (the test suite's run) keeps every study on the test meshes and step counts.
-# Measured (full run, 2 ranks on a shared 2-core machine): about 6 minutes.
+# Measured (full run, 2 ranks on a shared, loaded 2-core machine): 12 minutes.
 
 # %%
 from __future__ import annotations
@@ -238,7 +239,7 @@ def plot_trellis(results: dict, path: Path) -> None:
 
 
 # %% [markdown]
-# ## 3. Re-map: a ply slid by three elements
+# ## 3. Re-map: a ply slid by several elements
 
 # %%
 def study_remap(out: Path, short: bool) -> dict:
@@ -300,8 +301,8 @@ def study_remap(out: Path, short: bool) -> dict:
         ax.set_ylabel("fibre misalignment θ [rad]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-        ax.set_title(f"A ply slid three elements ({nx} x {ny} cells), its state convected",
-                     fontsize=9)
+        ax.set_title(f"A ply slid {slide * nx / length:g} elements ({nx} x {ny} cells), its "
+                     "state convected", fontsize=9)
         fig.tight_layout()
         fig.savefig(out / "remap_slide.png", dpi=120)
         plt.close(fig)
