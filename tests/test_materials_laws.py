@@ -394,7 +394,7 @@ BAD = [
     ("plane_stress", {**MR_C, "g1": 1.0}, "material[0]"),
     ("plane_stress", {**CROSS, "eta0": -1.0}, "material[0].eta0"),
     ("plane_stress", {**CROSS, "n": 1.5}, "material[0].n"),
-    ("membrane", CROSS, "kinematics.kind"),
+    ("plane_strain", CROSS, "kinematics.kind"),     # (plane stress and membranes only)
 ]
 
 
