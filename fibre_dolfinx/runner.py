@@ -140,6 +140,7 @@ class Simulation:
 
         solver = self.solver = make_solver(problem, petsc_options, on_iteration, stop.pending)
         probes.reaction_force = solver.reaction
+        probes.reactions = solver.layout.reactions
         writer = FieldOutput(problem, out_dir) if scene["output"]["fields"] else None
         saver = self.checkpoints = checkpoints.Checkpoints(out_dir, comm,
                                                            scene["checkpoint"]["every"])

@@ -26,6 +26,7 @@ from .spec import (
     components,
     exactly_one,
     free_table,
+    integer,
     number,
     positive,
     predicate,
@@ -46,8 +47,12 @@ BC_SPEC: Spec = {
                  "components neither fixed nor prescribed, e.g. a free rigid end cap"),
     "rotation": Key(free_table, None, "rigid clamp rotation: { angle [deg], center, axis }, "
                     "ramped; with it, displacement is the rigid translation"),
-    "picture_frame": Key(free_table, None, "trellis (picture) frame, plane kinematics: the "
-                         "nodes follow a pin-jointed square frame { side, crosshead, hinge }"),
+    "picture_frame": Key(free_table, None, "trellis (picture) frame in the xy-plane: the "
+                         "nodes follow a pin-jointed square frame { side, crosshead, hinge } (z "
+                         "untouched: hold it with fix on a membrane)"),
+    "ply": Key(integer(2), None, "multi-layer element: the support acts on the slip of ply k "
+               "(k >= 2) relative to the top ply (fix: the ply held to it; displacement: "
+               "pulled relative to it); see fibre_dolfinx.laminate"),
 }
 
 FRAME_SPEC: Spec = {
@@ -68,6 +73,11 @@ ROTATION_SPEC: Spec = {
 def validate_bc(path: str, table: dict, dim: int) -> dict:
     bc = validate_table(path, table, BC_SPEC)
     exactly_one(path, bc, LOCATIONS)
+    if bc["ply"] is not None:
+        others = [k for k in ("rigid", "rotation", "picture_frame") if bc[k]]
+        if others:
+            raise SceneError(f"{path}.{others[0]}", table[others[0]], "a ply support holds or "
+                             "moves the ply's slip: fix and displacement only")
     if bc["point"] is not None:
         check_point(f"{path}.point", bc["point"], dim)
     if bc["picture_frame"] is not None:
@@ -75,9 +85,9 @@ def validate_bc(path: str, table: dict, dim: int) -> dict:
         if others:
             raise SceneError(f"{path}.{others[0]}", bc[others[0]],
                              "a picture_frame moves all components itself")
-        if dim != 2:
-            raise SceneError(f"{path}.picture_frame", table["picture_frame"],
-                             "the picture frame is for plane kinematics")
+        if bc["ply"] is not None:
+            raise SceneError(f"{path}.picture_frame", table["picture_frame"], "the frame moves "
+                             "the top ply; hold another ply's slip with fix")
         frame = validate_table(f"{path}.picture_frame", bc["picture_frame"], FRAME_SPEC)
         check_point(f"{path}.picture_frame.hinge", frame["hinge"], dim)
         closed = (2.0 - math.sqrt(2.0)) * frame["side"]
@@ -124,11 +134,11 @@ def rotation_matrix(axis, angle: float, dim: int) -> np.ndarray:
 
 
 class PictureFrame:
-    """A pin-jointed square frame (trellis frame, section 4.3.1) of side L, hinged at X_h, arms
-    initially along x and y, pulled at the opposite corner along the diagonal by d: the
-    clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h), F = [[c, s], [s, c]] with
-    c = cos(γ/2), s = sin(γ/2) (each arm turns by γ/2 towards the diagonal, unstretched), and
-    d = √2 L (c + s − 1)."""
+    """A pin-jointed square frame in the xy-plane (trellis frame, section 4.3.1) of side L,
+    hinged at X_h, arms initially along x and y, pulled at the opposite corner along the
+    diagonal by d: the clamped nodes follow the pure shear x = X_h + F(γ)·(X − X_h),
+    F = [[c, s], [s, c]] with c = cos(γ/2), s = sin(γ/2) (each arm turns by γ/2 towards the
+    diagonal, unstretched), and d = √2 L (c + s − 1)."""
 
     def __init__(self, spec: dict):
         self.L, self.d_final = spec["side"], spec["crosshead"]
@@ -147,14 +157,16 @@ class PictureFrame:
         """dγ/dd = √2 / (L (c − s)) [rad/mm]."""
         return math.sqrt(2.0) / (self.L * (math.cos(0.5 * gamma) - math.sin(0.5 * gamma)))
 
-    def displacement(self, gamma: float):
-        M = self.deformation_gradient(gamma) - np.eye(2)
+    def displacement(self, gamma: float, dim: int = 2):
+        M = np.zeros((dim, 2))
+        M[:2] = self.deformation_gradient(gamma) - np.eye(2)
         return lambda x: ((x[:2].T - self.hinge) @ M.T).T
 
-    def velocity_per_speed(self, gamma: float):
+    def velocity_per_speed(self, gamma: float, dim: int = 2):
         """∂u/∂d: the virtual displacement that turns nodal forces into the crosshead force."""
         c, s = math.cos(0.5 * gamma), math.sin(0.5 * gamma)
-        dF = 0.5 * self.shear_rate_per_speed(gamma) * np.array([[-s, c], [c, -s]])
+        dF = np.zeros((dim, 2))
+        dF[:2] = 0.5 * self.shear_rate_per_speed(gamma) * np.array([[-s, c], [c, -s]])
         return lambda x: ((x[:2].T - self.hinge) @ dF.T).T
 
 
@@ -171,6 +183,8 @@ class Supports:
         msh = V.mesh
         for i, spec in enumerate(specs):
             path = f"bc[{i}]"
+            if spec.get("ply") is not None:       # a ply's slip: fibre_dolfinx.laminate
+                continue
             if spec["picture_frame"] is not None:
                 g, dg = fem.Function(V, name=f"frame_{i}"), fem.Function(V)
                 dofs = locate_dofs(path, spec, V, mesh_data, None)
@@ -230,5 +244,5 @@ class Supports:
             g.interpolate(motion)
         for frame, g, dg, _ in self.frames:
             gamma = frame.shear_angle(lam * frame.d_final)
-            g.interpolate(frame.displacement(gamma))
-            dg.interpolate(frame.velocity_per_speed(gamma))
+            g.interpolate(frame.displacement(gamma, self.dim))
+            dg.interpolate(frame.velocity_per_speed(gamma, self.dim))

@@ -384,6 +384,7 @@ TANGENT_CASES = {
     "plastic fibre plane stress": ("plane_stress", {**PLASTIC, "angle": 30.0}, SQUARE),
     "plastic fibre membrane": ("membrane", {**PLASTIC, "direction": [1.0, 0.5, 0.0]}, PATCH),
     "viscous Cross": ("plane_stress", CROSS, SQUARE),
+    "viscous Cross membrane": ("membrane", CROSS, PATCH),
 }
 
 
@@ -453,7 +454,7 @@ BAD = [
     ("plane_stress", {**MR_C, "g1": 1.0}, "material[0]"),
     ("plane_stress", {**CROSS, "eta0": -1.0}, "material[0].eta0"),
     ("plane_stress", {**CROSS, "n": 1.5}, "material[0].n"),
-    ("membrane", CROSS, "kinematics.kind"),
+    ("plane_strain", CROSS, "kinematics.kind"),     # (plane stress and membranes only)
 ]
 
 
