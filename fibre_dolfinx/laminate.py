@@ -746,6 +746,29 @@ class Laminate:
             ply.slip_n.x.array[:] = ply.slip.x.array
             ply.displacement_n.x.array[:] = ply.displacement.x.array
 
+    def get_state(self) -> dict:
+        """The committed state beside the unknowns (fibre_dolfinx.checkpoint's protocol): per
+        ply its slip and displacement at the last commit and, re-mapped, its reference map Ĝ;
+        the load factor the re-mapped slips count from. (The plies' laws give their history
+        through the problem's laws, the slips and CMF strains are the problem's unknowns.)"""
+        state = {"committed_factor": self.committed_factor}
+        for ply in self.plies:
+            state[f"ply{ply.index}.slip_previous"] = ply.slip_n
+            state[f"ply{ply.index}.displacement_previous"] = ply.displacement_n
+            if ply.G is not None:
+                state[f"ply{ply.index}.reference_map"] = ply.G
+        return state
+
+    def set_state(self, values: dict) -> None:
+        self.committed_factor = self.load_factor = float(values["committed_factor"])
+        for ply in self.plies:
+            pairs = [("slip_previous", ply.slip_n), ("displacement_previous", ply.displacement_n)]
+            if ply.G is not None:
+                pairs.append(("reference_map", ply.G))
+            for name, function in pairs:
+                function.x.array[:] = values[f"ply{ply.index}.{name}"]
+                function.x.scatter_forward()
+
     def membrane_stiffness(self) -> float:
         """Σ_k h_k Σ_i ν_i E_i [N/mm]: the laminate's membrane stiffness scale."""
         return sum(ply.spec["thickness"] * sum(nu * law.modulus() for nu, law in ply.laws)

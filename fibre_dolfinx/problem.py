@@ -356,7 +356,7 @@ class MechanicsProblem:
         """The parts with history of their own, by the prefix of their names in a state."""
         parts = {f"material[{i}].": law for i, (_, law) in enumerate(self.laws)}
         parts.update({"dynamics.": self.inertia, "element.": self.prolongation,
-                      "scalar.": self.scalar, "": self.contacts})
+                      "scalar.": self.scalar, "laminate.": self.laminate, "": self.contacts})
         return {prefix: part for prefix, part in parts.items()
                 if part is not None and hasattr(part, "get_state")}
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_contact import SHEET
+from test_laminate import FILM, GLASS_PPS
 from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.checkpoint import FILE
@@ -116,9 +117,25 @@ def _force_control_scene() -> dict:
     return raw
 
 
+def _laminate_scene() -> dict:
+    """Two plies of table 4.1 on a 20 x 10 mm strip (ML_QTR_SRI), the top ply held, ply 2 slid
+    by 6 mm in 5 steps through the film and re-mapped after each: the plies' slips and their
+    reference maps Ĝ (which the re-map rebuilds), the Cross matrix's history, convected."""
+    return {"mesh": {"geometry": "rectangle", "params": {"width": 20.0, "height": 10.0,
+                                                         "nx": 4, "ny": 2}},
+            "kinematics": {"kind": "membrane", "thickness": 0.2375},
+            "element": {"type": "ML_QTR_SRI"}, "material": copy.deepcopy(GLASS_PPS),
+            "ply": [{}, {}], "laminate": {"friction": FILM, "remap": True},
+            "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                   {"tag": "right", "ply": 2, "fix": ["y"], "displacement": {"x": 6.0}}],
+            "steps": {"count": 5, "duration": 5.0},
+            "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
+                       "tag": "right"}]}
+
+
 SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
           "volume_control": _volume_scene, "contact_friction": _contact_scene,
-          "force_control": _force_control_scene}
+          "force_control": _force_control_scene, "laminate_remap": _laminate_scene}
 # the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
 # quadratic displacement goes to VTK, the tools write contact.xdmf and a VTU of the tool per
 # step: every kind of series is continued
@@ -128,12 +145,16 @@ EXPECTED = {
     "plastic_viscous_inertia": ["material[1].stress_free_length_sq",
                                 "material[2].displacement_last_converged",
                                 "dynamics.displacement_previous", "dynamics.velocity",
+                                "dynamics.acceleration", "dynamics.internal_work",
                                 "previous[0]", "previous_load_factor"],
     "sqtr_cmf": ["element.edge_normals", "unknown[1]", "unknown[2]"],
     "volume_control": ["scalar.pressure", "scalar.reference_volume", "committed_scalar"],
     "contact_friction": ["tool[0].contact.penalty",
                          "tool[0].friction.displacement_previous"],
     "force_control": ["scalar.stroke", "committed_scalar", "tool[1].contact.penalty"],
+    "laminate_remap": ["laminate.committed_factor", "laminate.ply2.reference_map",
+                       "laminate.ply2.slip_previous", "unknown[1]",
+                       "material[5].displacement_last_converged"],
 }
 
 
