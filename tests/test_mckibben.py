@@ -15,6 +15,7 @@ from fibre_dolfinx import analytic
 MAGIC = analytic.magic_angle_deg()
 R0, H0, THETA0 = 8.7, 2.4, math.radians(17.69)
 _RESULTS: dict = {}
+_OUT: dict = {}                 # where each study's short run wrote its files
 
 
 def results(tmp, study: str) -> dict:
@@ -24,6 +25,7 @@ def results(tmp, study: str) -> dict:
     if study not in _RESULTS:
         name = f"mckibben_{study}"
         _RESULTS[study] = load_demo(name).main(tmp / name, short=True)
+        _OUT[study] = tmp / name
     return _RESULTS[study]
 
 
@@ -224,7 +226,7 @@ def test_figures_are_written(shared_tmp):
     paths = []
     for study, names in figures.items():
         results(shared_tmp, study)
-        paths += [shared_tmp / f"mckibben_{study}" / n for n in names]
+        paths += [_OUT[study] / n for n in names]
     COMM.barrier()
     found = None
     if COMM.rank == 0:
