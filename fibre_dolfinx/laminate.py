@@ -332,8 +332,25 @@ class SlipFrames:
         e = np.asarray(reference_direction, dtype=float)
         self.T1 = np.tile(e / np.linalg.norm(e), (self.n_local, 1))
         self.normal = np.zeros((self.n_local, 3))
+        # per node: the one global component a support fixes there (a symmetry plane), or −1
+        self.lock = np.full(self.n_local, -1, dtype=np.int64)
         self.T = self.L = None
         self.update()
+
+    def set_locks(self, constrained: np.ndarray) -> None:
+        """Nodes whose support fixes exactly one global component c of the slip (a symmetry
+        plane: y on y = 0) get T1 = n × e_c / |n × e_c| from the next update on, whose c-th
+        component is exactly 0, so that the support fixes T2's unknown alone. With the nodal
+        normal of an unstructured mesh (a little out of the symmetry plane) a frame from E1
+        has a small c-component in both T1 and T2, and the support would fix a combination
+        of both (semi_quadratic.fixed_unknowns refuses that). The owners' choice wins."""
+        owned = constrained.reshape(-1, 3)[: self.n_owned]
+        single = owned.sum(axis=1) == 1
+        values = dla.vector(self.V.dofmap.index_map, 1)
+        values.array[:] = -1.0
+        values.array[: self.n_owned] = np.where(single, np.argmax(owned, axis=1), -1)
+        values.scatter_forward()
+        self.lock = np.rint(values.array).astype(np.int64)
 
     def nodal_normals(self, x: np.ndarray) -> np.ndarray:
         """(n_local, 3) unit normals at the P2 nodes of the configuration x (n_local, 3)."""
@@ -362,6 +379,14 @@ class SlipFrames:
         if np.any(weak):
             axis = np.eye(3)[np.argmin(np.abs(n[weak]), axis=1)]
             t1[weak] = axis - np.einsum("ij,ij->i", axis, n[weak])[:, None] * n[weak]
+        locked = self.lock >= 0
+        if np.any(locked):                             # symmetry planes: see set_locks
+            along = np.cross(n[locked], np.eye(3)[self.lock[locked]])
+            length = np.linalg.norm(along, axis=1)
+            fine = length > 0.1                        # not e_c (nearly) normal to the sheet
+            sign = np.where(np.einsum("ij,ij->i", along, t1[locked]) < 0.0, -1.0, 1.0)
+            rows = np.flatnonzero(locked)[fine]
+            t1[rows] = (sign[:, None] * along)[fine]
         self.T1 = t1 / np.linalg.norm(t1, axis=1)[:, None]
         self.T2 = np.cross(n, self.T1)
         s = self.slip.x.array.reshape(-1, 3)
@@ -438,6 +463,8 @@ class SlipDirichlet:
         constrained = np.zeros(frames.n_local * 3, dtype=bool)
         for bc in bcs:
             constrained[bc.dof_indices()[0]] = True
+        if not np.any(frames.lock >= 0):               # the first call: symmetry planes
+            frames.set_locks(constrained)
         owned = constrained.reshape(-1, 3)[: frames.n_owned]
         nodes = np.flatnonzero(owned.any(axis=1))
         framed, mid = nodes[frames.framed[nodes]], nodes[~frames.framed[nodes]]

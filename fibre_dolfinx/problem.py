@@ -108,7 +108,9 @@ class MechanicsProblem:
             extra = self.residuals[0]     # inertia and contact (0 without them)
             self.residuals = self.laminate.residuals(extra)
         w = ufl.TestFunction(self.V)
-        if self.inertia:                      # the internal work of its energy balance
+        if self.inertia and not self.laminate:    # the internal work of its energy balance
+            # (a laminate's plies are in its own parts: material_work is 0 there, and its
+            # work would need every slip block; its energies report W = 0, ratio None)
             self.inertia.track_internal_work(self.material_work(w))
         self.external = ([self.pressures.work(w) if self.pressures else None]
                          + [None] * (len(self.residuals) - 1))
