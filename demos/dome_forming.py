@@ -125,7 +125,8 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 
     # %% [markdown]
     # ### Figs. 4.14, 4.16 and 4.19
-    # The bias line of the quarter is at 45°; γ(135°) = −γ(45°) (the mirror x → −x).
+    # The bias line of the quarter is at 45°, the mirror image of the thesis' 135° line (see
+    # fibre_dolfinx/dome.py for the sign).
     # %%
     plot_contours(results, out / "fig_4_14_contours.png")
     plot_lines(results, out / "fig_4_16_shear_135.png", "shear_s_mm", "shear_135_deg",

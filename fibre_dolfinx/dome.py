@@ -8,9 +8,12 @@ runs it and returns, per lay-up:
 * the deformed rim of every ply (the blank's circumference, X + u + s_k projected on the top
   view) and its deviation from a circle about the axis (the least-squares circle with its
   centre on the axis of symmetry: its radius is the mean of r(θ)), fig. 4.14;
-* the top ply's shear angle along the bias line. The quarter's line at 45° is the mirror image
-  (x → −x) of the thesis' line at 135°; the mirror turns the enclosed angle θ of the fibre
-  families into 180° − θ, so γ(135°) = −γ(45°) (``shear_135_deg``), fig. 4.16;
+* the top ply's shear angle along the bias line, fig. 4.16. The quarter's line at 45° is the
+  mirror image (x → −x) of the thesis' line at 135°. The mirror turns the angle θ between the
+  +x and +y yarns into 180° − θ, so the angle between +x and +y yarns grows at 135° by what
+  it shrinks at 45°; the thesis' values are negative there (the yarns close up, "−10°: from
+  90° to 80°"): it measures the angle of the yarns bisected by the radial line, which is θ
+  of the quarter's 45° line. So ``shear_135_deg`` is γ = θ − 90° along our 45° line;
 * the minimum second principal stress S2 (section 4.5) of every ply against the distance to
   closure, fig. 4.19, and where S2 < 0 at the end (the fraction of cells per ply);
 * the largest fibre stress, the z-balance of the tools' and the d'Alembert forces, the
@@ -151,8 +154,7 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "contour_deviation": [circle_deviation(rim) for rim in rims],
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
         "shear_s_mm": profile["s"],
-        "shear_45_deg": profile["values"],
-        "shear_135_deg": [None if v is None or not math.isfinite(v) else -v
+        "shear_135_deg": [None if v is None or not math.isfinite(v) else v
                           for v in profile["values"]],
         "increments": len(steps), "attempts": len(summary["steps"]),
         "newton_iterations": iterations,

@@ -15,7 +15,8 @@ RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
                  "mckibben_free": "test_mckibben.py", "mckibben_force": "test_mckibben.py",
                  "mckibben_plastic": "test_mckibben.py", "convection_bump": "test_convection.py",
                  "hemisphere_drape": "test_drape.py", "laminate_studies": "test_laminate.py",
-                 "bias_extension_large_shear": "test_locking_large_shear.py"}
+                 "bias_extension_large_shear": "test_locking_large_shear.py",
+                 "dome_forming": "test_dome.py"}
 
 
 def check_appendix_c(results):

@@ -1,0 +1,69 @@
+"""Rubber-press dome forming (section 4.4, demos/dome_forming.py --short): the cross-ply lay-up
+A, four plies of table 4.1 with the film of table 4.2, on the coarse quarter (40 cells), pressed
+to closure. Checked: closure, the z-balance of the tools and the d'Alembert force, the
+penetrations, the contour's mirror symmetry about the diagonal and where it deviates from a
+circle (fig. 4.14), S2 finite."""
+
+import math
+
+from util import COMM, load_demo
+
+from fibre_dolfinx import dome
+from fibre_dolfinx.scene import read_toml
+from fibre_dolfinx.tools import Motion
+
+
+def test_dome_forming_cross_ply_to_closure(shared_tmp):
+    results = load_demo("dome_forming").main(shared_tmp / "dome", short=True)
+    r = results["layups"]["A"]
+    raw = read_toml(load_demo("dome_forming").SCENE)
+    mould = next(t for t in raw["tool"] if t["name"] == "mould")
+
+    # closure: the last converged step is at the scene's duration, where the velocity curve
+    # 100 mm/s for 0.45 s, then linearly down to 10 mm/s in 5/55 s, integrates to
+    # 45 + 5 = 50 mm = the dome's height (closed form, to the 6 digits of the scene's times)
+    assert r["closed"]
+    travel = Motion([0, 0, -1], velocity=mould["velocity"]).displacement(
+        raw["steps"]["duration"])
+    assert math.isclose(travel, 45.0 + 0.5 * (100.0 + 10.0) * (0.540909 - 0.45), rel_tol=1e-12)
+    assert abs(r["stroke_mm"] - dome.mould_stroke(raw)) < 1e-4
+    assert abs(r["distance_to_closure_mm"][-1]) < 1e-4
+
+    # the sheet has no z support (the symmetry planes fix x or y only): the z-forces of the
+    # mould and the dome and the d'Alembert force balance the laminate's internal forces, which
+    # sum to zero (translation invariance), at every converged step. What is left is Newton's
+    # residual after quadratic convergence to ε_u ~ 1e-11, relative to the tool forces
+    # (measured 6e-14)
+    assert r["z_balance_relative"] < 1e-8
+
+    # penetrations: the steel dome's penalty rule keeps it below penetration_tolerance (0.01)
+    # of the laminate's 0.95 mm, re-solving with a stiffer κ where a step exceeds it; the
+    # rubber's fixed κ = 1 N/mm³ (10 MPa over 10 mm) is compliant on purpose, and its
+    # indentation stays below 5 % of the 10 mm rubber layer it stands for (linear rubber)
+    assert r["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1.0 + 1e-9)
+    assert r["mould_penetration_max_mm"] < 0.5
+
+    # lay-up A is mirror-symmetric about the diagonal (every ply a 0/90 fabric of equal
+    # families, the dome axisymmetric); the unstructured mesh is not, so the contours agree
+    # only to the discretisation error: below a quarter of the contour's own variation
+    # r_max − r_min (measured 15 % on the coarse mesh: 2.5 mm of 17 mm)
+    for asymmetry, deviation in zip(r["contour_diagonal_asymmetry_mm"], r["contour_deviation"],
+                                    strict=True):
+        assert asymmetry < 0.25 * deviation["range_mm"]
+        # fig. 4.14: the cross-ply laminate deforms in the bias direction, the contour
+        # furthest out near 45° (within the ~10° spacing of the coarse rim's vertices) and
+        # nearest along the fibres (0° or 90°)
+        assert 30.0 < deviation["angle_of_max_deg"] < 60.0
+        assert min(abs(deviation["angle_of_min_deg"]), abs(deviation["angle_of_min_deg"] - 90)) \
+            < 10.0
+    # all plies of the cross-ply formed alike: the thesis' "both layers deformed equally"; the
+    # top ply carries the tools' forces in the element (block 0), the others follow through
+    # the film, so alike within the asymmetry above
+    ranges = [d["range_mm"] for d in r["contour_deviation"]]
+    assert max(ranges) - min(ranges) < 0.25 * max(ranges)
+
+    # the wrinkling indicator exists and is finite on every ply at every step
+    assert all(math.isfinite(v) for values in r["s2_min_MPa"].values() for v in values)
+    assert all(0.0 <= f <= 1.0 for f in r["s2_negative_fraction"])
+    assert math.isfinite(r["fibre_stress_max_MPa"])
+    COMM.barrier()
