@@ -39,7 +39,10 @@ from .errors import SceneError
 from .spec import Key, Spec, array_of_tables, defaults, describe, nested, string, validate_table
 
 SCENE_DIR = Path(__file__).resolve().parent / "scenes"
-DEFAULT_SCENE = SCENE_DIR / "bias_extension.toml"
+# the built-in default (`fibre-dolfinx run`, `load_scene(None)`): a short dome forming, the
+# project's purpose; the bias extension of table 3.1 stays a named scene (cheap: the tests')
+DEFAULT_SCENE = SCENE_DIR / "dome_forming.toml"
+BIAS_EXTENSION_SCENE = SCENE_DIR / "bias_extension.toml"
 
 SCENE_SPEC: Spec = {
     "title": Key(string, "untitled scene", "short title"),

@@ -20,7 +20,7 @@ import pytest
 from util import COMM, cli_per_rank, demo_raw
 
 from fibre_dolfinx.cli import main
-from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
 
 C3 = "appendix_c3_one_element.toml"
 
@@ -188,10 +188,10 @@ CASES = {
     # kinematics against the mesh
     "membrane_on_a_flat_mesh": (_c3(_set("kinematics", "kind", "membrane")), [],
                                 "kinematics.kind", "the mesh is flat"),
-    "membrane_in_2d": (str(DEFAULT_SCENE), ["--set", "kinematics.kind=membrane", "--set",
+    "membrane_in_2d": (str(BIAS_EXTENSION_SCENE), ["--set", "kinematics.kind=membrane", "--set",
                                             "mesh.gdim=2"],
                        "mesh.gdim", "membrane kinematics need a mesh in 3D"),
-    "solid_on_triangles": (str(DEFAULT_SCENE), ["--set", "kinematics.kind=solid"],
+    "solid_on_triangles": (str(BIAS_EXTENSION_SCENE), ["--set", "kinematics.kind=solid"],
                            "kinematics.kind", "needs volume cells, but the mesh "
                            "(mesh.geometry = 'rectangle') has triangles"),
     # cells
@@ -368,4 +368,4 @@ def test_default_scene_is_still_fine(capsys):
     """The checks add no error or warning to the built-in scene."""
     statuses, lines, _ = call_main(["check"], capsys)
     assert statuses == {r: 0 for r in range(COMM.size)} and lines == []
-    assert read_toml(DEFAULT_SCENE)["title"]
+    assert read_toml(BIAS_EXTENSION_SCENE)["title"]

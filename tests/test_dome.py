@@ -67,3 +67,17 @@ def test_dome_forming_cross_ply_to_closure(shared_tmp):
     assert all(0.0 <= f <= 1.0 for f in r["s2_negative_fraction"])
     assert math.isfinite(r["fibre_stress_max_MPa"])
     COMM.barrier()
+
+
+def test_default_scene_is_the_short_dome_forming():
+    """`fibre-dolfinx run` (no scene) runs the dome forming of demos/dome_forming.toml on the
+    coarse quarter: the two files agree in everything but the mesh size and the texts."""
+    from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene
+
+    packaged, demo = read_toml(DEFAULT_SCENE), read_toml(load_demo("dome_forming").SCENE)
+    assert packaged["mesh"]["params"].pop("elements") == dome.SHORT_MESH
+    demo["mesh"]["params"].pop("elements")
+    for raw in (packaged, demo):
+        raw.pop("title"), raw.pop("description")
+    assert packaged == demo
+    assert load_scene(None)["mesh"]["params"]["elements"] == dome.SHORT_MESH

@@ -2,14 +2,14 @@
 
 from util import run_raw
 
-from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
 
 
 def test_flat_membrane_equals_plane_stress(shared_tmp):
     """The default bias extension (3 steps) as a membrane held in its plane gives the plane
     stress answer: the same constant-volume kinematics on a 3D-embedded mesh (solver tolerance
     ε_u ≤ 1e-8 → forces to ~1e-8 relative)."""
-    raw = read_toml(DEFAULT_SCENE)
+    raw = read_toml(BIAS_EXTENSION_SCENE)
     common = ["steps.count=3", "output.fields=false", "output.plots=false"]
     plane = run_raw(raw, shared_tmp / "plane", common)
     raw["bc"].append({"where": "isclose(z, 0)", "fix": ["z"]})

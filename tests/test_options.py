@@ -10,7 +10,7 @@ import pytest
 from reference.appendix_c import TABLE_C1_U
 from util import COMM, demo_raw, run_raw
 
-from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
 
 ROTATING = {
     "title": "rigid rotation",
@@ -53,7 +53,7 @@ def test_mesh_from_msh_file_equals_the_builder(shared_tmp):
     if COMM.rank == 0:
         from fibre_dolfinx.mesh import load_builder
 
-        raw = read_toml(DEFAULT_SCENE)
+        raw = read_toml(BIAS_EXTENSION_SCENE)
         gmsh.initialize()
         gmsh.option.setNumber("General.Terminal", 0)
         builder = load_builder("mesh.geometry", "rectangle")
@@ -64,8 +64,8 @@ def test_mesh_from_msh_file_equals_the_builder(shared_tmp):
         gmsh.finalize()
     COMM.barrier()
     common = ["steps.count=2", "output.fields=false", "output.plots=false"]
-    built = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "built", common)
-    raw = read_toml(DEFAULT_SCENE)
+    built = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp / "built", common)
+    raw = read_toml(BIAS_EXTENSION_SCENE)
     raw["mesh"] = {"file": str(path)}
     read = run_raw(raw, shared_tmp / "read", common)
     assert read["mesh"]["cells"] == built["mesh"]["cells"] == 300

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from util import COMM, REPO, clean_env, cli, run_raw
 
-from fibre_dolfinx.scene import DEFAULT_SCENE, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
 from fibre_dolfinx.step_files import read_steps
 
 
@@ -16,10 +16,11 @@ def test_same_probes_on_one_and_two_ranks(shared_tmp):
     """The default scene (shortened to 3 steps) in this communicator and in a child MPI job of
     the other size: probes agree to the solver tolerance (ε_u ≤ 1e-8 gives forces to ~1e-8
     relative; 1e-7 leaves a margin for the different summation orders)."""
-    here = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "here",
+    here = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp / "here",
                    ["steps.count=3", "output.fields=false", "output.plots=false"])
     other = 1 if COMM.size > 1 else 2
-    result = cli(["run", "--out", str(shared_tmp / "other"), "--set", "steps.count=3",
+    result = cli(["run", str(BIAS_EXTENSION_SCENE), "--out", str(shared_tmp / "other"),
+                  "--set", "steps.count=3",
                   "--set", "output.fields=false", "--set", "output.plots=false"], ranks=other)
     assert result.returncode == 0, result.stderr[-2000:]
     there = json.loads((shared_tmp / "other" / "summary.json").read_text())
@@ -33,7 +34,7 @@ def test_outputs_keep_their_data(shared_tmp):
     """P1 displacement → XDMF/HDF5 with every dof; the cell fields hold the values the probes
     see (LTR: one quadrature point = the midpoint); plots and JSON are written, the plots as
     non-empty PNG files (rank 0 writes them: checked there, the verdict broadcast)."""
-    summary = run_raw(read_toml(DEFAULT_SCENE), shared_tmp, ["steps.count=2"])
+    summary = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp, ["steps.count=2"])
     files = summary["outputs"]
     for key in ("displacement", "fields", "convergence_plot", "probe_plot", "shear_angle_map",
                 "json"):
@@ -67,7 +68,7 @@ def test_outputs_keep_their_data(shared_tmp):
 
 def test_quadratic_displacement_goes_to_vtk(shared_tmp):
     """A P2 displacement is written to VTK with all its nodes (XDMF would keep the vertices)."""
-    summary = run_raw(read_toml(DEFAULT_SCENE), shared_tmp,
+    summary = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp,
                       ["element.type=QTR", "steps.count=1", "bc.1.displacement.y=2.0"])
     assert summary["outputs"]["displacement"].endswith(".pvd")
     points = 0
@@ -103,9 +104,10 @@ def test_cli_run_writes_summary_and_progress(shared_tmp):
 ONE_RANK_FAILS = """
 from mpi4py import MPI
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, load_scene
 
-simulation = Simulation(load_scene(None, ["steps.count=1", "output.fields=false"]))
+simulation = Simulation(load_scene(BIAS_EXTENSION_SCENE, ["steps.count=1",
+                                                  "output.fields=false"]))
 original = simulation.problem.before_assembly
 
 def before_assembly():

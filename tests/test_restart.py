@@ -25,7 +25,7 @@ from fibre_dolfinx.errors import Interrupted, SceneError
 from fibre_dolfinx.interrupt import StopRequests
 from fibre_dolfinx.output import finite
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, load_scene, read_toml
 from fibre_dolfinx.step_files import read_steps
 
 QUIET = ["output.plots=false"]
@@ -60,7 +60,7 @@ def _history_scene() -> dict:
 def _sqtr_cmf_scene() -> dict:
     """The bias extension on a small mesh with the semi-quadratic multi-field element: the
     mid-edge normals follow the deformation and the assumed fibre strains are unknowns."""
-    raw = read_toml(DEFAULT_SCENE)
+    raw = read_toml(BIAS_EXTENSION_SCENE)
     raw["mesh"]["params"].update(nx=2, ny=4)
     raw["element"] = {"type": "SQTR_CMF"}
     raw["bc"][1]["displacement"] = {"y": 20.0}
@@ -276,7 +276,7 @@ def test_restart_continues_as_the_uninterrupted_run(name, shared_tmp):
 
 def test_restart_refuses_another_scene_and_a_broken_checkpoint(shared_tmp):
     """A restart must continue the same scene (outputs aside) from a readable checkpoint."""
-    raw = read_toml(DEFAULT_SCENE)
+    raw = read_toml(BIAS_EXTENSION_SCENE)
     short = ["steps.count=3", "output.fields=false"]
     Simulation(_scene(raw, short), COMM).run(shared_tmp, quiet=True)
     with pytest.raises(SceneError) as caught:

@@ -10,7 +10,7 @@ from util import COMM, cli_per_rank, demo_raw, run_raw
 
 from fibre_dolfinx.errors import StepFailure
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, load_scene, read_toml
 from fibre_dolfinx.step_files import read_steps
 from fibre_dolfinx.stepping import next_increment
 
@@ -64,7 +64,8 @@ def test_extrapolating_predictor_saves_iterations(shared_tmp):
     (steps.predictor = "extrapolate") reaches the same state in fewer Newton iterations on the
     default bias extension (measured: 41 → 36 iterations in 8 steps)."""
     quiet = ["output.fields=false", "output.plots=false"]
-    runs = {p: run_raw(read_toml(DEFAULT_SCENE), shared_tmp / p, quiet + [f"steps.predictor={p}"])
+    runs = {p: run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp / p,
+                       quiet + [f"steps.predictor={p}"])
             for p in ("none", "extrapolate")}
     its = {p: sum(len(s["iterations"]) - 1 for s in r["steps"]) for p, r in runs.items()}
     assert its["extrapolate"] < its["none"], its
@@ -91,9 +92,9 @@ def test_adaptive_stepping_takes_fewer_steps(shared_tmp):
     started with 32 steps: with adaptive increments aiming at 8 iterations the run grows its
     increments and needs fewer, larger steps for the same end state (clamp force to the
     solver's tolerance, 1e-7 relative)."""
-    fixed = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "fixed",
+    fixed = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp / "fixed",
                     ["steps.count=32", "output.fields=false", "output.plots=false"])
-    adaptive = run_raw(read_toml(DEFAULT_SCENE), shared_tmp / "adaptive",
+    adaptive = run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp / "adaptive",
                        ["steps.count=32", "steps.adaptive=true", "steps.target_iterations=8",
                         "output.fields=false", "output.plots=false"])
     steps = [len([s for s in r["steps"] if s["converged"]]) for r in (fixed, adaptive)]

@@ -8,11 +8,11 @@ import pytest
 from util import COMM, cli
 
 from fibre_dolfinx.errors import SceneError
-from fibre_dolfinx.scene import DEFAULT_SCENE
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE
 from fibre_dolfinx.study import read_study, validate_cases
 
 STUDY = f'''
-base = "{DEFAULT_SCENE}"
+base = "{BIAS_EXTENSION_SCENE}"
 probes = ["clamp_force_N"]
 set = ["output.fields=false", "output.plots=false"]
 
