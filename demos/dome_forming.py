@@ -23,8 +23,9 @@
 # Per lay-up: the top views of every ply's contour, the shear along the bias line, S2 against the
 # distance to closure, JSON. `fibre_dolfinx/dome.py` does the measuring.
 #
-# Run: `python3 demos/dome_forming.py [--out DIR] [--short] [--layups ABCD] [--elements N]`
-# (or under `mpirun -n 2`). `--short`: lay-up A on the coarse mesh (40 cells).
+# Run: `python3 demos/dome_forming.py [--out DIR] [--short] [--layups ABCD] [--elements N]
+# [--element ML_QTR_SRI]` (or under `mpirun -n 2`). `--short`: lay-up A on the coarse mesh
+# (40 cells).
 
 # %%
 from __future__ import annotations
@@ -112,11 +113,13 @@ def report(r: dict) -> None:
 
 
 def main(out: Path, short: bool = False, layups: str | None = None,
-         elements: int | None = None) -> dict:
+         elements: int | None = None, element: str | None = None) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
     if elements is not None:
         raw["mesh"]["params"]["elements"] = elements
+    if element is not None:                         # e.g. ML_QTR_SRI, or ML_QTR (locking)
+        raw["element"]["type"] = element
     layups = layups or ("A" if short else "ABCD")
     results = {}
     for layup in layups:
@@ -151,5 +154,6 @@ if __name__ == "__main__":
     parser.add_argument("--short", action="store_true", help="lay-up A, coarse mesh")
     parser.add_argument("--layups", default=None, help="e.g. AD (default: ABCD, short: A)")
     parser.add_argument("--elements", type=int, default=None, help="cells of the quarter")
+    parser.add_argument("--element", default=None, help="element type (default ML_QTR_CMF)")
     args = parser.parse_args()
-    main(args.out, args.short, args.layups, args.elements)
+    main(args.out, args.short, args.layups, args.elements, args.element)
