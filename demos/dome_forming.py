@@ -122,28 +122,36 @@ def main(out: Path, short: bool = False, layups: str | None = None,
         raw["element"]["type"] = element
     layups = layups or ("A" if short else "ABCD")
     results = {}
+    failed = {}
     for layup in layups:
-        results[layup] = dome.run_layup(raw, layup, out, short=short, scene_path=SCENE)
-        report(results[layup])
+        r = dome.run_layup(raw, layup, out, short=short, scene_path=SCENE)
+        if r["closed"]:
+            results[layup] = r
+            report(r)
+        else:
+            failed[layup] = r
+            say(f"{layup} {r['name']}: not closed, stopped at a stroke of {r['stroke_mm']:.2f} "
+                f"mm after {r['wall_s']:.0f} s: {r['failed']}")
 
     # %% [markdown]
     # ### Figs. 4.14, 4.16 and 4.19
     # The bias line of the quarter is at 45°, the mirror image of the thesis' 135° line (see
     # fibre_dolfinx/dome.py for the sign).
     # %%
-    plot_contours(results, out / "fig_4_14_contours.png")
-    plot_lines(results, out / "fig_4_16_shear_135.png", "shear_s_mm", "shear_135_deg",
-               "distance from the centre along the line in the flat blank [mm]",
-               "top ply shear angle [deg]", "Shear of the top ply along the line at 135°")
-    plot_lines(results, out / "fig_4_19_s2.png", "distance_to_closure_mm", "s2_min_MPa",
-               "distance to closure [mm]", "minimum S2 over the plies [MPa]",
-               "Minimum second principal stress (fig. 4.19)", invert=True)
+    if results:
+        plot_contours(results, out / "fig_4_14_contours.png")
+        plot_lines(results, out / "fig_4_16_shear_135.png", "shear_s_mm", "shear_135_deg",
+                   "distance from the centre along the line in the flat blank [mm]",
+                   "top ply shear angle [deg]", "Shear of the top ply along the line at 135°")
+        plot_lines(results, out / "fig_4_19_s2.png", "distance_to_closure_mm", "s2_min_MPa",
+                   "distance to closure [mm]", "minimum S2 over the plies [MPa]",
+                   "Minimum second principal stress (fig. 4.19)", invert=True)
     if "A" in results and "D" in results:       # fig. 4.14: the circle of the QI laminate
         say(f"contour range r_max − r_min of the top ply: A "
             f"{results['A']['contour_deviation'][0]['range_mm']:.2f} mm, D "
             f"{results['D']['contour_deviation'][0]['range_mm']:.2f} mm (thesis: ~6 mm for "
             f"the cross-ply, nearly circular for the QI)")
-    summary = {"short": short, "layups": results}
+    summary = {"short": short, "layups": results, "failed": failed}
     write_json(out / "dome_forming.json", summary, COMM)
     return summary
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
+from .errors import SceneError, StepFailure
 from .runner import Simulation
 from .scene import load_scene
 from .tools import Motion
@@ -119,7 +119,14 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
     mould = next(t for t in raw["tool"] if t["name"] == "mould")
     t0 = time.perf_counter()
     simulation = Simulation(load_scene(scene_path, raw=raw))
-    summary = simulation.run(Path(out) / f"layup_{layup}", quiet=True)
+    try:
+        summary = simulation.run(Path(out) / f"layup_{layup}", quiet=True)
+    except StepFailure as exc:           # a lay-up that does not close is a result, not a crash
+        duration = raw["steps"]["duration"]
+        travel = Motion(mould["direction"], mould.get("stroke"), mould.get("velocity"))
+        return {"layup": layup, "name": LAYUP_NAMES[layup], "closed": False, "failed": str(exc),
+                "stroke_mm": travel.displacement(exc.load_factor * duration),
+                "wall_s": time.perf_counter() - t0}
     wall = time.perf_counter() - t0
     steps = [s for s in summary["steps"] if s["converged"]]
     probes = [s["probes"] for s in steps]

@@ -15,6 +15,7 @@ from fibre_dolfinx.tools import Motion
 
 def test_dome_forming_cross_ply_to_closure(shared_tmp):
     results = load_demo("dome_forming").main(shared_tmp / "dome", short=True)
+    assert "A" in results["layups"], results["failed"]      # closed, else why not
     r = results["layups"]["A"]
     raw = read_toml(load_demo("dome_forming").SCENE)
     mould = next(t for t in raw["tool"] if t["name"] == "mould")
