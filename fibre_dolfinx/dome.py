@@ -30,12 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError, StepFailure
+from .laminate_tables import LAYUPS
 from .runner import Simulation
 from .scene import load_scene
 from .tools import Motion
 
-# table 4.4: [0/90, a/a−90]s, four plies; the ply angle turns both fibre families (0 and 90)
-LAYUPS = {"A": 90.0, "B": 75.0, "C": 60.0, "D": 45.0}
+# table 4.4 (fibre_dolfinx.laminate_tables.LAYUPS): [0/90, a/a−90]s, four plies; the ply angle
+# turns both fibre families (0 and 90)
 LAYUP_NAMES = {"A": "[0/90, 90/0]s (CP)", "B": "[0/90, 75/-15]s", "C": "[0/90, 60/-30]s",
                "D": "[0/90, 45/-45]s (QI)"}
 SHORT_MESH = 40                 # cells of the coarse quarter (the test's and --short's)
@@ -44,8 +45,7 @@ SHORT_MESH = 40                 # cells of the coarse quarter (the test's and --
 def layup_angles(layup: str) -> list[float]:
     if layup not in LAYUPS:
         raise SceneError("layup", layup, f"must be one of {', '.join(LAYUPS)} (table 4.4)")
-    a = LAYUPS[layup]
-    return [0.0, a, a, 0.0]
+    return [float(a) for a in LAYUPS[layup]]
 
 
 def layup_scene(raw: dict, layup: str, short: bool = False) -> dict:

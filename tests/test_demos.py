@@ -14,7 +14,7 @@ from fibre_dolfinx.locking import pin_jointed_shear_angle
 RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
                  "mckibben_free": "test_mckibben.py", "mckibben_force": "test_mckibben.py",
                  "mckibben_plastic": "test_mckibben.py", "convection_bump": "test_convection.py",
-                 "hemisphere_drape": "test_drape.py", "laminate_studies": "test_laminate.py",
+                 "hemisphere_drape": "test_drape.py", "laminate_interfaces": "test_laminate.py",
                  "bias_extension_large_shear": "test_locking_large_shear.py",
                  "dome_forming": "test_dome.py"}
 
@@ -124,7 +124,18 @@ def check_hemisphere_drape_studies(results):
         newton["last state, plain penalty"]["punch_force_N"], rel=1e-6)
 
 
+def check_laminate_remap(results):
+    """The bump of misaligned fibres slid 15 mm (three 5 mm elements) with a re-map after each
+    of 15 steps: every re-map conservative (1e-12: round-off of the sums), the film's force A·τ(v)
+    unchanged (1e-9: the solver's tolerance), the peak moved to x = 25 within an element and
+    kept above 0.25 of 0.3 (the kernel's peak loss for a bump 0.6 elements wide is 11 %)."""
+    remap = results["remap"]
+    assert remap["worst_balance"] < 1e-12 and remap["force_deviation"] < 1e-9
+    assert abs(remap["peak_x"] - 25.0) <= 5.0 and 0.25 < remap["peak"] <= 0.3
+
+
 CHECKS = {"appendix_c_one_element": check_appendix_c,
+          "laminate_remap": check_laminate_remap,
           "appendix_d3_elastoplastic": check_appendix_d3,
           "appendix_e3_orthotropic": check_appendix_e3,
           "appendix_f3_mooney_rivlin": check_appendix_f3,

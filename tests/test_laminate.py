@@ -179,14 +179,14 @@ def test_pull_out_rigid_ply(law, shared_tmp):
         assert 7.0 < decade[0] < 7.5 and 2.0 < decade[-1] < 2.5, decade
 
 
-# -- d, e: the demo's trellis lay-ups and stacked plies (demos/laminate_studies.py) ----------
+# -- d, e: the demo's trellis lay-ups and stacked plies (demos/laminate_interfaces.py) ----------
 
 @pytest.fixture(scope="module")
 def studies():
-    """demos/laminate_studies.py --short, once for the tests below (its trellis scenes: the
+    """demos/laminate_interfaces.py --short, once for the tests below (its trellis scenes: the
     100 mm frame of demos/trellis_frame_cross.toml, 2 x 2 cells, 2 steps to 20 deg)."""
     path = tempfile.mkdtemp(prefix="fibre_dolfinx_laminate_") if COMM.rank == 0 else None
-    return load_demo("laminate_studies").main(Path(COMM.bcast(path, root=0)), short=True)
+    return load_demo("laminate_interfaces").main(Path(COMM.bcast(path, root=0)), short=True)
 
 
 def test_trellis_frame_layups(studies):

@@ -6,9 +6,10 @@
 # ---
 
 # %% [markdown]
-# # The multi-layer element (chapter 4): pull-out, trellis lay-ups, re-map, stacked plies
+# # The multi-layer element (chapter 4): ply pull-out, trellis lay-ups, stacked plies
 #
-# Studies of fibre_dolfinx/laminate.py, each against a closed form or an independent run:
+# The interfaces of fibre_dolfinx/laminate.py, each against a closed form or an independent run
+# (the re-map and the semi-quadratic top ply: demos/laminate_remap.py):
 #
 # 1. **Ply pull-out (section 4.3.2, fig. 4.11)**: the middle ply of three pulled between two
 #    held plies, at constant velocities and at a velocity that steps through four decades; the
@@ -18,17 +19,13 @@
 #    the frame clamps the plies whose fibres run along its arms (all of the cross-ply A, the
 #    outer 0/90 plies of B–D). A against four times the single ply's analytic response
 #    (demos/trellis_frame_cross.py); B–D resist through the film.
-# 3. **Re-map (section 4.2.2)**: a ply with a bump of misaligned fibres slid by 15 mm (three
-#    elements in the short run, twelve in the full one), re-mapped after every step: the
-#    bump's profile before and after.
-# 4. **Stacked plies**: the same two-ply trellis problem with every ply a membrane of its own
+# 3. **Stacked plies**: the same two-ply trellis problem with every ply a membrane of its own
 #    held to its neighbour by a normal penalty (`[laminate] stacked = true`), against the
 #    multi-layer element: the answers and the time.
-# 5. **SQTR in the laminate**: the bias extension of table 3.1 with two bonded ±45 plies on the
-#    unaligned mesh B, ML_SQTR_SRI against ML_QTR_SRI, normalised by the aligned LTR.
 #
-# `--short` (the test suite's run) keeps every study on the test meshes and step counts.
-# Measured (full run, 2 ranks on a shared, loaded 2-core machine): 12 minutes.
+# `--short` (the test suite's run, tests/test_laminate.py) keeps every study on the test meshes
+# and step counts. Measured (full run, 2 ranks on a shared, loaded 2-core machine, with the
+# re-map studies): 12 minutes.
 
 # %%
 from __future__ import annotations
@@ -41,9 +38,9 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fibre_dolfinx import _compat
 from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.friction import cross_viscosity
+from fibre_dolfinx.laminate_tables import FILM, GLASS_PPS, LAYUPS, film_traction
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
@@ -51,22 +48,6 @@ from fibre_dolfinx.scene import load_scene, read_toml
 HERE = Path(__file__).resolve().parent
 COMM = MPI.COMM_WORLD
 QUIET = {"fields": False, "plots": False}
-# table 4.1: 8H satin glass/PPS at 300 °C
-GLASS_PPS = [
-    {"name": "glass 0", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
-     "angle": 0.0},
-    {"name": "glass 90", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
-     "angle": 90.0},
-    {"name": "PPS", "law": "viscous_cross", "volume_fraction": 0.5, "eta0": 1.55, "C": 0.0062,
-     "n": 0.2}]
-FILM = {"law": "viscous_film", "film": 0.02, "eta0": 7.5e-4, "C": 0.833, "n": 0.75}  # table 4.2
-LAYUPS = {"A": [0, 90, 90, 0], "B": [0, 75, 75, 0], "C": [0, 60, 60, 0], "D": [0, 45, 45, 0]}
-
-
-def film_traction(v: float) -> float:
-    """τ = η(γ̇)·γ̇, γ̇ = v/h [MPa] at slip velocity v [mm/s] (eq. 4.4, 4.5, 4.11)."""
-    rate = v / FILM["film"]
-    return cross_viscosity(rate, FILM["eta0"], FILM["C"], FILM["n"]) * rate
 
 
 def run(raw: dict, out: Path) -> tuple[dict, Simulation]:
@@ -239,82 +220,7 @@ def plot_trellis(results: dict, path: Path) -> None:
 
 
 # %% [markdown]
-# ## 3. Re-map: a ply slid by several elements
-
-# %%
-def study_remap(out: Path, short: bool) -> dict:
-    nx, ny, steps = (8, 2, 15) if short else (32, 8, 60)
-    slide, duration, length = 15.0, 15.0, 40.0
-    raw = {"mesh": {"geometry": "rectangle", "params": {"width": length, "height": 10.0,
-                                                        "nx": nx, "ny": ny}},
-           "kinematics": {"kind": "membrane", "thickness": 0.2375},
-           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
-           "laminate": {"friction": FILM, "remap": True},
-           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
-                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
-           "steps": {"count": steps, "duration": duration},
-           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
-           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}]}
-    simulation = Simulation(load_scene(None, raw=raw), COMM)
-    problem = simulation.problem
-    ply, remapper = problem.laminate.plies[1], problem.laminate.remapper
-
-    def theta(X):
-        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
-
-    vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)]
-    c, s = np.cos(theta(vertices)), np.sin(theta(vertices))
-    G = np.zeros(vertices.shape[:2] + (3, 3))
-    G[..., 0, 0], G[..., 0, 1], G[..., 1, 0], G[..., 1, 1] = c, -s, s, c
-    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = G.reshape(-1, 3, 9)
-    summary = simulation.run(out / "slide", quiet=True)
-    n = remapper.num_owned_cells
-    final = ply.G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]
-    angle = np.arctan2(final[..., 1, 0], final[..., 0, 0]).ravel()
-    where = vertices[:n].reshape(-1, 3)
-    parts = COMM.gather((where, angle), root=0)
-    force = [s["probes"]["force"] for s in converged(summary)]
-    closed = 40.0 * 10.0 * film_traction(slide / duration)
-    results = {"courant": max(r["courant"] for r in remapper.history),
-               "worst_balance": max(float(np.abs(t.new_integral - t.old_integral
-                                                 - t.inflow).max())
-                                    for r in remapper.history for t in r["totals"].values()),
-               "force_deviation": max(abs(f / closed - 1.0) for f in force)}
-    if COMM.rank == 0:
-        X = np.concatenate([p[0] for p in parts])
-        A = np.concatenate([p[1] for p in parts])
-        line = np.abs(X[:, 1] - 5.0) < 1e-9
-        order = np.argsort(X[line, 0])
-        results["profile"] = {"x": X[line, 0][order].tolist(), "angle": A[line][order].tolist()}
-        results["peak"] = float(A.max())
-        results["peak_x"] = float(X[np.argmax(A), 0])
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(6.0, 3.6))
-        xs = np.linspace(0.0, length, 400)
-        line_pts = np.column_stack([xs, np.full_like(xs, 5.0)])
-        ax.plot(xs, theta(line_pts), "k--", lw=0.8, label="initial")
-        ax.plot(xs, theta(line_pts - [slide, 0.0]), "k-", lw=0.8, label="exact, slid 15 mm")
-        ax.plot(results["profile"]["x"], results["profile"]["angle"], "o", mfc="none",
-                label=f"re-mapped ({steps} steps, Courant {results['courant']:.2f})")
-        ax.set_xlabel("x [mm] (y = 5)")
-        ax.set_ylabel("fibre misalignment θ [rad]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.set_title(f"A ply slid {slide * nx / length:g} elements ({nx} x {ny} cells), its "
-                     "state convected", fontsize=9)
-        fig.tight_layout()
-        fig.savefig(out / "remap_slide.png", dpi=120)
-        plt.close(fig)
-    results = COMM.bcast(results, root=0)
-    say(f"re-map: peak {results['peak']:.3f} of 0.3 at x = {results['peak_x']:.1f} (exact "
-        f"25), balance {results['worst_balance']:.1e}, force vs A·τ(v) "
-        f"{results['force_deviation']:.1e}, max Courant {results['courant']:.2f}")
-    return results
-
-
-# %% [markdown]
-# ## 4. Stacked plies against the multi-layer element
+# ## 3. Stacked plies against the multi-layer element
 
 # %%
 def study_stacked(out: Path, short: bool) -> dict:
@@ -345,45 +251,16 @@ def study_stacked(out: Path, short: bool) -> dict:
     return results
 
 
-# %% [markdown]
-# ## 5. The semi-quadratic top ply in the laminate (bias extension, table 3.1)
-
-# %%
-def study_sqtr(out: Path) -> dict:
-    raw0 = read_toml(HERE / "locking_bias_extension.toml")
-    reference, _ = run(raw0 | {"output": QUIET}, out / "ltr_aligned")
-    f_ref = converged(reference)[-1]["probes"]
-    name = next(iter(f_ref))
-    results = {}
-    for element in ("ML_SQTR_SRI", "ML_QTR_SRI"):
-        raw = copy.deepcopy(raw0)
-        raw["mesh"]["params"].update(pattern="right", nx=2, ny=4)
-        raw["kinematics"] = {"kind": "membrane", "thickness": 0.5}
-        raw["element"] = {"type": element}
-        raw["ply"] = [{}, {}]
-        raw["laminate"] = {"friction": FILM}
-        raw["bc"] += [{"tag": t, "ply": 2, "fix": ["x", "y"]} for t in ("bottom", "top")]
-        raw["bc"].append({"where": "z < 1", "fix": ["z"]})
-        raw["output"] = QUIET
-        summary, _ = run(raw, out / element)
-        results[element] = converged(summary)[-1]["probes"][name] / f_ref[name]
-    say("bias extension, two bonded plies on mesh B, force / aligned LTR: "
-        + ", ".join(f"{k} {v:.3f}" for k, v in results.items()) + " (thesis SQTR_SRI: 0.94)")
-    return results
-
-
 # %%
 def main(out: Path, short: bool = False) -> dict:
     out = Path(out)
     results = {"pull_out": study_pull_out(out / "pull_out", short),
                "trellis": study_trellis(out / "trellis", short),
-               "remap": study_remap(out / "remap", short),
                "stacked": study_stacked(out / "stacked", short)}
-    if not short:
-        results["sqtr"] = study_sqtr(out / "sqtr")
-    write_json(out / "laminate_studies.json", results, COMM)
+    write_json(out / "laminate_interfaces.json", results, COMM)
     return results
 
 
 if __name__ == "__main__":
-    command_line(main, "Chapter 4: the multi-layer element", Path("results") / "laminate")
+    command_line(main, "Chapter 4: the multi-layer element's interfaces",
+                 Path("results") / "laminate_interfaces")
