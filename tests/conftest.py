@@ -12,6 +12,11 @@
   .ci/setup's serial pass to run exactly those on one rank.
 * tests/reference (independent numpy models of the thesis' examples) is importable as
   `reference` (tests/ is on sys.path).
+* The suite compiles its kernels at -O0 (tests/jit/dolfinx/dolfinx_jit_parameters.json, found
+  through XDG_CONFIG_HOME, which child processes inherit): a third less JIT time on a cold cache,
+  and the same IEEE arithmetic as dolfinx's default -O2 (no -ffast-math either way, no FMA on
+  baseline x86-64), so the same numbers; the kernels' own run time hardly matters at test sizes
+  (tests/test_dome.py warm: 16.3 s against 15.5 s at -O2).
 """
 
 import gc
@@ -25,6 +30,8 @@ import pytest
 from mpi4py import MPI
 
 COMM = MPI.COMM_WORLD
+# before anything is compiled (dolfinx reads its JIT parameters once, at the first compile)
+os.environ["XDG_CONFIG_HOME"] = str(Path(__file__).resolve().parent / "jit")
 
 
 def pytest_configure(config):

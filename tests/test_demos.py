@@ -119,6 +119,10 @@ def check_hemisphere_drape_studies(results):
     soft, stiff = (penalty[f"fixed {c} x E_t/h_e^2"]["penetration_max_mm"] for c in (0.01, 1.0))
     assert soft / stiff > 10.0
     assert penalty["rule"]["penetration_max_mm"] <= 0.01
+    # a lighter fabric (mass scaling 1e3 against the thesis' 1e4) leaves less of the punch
+    # force to the d'Alembert force (full stroke: 3 % against 14 %, README)
+    mass = results["mass"]
+    assert mass["1000"]["inertia_share"] < mass["10000"]["inertia_share"]
     newton = results["newton"]
     assert newton["secant, plain penalty"]["punch_force_N"] == pytest.approx(
         newton["last state, plain penalty"]["punch_force_N"], rel=1e-6)
