@@ -12,11 +12,12 @@
   .ci/setup's serial pass to run exactly those on one rank.
 * tests/reference (independent numpy models of the thesis' examples) is importable as
   `reference` (tests/ is on sys.path).
-* The suite compiles its kernels at -O0 (tests/jit/dolfinx/dolfinx_jit_parameters.json, found
-  through XDG_CONFIG_HOME, which child processes inherit): a third less JIT time on a cold cache,
-  and the same IEEE arithmetic as dolfinx's default -O2 (no -ffast-math either way, no FMA on
-  baseline x86-64), so the same numbers; the kernels' own run time hardly matters at test sizes
-  (tests/test_dome.py warm: 16.3 s against 15.5 s at -O2).
+* The suite compiles its kernels at -O1 (tests/jit/dolfinx/dolfinx_jit_parameters.json, found
+  through XDG_CONFIG_HOME, which child processes inherit) instead of dolfinx's -O2: a sixth less
+  JIT time on a cold cache, with results identical to -O2 where compared bitwise (the Newton
+  histories of C.4 and of the rubber ball; every test passes with either). Not -O0 (a third
+  less): it calls libm's pow where -O1 folds products, which moved table C.1's last iterate by
+  an ulp and C.20's run by an iteration.
 """
 
 import gc
