@@ -377,3 +377,28 @@ def xdmf_writes_all_dofs(V: fem.FunctionSpace) -> bool:
     if family in ("Discontinuous Lagrange", "DG", "DQ") and degree == 0:
         return True
     return family in ("Lagrange", "Q", "CG") and degree == 1
+
+
+# -- PETSc's event log (the linear solver's own timing) ----------------------------------------
+
+#: the events the solver's timing split reads: the preconditioner's set-up (an LU factorisation:
+#: MUMPS' analysis and numeric factorisation; an AMG hierarchy), the Krylov/triangular solves
+#: (KSPSolve does not contain PCSetUp in PETSc 3.18), and the factorisations by phase
+PETSC_EVENTS = ("PCSetUp", "KSPSolve", "MatLUFactorSym", "MatLUFactorNum")
+
+
+def petsc_log_begin() -> None:
+    """Start PETSc's default event log (idempotent; costs a counter per event)."""
+    if not PETSc.Log.isActive():
+        PETSc.Log.begin()
+
+
+def petsc_event_totals(names=PETSC_EVENTS) -> dict[str, tuple[int, float]]:
+    """{event: (count, seconds)} on this rank since the log began. petsc4py 3.18:
+    `Log.Event(name)` returns the registered event of that name; `getPerfInfo()` is the
+    main stage's totals (a dict with 'count' and 'time')."""
+    totals = {}
+    for name in names:
+        info = PETSc.Log.Event(name).getPerfInfo()
+        totals[name] = (int(info["count"]), float(info["time"]))
+    return totals

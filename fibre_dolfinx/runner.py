@@ -282,6 +282,7 @@ class Simulation:
         timing["checkpoint_s"] = self.checkpoints.seconds
         timing["total_s"] = time.perf_counter() - t_start
         self.summary["timing"] = timing
+        self.summary["linear"] = dict(self.solver.linear)
 
     def _finalise(self, writer, initial: dict, out_dir: Path, json_path: Path,
                   t_start: float) -> None:

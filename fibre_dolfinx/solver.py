@@ -28,7 +28,7 @@ import numpy as np
 from dolfinx import fem
 from petsc4py import PETSc
 
-from . import convergence
+from . import _compat, convergence
 from .assembly import Assembly
 from .errors import NonConvergence
 from .layouts import Blocks, Bordered, Prolonged
@@ -73,13 +73,21 @@ class SNESSolver:
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
                  jit_options: dict | None = None, prolongation=None, scalar=None,
-                 should_stop: Callable[[], bool] | None = None):
+                 should_stop: Callable[[], bool] | None = None, timing_split: bool = True):
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
         self.on_iteration, self.before_assembly = on_iteration, before_assembly
         self.should_stop = should_stop      # collective: True ends the solve as not converged
         self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
+        # inside solve_s, from PETSc's log: factor_s (PCSetUp: LU analysis + factorisation, or
+        # an AMG set-up) and linear_solve_s (KSPSolve: triangular solves, Krylov iterations)
+        self.timing_split = timing_split
+        self.linear = {"pc_setups": 0, "symbolic_factorisations": 0,
+                       "numeric_factorisations": 0, "linear_solves": 0, "krylov_iterations": 0}
+        if timing_split:
+            _compat.petsc_log_begin()
+            self.timing.update(factor_s=0.0, linear_solve_s=0.0)
 
         t0 = time.perf_counter()
         self.assembly = Assembly(residuals, unknowns, jacobian, bcs, external, nodal_loads,
@@ -176,12 +184,18 @@ class SNESSolver:
         self.history = []
         self.layout.begin()
         self.layout.from_functions(self.x)
+        events = _compat.petsc_event_totals() if self.timing_split else None
         t0 = time.perf_counter()
         assemble_before = self.timing["assemble_s"]
-        self.snes.solve(None, self.x)
+        try:
+            self.snes.solve(None, self.x)
+        finally:
+            self.timing["solve_s"] += (time.perf_counter() - t0
+                                       - (self.timing["assemble_s"] - assemble_before))
+            self.linear["krylov_iterations"] += self.snes.getLinearSolveIterations()
+            if events is not None:
+                self._add_events(events)
         self.layout.to_functions(self.x)
-        self.timing["solve_s"] += (time.perf_counter() - t0
-                                   - (self.timing["assemble_s"] - assemble_before))
         reason = self.snes.getConvergedReason()
         if reason <= 0:
             if reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE:
@@ -191,6 +205,18 @@ class SNESSolver:
             raise NonConvergence(reason, REASONS.get(reason, str(reason)),
                                  self.snes.getIterationNumber())
         return self.history
+
+    def _add_events(self, before: dict) -> None:
+        """What PETSc logged during one solve (this rank's counts and seconds)."""
+        after = _compat.petsc_event_totals()
+        delta = {name: (after[name][0] - before[name][0], after[name][1] - before[name][1])
+                 for name in after}
+        self.timing["factor_s"] += delta["PCSetUp"][1]
+        self.timing["linear_solve_s"] += delta["KSPSolve"][1]
+        self.linear["pc_setups"] += delta["PCSetUp"][0]
+        self.linear["linear_solves"] += delta["KSPSolve"][0]
+        self.linear["symbolic_factorisations"] += delta["MatLUFactorSym"][0]
+        self.linear["numeric_factorisations"] += delta["MatLUFactorNum"][0]
 
     def unused_options(self) -> list[str] | None:
         """The user's PETSc options that nothing has read so far (None: cannot tell)."""
