@@ -159,14 +159,24 @@ def run_once(case: Case, ranks: int, *, sets: list[str] = (), petsc: dict | None
                   "petsc": dict(petsc or {})}
         summary_path = out / "summary.json"
         if not summary_path.exists():
-            record["error"] = tail.strip().splitlines()[-1] if tail.strip() else "no summary"
+            record["error"] = _last_words(tail, process.returncode)
             return record
         summary = json.loads(summary_path.read_text())
         record.update(_from_summary(summary))
         if process.returncode != 0:
-            record["error"] = f"exit {process.returncode}: {summary.get('status')} " + \
-                str(summary.get("reason", ""))[:200]
+            reason = summary.get("linear", {}).get("ksp_reason")
+            record["error"] = (f"exit {process.returncode}, {summary.get('status')}: "
+                               f"{str(summary.get('message', ''))[:160]}"
+                               + (f" (last KSP: {reason})" if reason else ""))
         return record
+
+
+def _last_words(log: str, status: int) -> str:
+    """What a run that wrote no summary said last: its scene error or PETSc's complaint."""
+    lines = [line.strip() for line in log.splitlines()
+             if line.strip() and set(line.strip()) != {"-"}]
+    said = next((line for line in lines if "error" in line.lower()), lines[-1] if lines else "")
+    return f"exit {status}: {said[:200]}"
 
 
 def _from_summary(summary: dict) -> dict:
@@ -207,7 +217,12 @@ def median_row(records: list[dict]) -> dict:
     row = {"case": first["case"], "ranks": first["ranks"], "repeats": len(records),
            "good": len(good), "sets": first.get("sets", []), "petsc": first.get("petsc", {})}
     if not good:
-        row["error"] = records[-1].get("error", "failed")
+        last = records[-1]
+        row["error"] = last.get("error", "failed")
+        row.update({k: last.get(k) for k in ("dofs", "steps", "newton", "linear")})
+        if last.get("timing"):
+            row.update(split(last["timing"]))
+        row["load"] = [last["load_before"], last["load_after"]]
         return row
     splits = [split(r["timing"]) for r in good]
     for key in (*PARTS, "newton_loop_s"):
@@ -279,7 +294,7 @@ def markdown(rows: list[dict], columns=COLUMNS) -> str:
                 value = _f(value, 3)
             cells.append(_f(value))
         if "error" in row:
-            cells = cells[:2] + [f"**failed**: {row['error']}"] + [""] * (len(columns) - 3)
+            cells[-1] = f"{cells[-1]}; **failed**: {row['error']}"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

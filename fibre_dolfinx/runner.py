@@ -65,7 +65,8 @@ def make_solver(problem: MechanicsProblem, options: dict, on_iteration=None,
         linear_solver=spec["linear_solver"], options={**spec["petsc_options"], **options},
         on_iteration=on_iteration, before_assembly=problem.before_assembly,
         jit_options=problem.jit_options, prolongation=problem.prolongation,
-        scalar=problem.scalar, should_stop=should_stop)
+        scalar=problem.scalar, should_stop=should_stop,
+        near_null_space=spec["near_null_space"])
 
 
 class Simulation:

@@ -28,14 +28,15 @@ import numpy as np
 from dolfinx import fem
 from petsc4py import PETSc
 
-from . import _compat, convergence
+from . import _compat, convergence, nullspace
 from .assembly import Assembly
-from .errors import NonConvergence
+from .errors import NonConvergence, SceneError
 from .layouts import Blocks, Bordered, Prolonged
 from .petsc_options import base_options, unused
 from .spec import Key, Spec, boolean, choice, integer, non_negative, petsc_options
 
 REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
 VERDICTS = {"converged": PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE,
             "roundoff": PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE,
             "at_rest": PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS,
@@ -58,6 +59,9 @@ SOLVER_SPEC: Spec = {
                          "(eps_d < 1e-13 and no longer decreasing)"),
     "linear_solver": Key(choice("mumps", "superlu_dist", "petsc"), "mumps", "LU package"),
     "petsc_options": Key(petsc_options, {}, "extra PETSc options, e.g. { ksp_type = 'gmres' }"),
+    "near_null_space": Key(choice(*nullspace.NEAR_NULL_SPACES), "none",
+                           "rigid_body: the displacement's rigid-body modes on the Jacobian, "
+                           "for algebraic multigrid (pc_type = 'gamg'); not with a prolongation"),
 }
 
 
@@ -73,7 +77,8 @@ class SNESSolver:
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
                  jit_options: dict | None = None, prolongation=None, scalar=None,
-                 should_stop: Callable[[], bool] | None = None, timing_split: bool = True):
+                 should_stop: Callable[[], bool] | None = None, timing_split: bool = True,
+                 near_null_space: str = "none"):
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
@@ -84,7 +89,8 @@ class SNESSolver:
         # an AMG set-up) and linear_solve_s (KSPSolve: triangular solves, Krylov iterations)
         self.timing_split = timing_split
         self.linear = {"pc_setups": 0, "symbolic_factorisations": 0,
-                       "numeric_factorisations": 0, "linear_solves": 0, "krylov_iterations": 0}
+                       "numeric_factorisations": 0, "linear_solves": 0, "krylov_iterations": 0,
+                       "ksp_reason": ""}
         if timing_split:
             _compat.petsc_log_begin()
             self.timing.update(factor_s=0.0, linear_solve_s=0.0)
@@ -102,6 +108,13 @@ class SNESSolver:
             self.layout = Blocks(self.assembly)
         self.timing["jit_s"] = time.perf_counter() - t0
         self.x, self.A = self.layout.x, self.layout.A
+        self.near_null_space = None
+        if near_null_space == "rigid_body":
+            if prolongation is not None:
+                raise SceneError("solver.near_null_space", near_null_space,
+                                 "the element's reduced unknowns (a prolongation) have no "
+                                 "rigid-body modes here")
+            self.near_null_space = nullspace.attach(self.A, unknowns[0].function_space, self.x)
         self.x_prev = self.x.duplicate()
         self.reaction = self.layout.reaction      # owned nodal forces of block 0: reactions
         self.history: list[dict] = []
@@ -193,6 +206,8 @@ class SNESSolver:
             self.timing["solve_s"] += (time.perf_counter() - t0
                                        - (self.timing["assemble_s"] - assemble_before))
             self.linear["krylov_iterations"] += self.snes.getLinearSolveIterations()
+            self.linear["ksp_reason"] = KSP_REASONS.get(
+                self.snes.getKSP().getConvergedReason(), "")
             if events is not None:
                 self._add_events(events)
         self.layout.to_functions(self.x)
@@ -231,6 +246,7 @@ class SNESSolver:
         db = PETSc.Options()
         for key in self.options:
             db.delValue(self.prefix + key)
-        for obj in (self.snes, self.x_prev):
-            obj.destroy()
+        for obj in (self.snes, self.x_prev, self.near_null_space):
+            if obj is not None:
+                obj.destroy()
         self.layout.destroy()
