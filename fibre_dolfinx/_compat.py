@@ -402,3 +402,26 @@ def petsc_event_totals(names=PETSC_EVENTS) -> dict[str, tuple[int, float]]:
         info = PETSc.Log.Event(name).getPerfInfo()
         totals[name] = (int(info["count"]), float(info["time"]))
     return totals
+
+
+MUMPS_ORDERINGS = {0: "AMD", 1: "given", 2: "AMF", 3: "SCOTCH", 4: "PORD", 5: "METIS", 6: "QAMD",
+                   7: "auto"}
+
+
+def mumps_facts(ksp: PETSc.KSP) -> dict:
+    """The ordering MUMPS actually used (INFOG(7): 'auto' and an unavailable METIS resolve to
+    one of the others; INFOG(32) = 2 when the analysis ran in parallel: ICNTL(28) = 2), the
+    entries of the factors (INFOG(29); negative: millions), the flops of the elimination
+    (RINFOG(3)) and the memory of the factorisation (INFOG(22), MB, summed over ranks) of an LU
+    by MUMPS; {} for any other preconditioner."""
+    try:
+        pc = ksp.getPC()
+        if pc.getType() not in ("lu", "cholesky") or pc.getFactorSolverType() != "mumps":
+            return {}
+        F = pc.getFactorMatrix()
+        return {"ordering": MUMPS_ORDERINGS.get(F.getMumpsInfog(7), str(F.getMumpsInfog(7))),
+                "parallel_analysis": F.getMumpsInfog(32) == 2,
+                "factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
+                "factor_memory_mb": F.getMumpsInfog(22)}
+    except PETSc.Error:
+        return {}

@@ -210,6 +210,8 @@ class SNESSolver:
                 self.snes.getKSP().getConvergedReason(), "")
             if events is not None:
                 self._add_events(events)
+                self.linear.update({f"mumps_{k}": v for k, v in
+                                    _compat.mumps_facts(self.snes.getKSP()).items()})
         self.layout.to_functions(self.x)
         reason = self.snes.getConvergedReason()
         if reason <= 0:
