@@ -50,4 +50,6 @@ def attach(A: PETSc.Mat, V, template: PETSc.Vec) -> PETSc.NullSpace:
     modes = rigid_body_modes(V, template)
     space = PETSc.NullSpace().create(vectors=modes, comm=A.getComm())
     A.setNearNullSpace(space)
+    for v in modes:              # the null space holds its own references; destroyed here
+        v.destroy()              # collectively rather than by the garbage collector
     return space
