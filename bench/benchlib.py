@@ -58,8 +58,8 @@ CASES = [
     Case("drape", "demos/hemisphere_drape.toml", [],
          ["steps.count=20", "steps.max_increment=0.1", "mesh.params.nx=5",
           "mesh.params.ny=5"], "hemisphere, quarter, 10 x 10 LTR, inertia, contact"),
-    Case("dome", "demos/dome_forming.toml", [], ["steps.count=10"],
-         "dome forming (when the scene exists)"),
+    Case("dome", "demos/dome_forming.toml", [], ["mesh.params.elements=98"],
+         "dome forming, laminate (the dome branch's scene; skipped where it does not exist)"),
 ]
 
 
