@@ -273,6 +273,7 @@ COLUMNS = [("case", "case"), ("ranks", "ranks"), ("dofs", "dofs"), ("steps", "st
            ("per_iteration_s", "s / Newton it"),
            ("iteration_over_asm_factor", "it / (asm + fact)"),
            ("speedup_total", "2-rank speed-up"), ("speedup_newton", "speed-up Newton loop"),
+           ("speedup_factor", "speed-up factorisation"),
            ("peak_mb_per_rank", "peak MB per rank"), ("load", "load avg")]
 
 
@@ -288,7 +289,8 @@ def markdown(rows: list[dict], columns=COLUMNS) -> str:
                 value = " / ".join(f"{v:.0f}" for v in value)
             elif key == "load" and value is not None:
                 value = f"{value[0]:.1f}–{value[1]:.1f}"
-            elif key in ("speedup_total", "speedup_newton", "iteration_over_asm_factor"):
+            elif key in ("speedup_total", "speedup_newton", "speedup_factor",
+                         "iteration_over_asm_factor"):
                 value = None if value is None else f"{value:.2f}×"
             elif key == "per_iteration_s":
                 value = _f(value, 3)
