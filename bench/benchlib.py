@@ -49,8 +49,10 @@ def bias(nx: int) -> list[str]:
 CASES = [
     Case("mckibben", "demos/mckibben_force.toml", [],
          ["mesh.params.n_along=16", "steps.count=4"], "force test at 5 bar, LTR, 20 steps"),
-    Case("rubber_ball", "demos/rubber_ball_inflation.toml", [],
-         ["mesh.params.n=4", "steps.count=10"], "volume control through the maximum"),
+    Case("rubber_ball", "demos/rubber_ball_inflation.toml",
+         ["load.0.volume_ratio=2.5", "steps.count=10"], ["mesh.params.n=4"],
+         "volume control to 2.5 V0 (λ = 1.36), through the pressure maximum at λ = 1.21 "
+         "(the demo's refinement run; the scene's own 4 V0 ends past the bifurcation)"),
     Case("bias_40k", "demos/locking_bias_extension.toml", bias(50), bias(6),
          "QTR_SRI 50 x 100 right, fibre/bulk 1e4"),
     Case("bias_150k", "demos/locking_bias_extension.toml", bias(97), bias(10),
