@@ -186,6 +186,12 @@ def _records(summary: dict) -> list[dict]:
             for r in finite(summary["steps"])]
 
 
+# residual norms to this fraction of the step's first one: the laminate's glass fibres (72.4 GPa)
+# make its element forces some 1e3 times the out-of-balance force they sum to, so another
+# partition's order of the sums moves the residual by ~1e-10 of it (1.4e-10 measured)
+RESIDUAL = {"laminate_remap": 1e-9}
+
+
 def same_to_roundoff(a, b, path: str = "") -> None:
     """Two summaries' step records: the same steps, load factors, reasons and iteration
     counts exactly; numbers to round-off. On 2 ranks the two builds may partition the mesh
@@ -210,7 +216,8 @@ def same_to_roundoff(a, b, path: str = "") -> None:
                 big = all(v is not None and v > 1e-8 for v in (p["eps_u"], p["eps_d"]))
                 if big and p[key] is not None:
                     assert abs(p[key] - q[key]) <= 1e-6 * abs(p[key]), (i, key)
-            assert abs(p["residual_norm"] - q["residual_norm"]) <= 1e-12 * scale
+            assert abs(p["residual_norm"] - q["residual_norm"]) <= RESIDUAL.get(
+                path, 1e-12) * scale
         for name, value in x["probes"].items():
             assert abs(value - y["probes"][name]) <= 1e-9 * max(1.0, abs(value)), (i, name)
 
