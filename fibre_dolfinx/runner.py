@@ -317,6 +317,7 @@ class Simulation:
                 files["probe_plot"] = str(path)
         if writer is not None and problem.kind != "solid":
             for name, label in (("shear_angle", "shear angle [deg]"),
+                                ("shear_angle_ply1", "shear angle, top ply [deg]"),  # laminates
                                 ("fibre_strain_1", "fibre strain, family 1"),
                                 ("thickness", "thickness [mm]")):
                 values = writer.cell_values(name)
