@@ -3,11 +3,12 @@ event log, MUMPS' analysis reused while the sparsity stays, the rigid-body near-
 GAMG, and the bench's table builder (bench/benchlib.py: medians, speed-ups, the Markdown)."""
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
 import pytest
-from util import demo_raw, run_raw
+from util import DEMOS, cli, demo_raw, run_raw
 
 BIAS = ["element.type=QTR_SRI", "mesh.params.pattern=right", "mesh.params.nx=3",
         "mesh.params.ny=6", "steps.count=2"]
@@ -18,8 +19,15 @@ def test_timing_split_and_one_analysis_over_the_load_path(shared_tmp):
     (numeric factorisations = linear solves = Newton iterations), but MUMPS' analysis (the
     ordering and symbolic factorisation) runs once: PETSc keeps it while the matrix' nonzero
     pattern is unchanged. The split's parts lie inside the solve time; MUMPS reports the
-    ordering it used."""
-    summary = run_raw(demo_raw("locking_bias_extension.toml"), shared_tmp, BIAS)
+    ordering it used. Run as a user runs it, by the command line in a process of its own:
+    inside this long test process, after many other runs, the event log's KSPSolve count once
+    read 0 for the whole run (the full suite on 2 ranks; not seen in any run of this file
+    alone, cause not found: README, Performance)."""
+    sets = [arg for s in BIAS for arg in ("--set", s)]
+    result = cli(["run", str(DEMOS / "locking_bias_extension.toml"), "--out", str(shared_tmp),
+                  "--set", "output.plots=false", "--set", "output.fields=false", *sets])
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((shared_tmp / "summary.json").read_text())
     assert summary["status"] == "completed"
     linear, timing = summary["linear"], summary["timing"]
     iterations = sum(len(s["iterations"]) - 1 for s in summary["steps"])
