@@ -38,25 +38,16 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fibre_dolfinx.demo import command_line, say
+from fibre_dolfinx.demo import command_line, converged, say
+from fibre_dolfinx.demo import run_scene as run
 from fibre_dolfinx.friction import cross_viscosity
 from fibre_dolfinx.laminate_tables import FILM, GLASS_PPS, LAYUPS, film_traction
 from fibre_dolfinx.output import pyplot, write_json
-from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import load_scene, read_toml
+from fibre_dolfinx.scene import read_toml
 
 HERE = Path(__file__).resolve().parent
 COMM = MPI.COMM_WORLD
 QUIET = {"fields": False, "plots": False}
-
-
-def run(raw: dict, out: Path) -> tuple[dict, Simulation]:
-    simulation = Simulation(load_scene(None, raw=copy.deepcopy(raw)), COMM)
-    return simulation.run(out, quiet=True), simulation
-
-
-def converged(summary: dict) -> list[dict]:
-    return [s for s in summary["steps"] if s["converged"]]
 
 
 # %% [markdown]

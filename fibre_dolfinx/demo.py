@@ -9,10 +9,14 @@ the same under ``mpirun -n 2``.
 from __future__ import annotations
 
 import argparse
+import copy
 from collections.abc import Callable
 from pathlib import Path
 
 from mpi4py import MPI
+
+from .runner import Simulation
+from .scene import load_scene
 
 
 def say(text: str = "") -> None:
@@ -32,3 +36,15 @@ def command_line(main: Callable[[Path, bool], dict], description: str,
                         help="the reduced run of the test suite (see the demo's main)")
     args = parser.parse_args()
     return main(Path(args.out), args.short)
+
+
+def run_scene(raw: dict, out: Path) -> tuple[dict, Simulation]:
+    """Run a scene given as a table (a copy of it: the caller's stays as it was) into `out`
+    quietly; (its summary, the Simulation, whose problem holds the final state)."""
+    simulation = Simulation(load_scene(None, raw=copy.deepcopy(raw)), MPI.COMM_WORLD)
+    return simulation.run(out, quiet=True), simulation
+
+
+def converged(summary: dict) -> list[dict]:
+    """The converged steps' records of a run's summary."""
+    return [s for s in summary["steps"] if s["converged"]]

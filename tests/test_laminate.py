@@ -20,19 +20,11 @@ from fibre_dolfinx import convection as cv
 from fibre_dolfinx.assembly import Assembly
 from fibre_dolfinx.errors import SceneError
 from fibre_dolfinx.laminate import field_names
+from fibre_dolfinx.laminate_tables import FILM, GLASS_PPS  # tables 4.1, 4.2 (inputs)
 from fibre_dolfinx.ply_remap import serial_copy
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 
-# table 4.1: 8H satin glass/PPS at 300 °C (two fibre families, Cross matrix)
-GLASS_PPS = [
-    {"name": "glass 0", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
-     "angle": 0.0},
-    {"name": "glass 90", "law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 72400.0,
-     "angle": 90.0},
-    {"name": "PPS", "law": "viscous_cross", "volume_fraction": 0.5, "eta0": 1.55, "C": 0.0062,
-     "n": 0.2}]
-FILM = {"law": "viscous_film", "film": 0.02, "eta0": 7.5e-4, "C": 0.833, "n": 0.75}  # table 4.2
 QUIET = {"fields": False, "plots": False}
 
 

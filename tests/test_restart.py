@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_contact import SHEET
-from test_laminate import FILM, GLASS_PPS
 from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.checkpoint import FILE
 from fibre_dolfinx.errors import Interrupted, SceneError
 from fibre_dolfinx.interrupt import StopRequests
+from fibre_dolfinx.laminate_tables import FILM, GLASS_PPS
 from fibre_dolfinx.output import finite
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, load_scene, read_toml
