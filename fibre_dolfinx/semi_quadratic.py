@@ -262,6 +262,20 @@ def fixed_unknowns(directions: np.ndarray, constrained: np.ndarray, where: np.nd
     return np.concatenate(nodes), np.concatenate(dirs), np.concatenate(weights)
 
 
+def _constrained_corners(space: SemiQuadratic, bcs: list) -> tuple:
+    """(constrained (nodes, bs) mask of the full P2 dofs, the local reduced rows of the owned
+    constrained corner components, their full dof indices): what both Dirichlet maps start
+    from (a constrained corner component is its own reduced unknown)."""
+    bs, n_owned = space.bs, space.n_owned
+    constrained = np.zeros(len(space.corner) * bs, dtype=bool)
+    for bc in bcs:
+        constrained[bc.dof_indices()[0]] = True
+    constrained = constrained.reshape(-1, bs)
+    blocks, components = np.nonzero(constrained[:n_owned] & space.corner[:n_owned, None])
+    corner_rows = space.local_start[blocks] + components
+    return constrained, corner_rows, (blocks * bs + components).astype(np.int64)
+
+
 class ReducedDirichlet:
     """The scene's supports (Dirichlet conditions on full P2 dofs) on the reduced unknowns.
 
@@ -274,14 +288,8 @@ class ReducedDirichlet:
     def __init__(self, space: SemiQuadratic, bcs: list):
         self.space, self.bcs = space, bcs
         bs, n_owned = space.bs, space.n_owned
-        constrained = np.zeros(len(space.corner) * bs, dtype=bool)
-        for bc in bcs:
-            constrained[bc.dof_indices()[0]] = True
-        constrained = constrained.reshape(-1, bs)
+        constrained, corner_rows, self.corner_dofs = _constrained_corners(space, bcs)
         owned = constrained[:n_owned]
-        blocks, components = np.nonzero(owned & space.corner[:n_owned, None])
-        corner_rows = space.local_start[blocks] + components
-        self.corner_dofs = (blocks * bs + components).astype(np.int64)
         # mid-edge nodes with constraints: fix α_e by the constrained component most along n_e
         mid = np.flatnonzero(owned.any(axis=1) & ~space.corner[:n_owned])
         along = np.where(owned[mid], np.abs(space.normal[mid]), -1.0)
@@ -323,14 +331,8 @@ class InPlaneDirichlet:
     def __init__(self, space: SemiQuadratic, bcs: list):
         self.space, self.bcs = space, bcs
         bs, n_owned = space.bs, space.n_owned
-        constrained = np.zeros(len(space.corner) * bs, dtype=bool)
-        for bc in bcs:
-            constrained[bc.dof_indices()[0]] = True
-        constrained = constrained.reshape(-1, bs)
+        constrained, corner_rows, self.corner_dofs = _constrained_corners(space, bcs)
         owned = constrained[:n_owned]
-        blocks, components = np.nonzero(owned & space.corner[:n_owned, None])
-        corner_rows = space.local_start[blocks] + components
-        self.corner_dofs = (blocks * bs + components).astype(np.int64)
         mid = np.flatnonzero(owned.any(axis=1) & ~space.corner[:n_owned])
         where = space.V.tabulate_dof_coordinates()[mid]
         node, direction, self.weights = fixed_unknowns(space.directions(mid), owned[mid], where)

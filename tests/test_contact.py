@@ -160,11 +160,9 @@ def test_a_tool_meshed_by_gmsh(shared_tmp):
     assert probes["force"] == pytest.approx(-0.01 * 100.0, rel=1e-10)
 
 
-def test_force_controlled_blank_holder(shared_tmp):
-    """A holder (a plane facing down, above the sheet) under a prescribed force F = 1 N squeezes
-    the in-plane-held membrane onto a table: its stroke is a bordered unknown. Both penalties
-    κ = 100 N/mm³ over A = 100 mm²: each face penetrates F/(κA) = 1e-4 mm, the sheet resists
-    the holder with F and pushes the table down with F (round-off of a 2–3 iteration solve)."""
+def holder_scene() -> dict:
+    """SHEET held in its plane on a table (a plane below it), a blank holder (a plane above it,
+    facing down) pressing with a prescribed force of 1 N; both penalties 100 N/mm³."""
     raw = copy.deepcopy(SHEET)
     raw.update(
         bc=[{"where": "x > -1", "fix": ["x", "y"]}],
@@ -172,7 +170,17 @@ def test_force_controlled_blank_holder(shared_tmp):
                "penalty": 100.0},
               {"name": "holder", "shape": "plane", "position": [0.0, 0.0, 0.5],
                "axis": [0.0, 0.0, -1.0], "direction": [0.0, 0.0, -1.0], "force": 1.0,
-               "penalty": 100.0}],
+               "penalty": 100.0}])
+    return raw
+
+
+def test_force_controlled_blank_holder(shared_tmp):
+    """A holder (a plane facing down, above the sheet) under a prescribed force F = 1 N squeezes
+    the in-plane-held membrane onto a table: its stroke is a bordered unknown. Both penalties
+    κ = 100 N/mm³ over A = 100 mm²: each face penetrates F/(κA) = 1e-4 mm, the sheet resists
+    the holder with F and pushes the table down with F (round-off of a 2–3 iteration solve)."""
+    raw = holder_scene()
+    raw.update(
         probe=[{"name": "holder", "type": "tool_force", "tool": "holder", "component": "stroke"},
                {"name": "table", "type": "tool_force", "tool": "table", "component": "z"},
                {"name": "pen_table", "type": "penetration", "tool": "table"},

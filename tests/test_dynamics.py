@@ -321,23 +321,20 @@ def amplification(dynamics: dict, omega_dt: float) -> np.ndarray:
 
     def step(start: np.ndarray) -> np.ndarray:
         u0, v0, a0 = start[0], start[1] / dt, (start[2] if size == 3 else 0.0) / dt ** 2
-        names = {"displacement": "displacement_previous", "velocity": "velocity",
-                 "acceleration": "acceleration", "force_acceleration": "force_acceleration",
-                 "internal_force": "internal_force"}
-        state = {name: np.zeros(inertia.n_owned) for name in names.values()}
-        state["internal_work"] = 0.0
-        for key, value in (("displacement", u0), ("velocity", v0), ("acceleration", a0),
-                           ("force_acceleration", -f_int(u0) / m),      # M z = F: in balance
-                           ("internal_force", f_int(u0))):
-            state[names[key]][free] = value
+        state = {"internal_work": 0.0}
+        for name, value in (("displacement_previous", u0), ("velocity", v0),
+                            ("acceleration", a0),
+                            ("force_acceleration", -f_int(u0) / m),     # M z = F: in balance
+                            ("internal_force", f_int(u0))):
+            state[name] = np.zeros(inertia.n_owned)
+            state[name][free] = value
         inertia.set_state(state)
         problem.u.x.array[:] = inertia.u_n.x.array
         problem.set_load_factor(1.0)                   # Δt = duration: nothing is committed
         solver.solve()
         inertia.commit()
-        new = inertia.get_state()
-        values = [COMM.allreduce(float(new[names[key]].x.array[free].sum()), op=MPI.SUM)
-                  for key in ("displacement", "velocity", "acceleration")]
+        values = [COMM.allreduce(float(function.x.array[free].sum()), op=MPI.SUM)
+                  for function in (inertia.u_n, inertia.v_n, inertia.a_n)]
         return np.array([v * s for v, s in zip(values, scales, strict=True)][:size])
 
     delta = 1e-7

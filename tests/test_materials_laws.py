@@ -122,17 +122,23 @@ def test_orthotropic_plane_stress():
     assert np.allclose(sigma() / strain_size, linear, rtol=0.0, atol=1e-5 * np.abs(linear).max())
 
 
+def orthotropic_compliance(c: dict) -> np.ndarray:
+    """The 6 x 6 Voigt compliance of the nine orthotropic constants (engineering shears)."""
+    compliance = np.zeros((6, 6))
+    E1, E2, E3, G12, G13, G23, n12, n13, n23 = (c[k] for k in (
+        "E1", "E2", "E3", "G12", "G13", "G23", "nu12", "nu13", "nu23"))
+    compliance[:3, :3] = [[1 / E1, -n12 / E1, -n13 / E1], [-n12 / E1, 1 / E2, -n23 / E2],
+                          [-n13 / E1, -n23 / E2, 1 / E3]]
+    compliance[3:, 3:] = np.diag([1 / G23, 1 / G13, 1 / G12])
+    return compliance
+
+
 def test_anisotropic_solid_21_constants():
     """A full 6x6 ⁴E (21 independent constants) in axes along (1, 1, 0.5) and z x axis 1:
     the numpy SVK σ = (ρ/ρ0) F·S·Fᵀ, zero stress for a rigid rotation; the orthotropic solid
     from its nine constants likewise."""
     D = random_spd(6, seed=3)
-    compliance = np.zeros((6, 6))
-    E1, E2, E3, G12, G13, G23, n12, n13, n23 = (ORTHO_3D[k] for k in (
-        "E1", "E2", "E3", "G12", "G13", "G23", "nu12", "nu13", "nu23"))
-    compliance[:3, :3] = [[1 / E1, -n12 / E1, -n13 / E1], [-n12 / E1, 1 / E2, -n23 / E2],
-                          [-n13 / E1, -n23 / E2, 1 / E3]]
-    compliance[3:, 3:] = np.diag([1 / G23, 1 / G13, 1 / G12])
+    compliance = orthotropic_compliance(ORTHO_3D)
     axis = np.array([1.0, 1.0, 0.5]) / 1.5
     second = np.cross([0.0, 0.0, 1.0], axis)
     second /= np.linalg.norm(second)
@@ -181,12 +187,7 @@ def test_isotropic_orthotropic_and_mooney_rivlin_in_plane_strain(density):
     ratio = 1.0 / J if density == "consistent" else 1.0
     lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
     D_iso = np.array([[lam + 2 * mu, lam, 0.0], [lam, lam + 2 * mu, 0.0], [0.0, 0.0, mu]])
-    compliance = np.zeros((6, 6))
-    E1, E2, E3, G12, G13, G23, n12, n13, n23 = (ORTHO_3D[k] for k in (
-        "E1", "E2", "E3", "G12", "G13", "G23", "nu12", "nu13", "nu23"))
-    compliance[:3, :3] = [[1 / E1, -n12 / E1, -n13 / E1], [-n12 / E1, 1 / E2, -n23 / E2],
-                          [-n13 / E1, -n23 / E2, 1 / E3]]
-    compliance[3:, 3:] = np.diag([1 / G23, 1 / G13, 1 / G12])
+    compliance = orthotropic_compliance(ORTHO_3D)
     D_ortho = plane_strain_stiffness(np.linalg.inv(compliance))
     t = math.radians(30.0)
     frame = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])

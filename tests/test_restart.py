@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_contact import SHEET
+from test_contact import holder_scene
 from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.checkpoint import FILE
@@ -103,14 +103,8 @@ def _contact_scene() -> dict:
 def _force_control_scene() -> dict:
     """tests/test_contact.py's blank holder under a prescribed force, over 4 steps: its extra
     stroke is the bordered unknown (each step starts from the last one's)."""
-    raw = copy.deepcopy(SHEET)
+    raw = holder_scene()
     raw.update(
-        bc=[{"where": "x > -1", "fix": ["x", "y"]}],
-        tool=[{"name": "table", "shape": "plane", "position": [0.0, 0.0, -0.5],
-               "penalty": 100.0},
-              {"name": "holder", "shape": "plane", "position": [0.0, 0.0, 0.5],
-               "axis": [0.0, 0.0, -1.0], "direction": [0.0, 0.0, -1.0], "force": 1.0,
-               "penalty": 100.0}],
         probe=[{"name": "holder", "type": "tool_force", "tool": "holder",
                 "component": "stroke"}],
         steps={"count": 4})
