@@ -5,9 +5,8 @@ JSON (status "interrupted" wherever the process could still write it) and the ru
 from its checkpoint to the answer of the uninterrupted run.
 
 The jobs are started from rank 0 of this job (a child MPI job of 2 ranks, or one process) and
-stopped as soon as their summary shows two converged steps of 40 (many: mpirun forwards a
-signal late, and a short run may end first); every process signalled is one this test started,
-by its id.
+stopped as soon as their summary shows two converged steps of 40; every process signalled is
+one this test started, by its id.
 """
 
 from __future__ import annotations
@@ -127,7 +126,11 @@ def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> 
     if COMM.rank == 0:
         command = [sys.executable, "-m", "fibre_dolfinx", "run", str(scene), "--out",
                    str(out), *ARGS]
-        if ranks > 1:        # each rank reports its own exit status (as util.cli_per_rank)
+        if how == "sigterm_mpirun":
+            # the ranks are mpirun's own children: mpirun forwards a signal to its children,
+            # and a shell between (as below) would take it and leave the run going
+            command = ["mpirun", "--oversubscribe", "-n", str(ranks), *command]
+        elif ranks > 1:      # each rank reports its own exit status (as util.cli_per_rank)
             line = " ".join(command)
             command = ["mpirun", "--oversubscribe", "--tag-output", "-n", str(ranks), "sh",
                        "-c", f'{line}; echo "exit-status $?"']
