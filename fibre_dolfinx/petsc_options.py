@@ -34,6 +34,9 @@ def base_options(line_search: str, max_it: int, linear_solver: str) -> dict[str,
             "pc_factor_mat_solver_type": linear_solver}
 
 
+DRY_RUN_ROWS = 64
+
+
 def _dry_run(options: dict[str, str], comm: MPI.Comm) -> str | None:
     """Set the options on a stand-in SNES/KSP; PETSc's complaint (its last line) or None."""
     prefix = f"fibrecheck{next(_checks)}_"
@@ -48,10 +51,15 @@ def _dry_run(options: dict[str, str], comm: MPI.Comm) -> str | None:
         snes.setFromOptions()
         ksp = snes.getKSP()
         ksp.setFromOptions()
-        A = PETSc.Mat().createAIJ(((1, None), (1, None)), nnz=1, comm=comm)
+        # an identity of DRY_RUN_ROWS rows per rank: options that depend on the size (e.g.
+        # pc_bjacobi_blocks = 16: "Too many blocks given" on 1 row) are tried on a matrix that
+        # can take them
+        A = PETSc.Mat().createAIJ(((DRY_RUN_ROWS, None), (DRY_RUN_ROWS, None)), nnz=1,
+                                  comm=comm)
         objects.append(A)
-        start, _ = A.getOwnershipRange()
-        A.setValue(start, start, 1.0)
+        start, end = A.getOwnershipRange()
+        for row in range(start, end):
+            A.setValue(row, row, 1.0)
         A.assemble()
         ksp.setOperators(A)
         ksp.setUp()
