@@ -41,6 +41,7 @@ from fibre_dolfinx import convection_bump as cb
 from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.mesh import load_builder
 from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.tool_surfaces import icosphere
 
 COMM = MPI.COMM_WORLD
 STUDY = [(345, 100), (1379, 200), (5516, 400)]     # (target cells, sub-steps): same Courant
@@ -109,9 +110,9 @@ def rules(steps: int) -> dict:
 # ## Courant number: accuracy, and stability at 0.95
 # The thesis: "stable up to Courant numbers of 0.95". On the thesis mesh the bump is convected
 # with fewer, larger sub-steps. Then random data (every mode, no boundary) on a closed sphere
-# (the icosphere of `meshes/sphere.py`, rotated about a tilted axis): the exact remap is an L2
-# projection of the relabelled field, so the L2 norm must never grow; a growing norm is the
-# instability.
+# (the unit icosphere of `tool_surfaces.icosphere`, rotated about a tilted axis,
+# `convection.rotation_history`): the exact remap is an L2 projection of the relabelled field,
+# so the L2 norm must never grow; a growing norm is the instability.
 
 # %%
 def courant_sweep(targets: tuple[float, ...], reference: dict) -> list[dict]:
@@ -126,50 +127,14 @@ def courant_sweep(targets: tuple[float, ...], reference: dict) -> list[dict]:
     return rows
 
 
-def icosphere(levels: int) -> tuple[np.ndarray, np.ndarray]:
-    sphere = load_builder("mesh.geometry", "sphere")
-    points, faces = sphere.icosahedron()
-    for _ in range(levels):
-        points, faces = sphere.split(points, faces)
-    return points / np.linalg.norm(points, axis=1)[:, None], faces
-
-
-def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
-
-
-def norm_history(points: np.ndarray, faces: np.ndarray, target: float, steps: int,
-                 seed: int = 0) -> dict:
-    """Max and final L2 norm ratio of random data rotated at Courant `target`; also the
-    integral drift (closed surface: conserved to round-off)."""
-    axis = np.array([0.3, 1.0, 0.2])
-    unit = cv.courant(points, faces, points @ axis_rotation(axis, 1e-3).T - points).max()
-    d = points @ axis_rotation(axis, 1e-3 * target / unit).T - points
-    nb = cv.build_neighbours(faces)
-    area = cv._geometry(points[faces])[0][:, None, None] / 3.0
-    data = np.random.default_rng(seed).standard_normal((len(faces), 3, 1))
-    norm0, integral0 = np.sqrt(np.sum(area * data ** 2)), np.sum(area * data)
-    ratios = []
-    for _ in range(steps):
-        data = cv.remap(points, faces, data, d, nb).data
-        ratios.append(float(np.sqrt(np.sum(area * data ** 2)) / norm0))
-        if ratios[-1] > 1e3:                                 # clearly unstable: stop
-            break
-    return {"courant": float(cv.courant(points, faces, d).max()), "steps": len(ratios),
-            "max_norm_ratio": max(ratios), "final_norm_ratio": ratios[-1],
-            "integral_drift": float((np.sum(area * data) - integral0) / np.sum(np.abs(
-                area * data)))}
-
-
 def stability(short: bool) -> list[dict]:
     """On rank 0 (a serial numpy study), shared with all ranks."""
     rows = None
     if COMM.rank == 0:
         points, faces = icosphere(2 if short else 3)
         cases = [(0.95, 200)] if short else [(0.95, 1000), (1.1, 1000), (1.3, 300)]
-        rows = [norm_history(points, faces, c, n) | {"cells": len(faces)} for c, n in cases]
+        rows = [{k: v for k, v in cv.rotation_history(points, faces, c, n).items()
+                 if k != "norm_ratios"} | {"cells": len(faces)} for c, n in cases]
     rows = COMM.bcast(rows, root=0)
     for r in rows:
         say(f"icosphere {r['cells']} cells, C = {r['courant']:.3f}: max |φ|/|φ0| = "

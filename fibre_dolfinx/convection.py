@@ -346,3 +346,42 @@ def convect_rule(values: np.ndarray, rule: int, points: np.ndarray, triangles: n
     fitted = fit_linear(values, rule)
     result = remap(points, triangles, fitted, displacement, neighbours, update, inflow)
     return values + evaluate(result.data, rule) - evaluate(fitted, rule), result
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues' rotation matrix about `axis` by `angle` [rad]."""
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
+
+
+def rotation_history(points: np.ndarray, triangles: np.ndarray, target: float, steps: int,
+                     seed: int = 0, stop: float = 1e3) -> dict:
+    """The stability test of the remap: random linear data (every mode) on a closed surface
+    (a sphere about the origin) convected by the same small rotation about a tilted axis,
+    scaled to the Courant number `target`, `steps` times (stopped once the L2 norm has grown
+    by `stop`). The exact remap is an L2 projection of the relabelled field, so its norm must
+    not grow; on a closed surface every step conserves the integral. Returns the Courant
+    number, the steps run, the norm ratios per step, their largest and last value, the
+    largest change of the integral in one step and the drift over the run (relative)."""
+    axis = np.array([0.3, 1.0, 0.2])
+    unit = courant(points, triangles, points @ _axis_rotation(axis, 1e-3).T - points).max()
+    slip = points @ _axis_rotation(axis, 1e-3 * target / unit).T - points
+    neighbours = build_neighbours(triangles)
+    area = _geometry(points[triangles])[0][:, None, None] / 3.0
+    data = np.random.default_rng(seed).standard_normal((len(triangles), 3, 1))
+    norm0, integral0 = np.sqrt(np.sum(area * data**2)), np.sum(area * data)
+    ratios, step_change = [], 0.0
+    for _ in range(steps):
+        result = remap(points, triangles, data, slip, neighbours)
+        step_change = max(step_change, float(abs(result.new_integral[0]
+                                                 - result.old_integral[0])))
+        data = result.data
+        ratios.append(float(np.sqrt(np.sum(area * data**2)) / norm0))
+        if ratios[-1] > stop:
+            break
+    return {"courant": float(courant(points, triangles, slip).max()), "steps": len(ratios),
+            "norm_ratios": ratios, "max_norm_ratio": max(ratios),
+            "final_norm_ratio": ratios[-1], "integral_step_change": step_change,
+            "integral_drift": float((np.sum(area * data) - integral0)
+                                    / np.sum(np.abs(area * data)))}

@@ -23,6 +23,7 @@ from fibre_dolfinx import convection_bump as cb
 from fibre_dolfinx.mesh import load_builder
 from fibre_dolfinx.ply_remap import PlyRemap, serial_copy
 from fibre_dolfinx.spec import validate_table
+from fibre_dolfinx.tool_surfaces import icosphere
 
 ROUND_OFF = 1e-13     # a few hundred operations of O(1) values in double precision
 # the same remap with cells and vertices renumbered differs by up to 1.8e-13 (values up to 5,
@@ -198,32 +199,10 @@ def test_second_order_in_the_plane():
     assert order > 1.8, (errors, order)
 
 
-def _icosphere(levels: int) -> tuple[np.ndarray, np.ndarray]:
-    sphere = load_builder("mesh.geometry", "sphere")
-    points, faces = sphere.icosahedron()
-    for _ in range(levels):
-        points, faces = sphere.split(points, faces)
-    return points / np.linalg.norm(points, axis=1)[:, None], faces
-
-
 def _norm_ratios(target: float, steps: int) -> tuple[list[float], float]:
     """Random data on a closed 320-cell sphere rotated at Courant `target` (in-radius)."""
-    demo = load_demo("convection_bump")
-    points, faces = _icosphere(2)
-    axis = np.array([0.3, 1.0, 0.2])
-    unit = cv.courant(points, faces, points @ demo.axis_rotation(axis, 1e-3).T - points).max()
-    slip = points @ demo.axis_rotation(axis, 1e-3 * target / unit).T - points
-    nb = cv.build_neighbours(faces)
-    data = np.random.default_rng(0).standard_normal((len(faces), 3, 1))
-    norm0, ratios, drift = l2(points, faces, data), [], 0.0
-    for _ in range(steps):
-        result = cv.remap(points, faces, data, slip, nb)
-        drift = max(drift, abs(result.new_integral[0] - result.old_integral[0]))
-        data = result.data
-        ratios.append(l2(points, faces, data) / norm0)
-        if ratios[-1] > 10.0:
-            break
-    return ratios, drift
+    history = cv.rotation_history(*icosphere(2), target, steps, stop=10.0)
+    return history["norm_ratios"], history["integral_step_change"]
 
 
 def test_stable_at_courant_095_on_a_closed_sphere():
