@@ -29,6 +29,7 @@ from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.locking import bias_extension, reference_force, refined, table_mesh
 from fibre_dolfinx.output import pyplot, write_json
 from fibre_dolfinx.scene import read_toml
+from fibre_dolfinx.speed_error import pareto_front
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "locking_bias_extension.toml"
@@ -95,12 +96,9 @@ def run_ladders(raw: dict, ladders: dict, F_inf: float, max_unknowns: int,
 # ## Pareto front and the fastest element to 1 %
 
 # %%
-def pareto_front(rows: list[dict]) -> list[dict]:
+def report_front(rows: list[dict]) -> list[dict]:
     """The runs that no other run beats in both time and error, fastest first."""
-    front = [r for r in rows if not any(o["time_s"] <= r["time_s"] and o["error"] < r["error"]
-                                        or o["time_s"] < r["time_s"] and o["error"] <= r["error"]
-                                        for o in rows)]
-    front.sort(key=lambda r: r["time_s"])
+    front = pareto_front(rows)
     say("\nPareto front (time = wall − JIT):")
     for r in front:
         say(f"  {r['family']:14s} {r['mesh']:>20s} {r['time_s']:7.3f} s  error {r['error']:.2e}")
@@ -179,7 +177,7 @@ def main(out: Path, short: bool = False) -> dict:
     say(f"F_inf = {ref['limit']:.6f} N (observed order {ref['order']:.2f}), {COMM.size} rank(s)")
     ladders = mesh_ladders(short)
     rows = run_ladders(raw, ladders, ref["limit"], 20_000 if short else 300_000, out)
-    front = pareto_front(rows)
+    front = report_front(rows)
     winner = fastest_to_target(rows, ladders)
     results = {"reference": ref, "ranks": COMM.size, "rows": rows, "pareto_front": front,
                "fastest_to_1_percent": winner}

@@ -166,5 +166,5 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "increments": len(steps), "attempts": len(summary["steps"]),
         "newton_iterations": iterations,
         "iterations_per_increment": sum(iterations) / max(len(iterations), 1),
-        "wall_s": wall,
+        "wall_s": wall, "jit_s": float(summary["timing"].get("jit_s", 0.0)),
     }

@@ -19,6 +19,20 @@ RUN_ELSEWHERE = {"trellis_frame_cross": "test_materials_viscous.py",
                  "dome_forming": "test_dome.py"}
 
 
+def check_dome_speed_error(results):
+    # --short: two coarse meshes against a finer one over the first 10 mm of the stroke; the
+    # speed-error helpers themselves are checked in test_speed_error.py
+    rows = results["rows"]
+    assert len(rows) == 2 and all(r["closed"] for r in rows)
+    assert all(r["samples"] >= 50 and math.isfinite(r["error"]) for r in rows)
+    # the profiles differ (piecewise constant on different meshes), by less than the largest
+    # shear on the line: a comparison of the same quantity, not of noise
+    largest = max(abs(v) for v in results["reference"]["shear_135_deg"] if v is not None)
+    assert all(0.0 < r["error"] < largest for r in rows)
+    front = {tuple(p) for p in results["pareto_front"]}
+    assert front and front <= {(r["element"], r["cells"]) for r in rows}
+
+
 def check_appendix_c(results):
     assert abs(results["table_c1"]["ufl"][8]["u"] - 1.088627323651718) < 1e-14
     assert results["c4"]["blocks"]["consistent (C.26)"][1][0] == pytest.approx(1.743, abs=5e-4)
@@ -139,6 +153,7 @@ def check_laminate_remap(results):
 
 
 CHECKS = {"appendix_c_one_element": check_appendix_c,
+          "dome_speed_error": check_dome_speed_error,
           "laminate_remap": check_laminate_remap,
           "appendix_d3_elastoplastic": check_appendix_d3,
           "appendix_e3_orthotropic": check_appendix_e3,
@@ -159,6 +174,7 @@ FILES = {"appendix_c_one_element": ["appendix_c_convergence.png"],
          "locking_fig34": ["fig34.png"], "locking_large_elongation": ["large_elongation.png"],
          "locking_refinement": ["refinement.png"], "locking_step_size": ["step_size.png"],
          "locking_speed_error": ["speed_error.png", "speed_error.csv"],
+         "dome_speed_error": ["dome_speed_error.png", "dome_speed_error.csv"],
          "rubber_ball_inflation": ["ball_pressure_stretch.png"]}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
