@@ -53,6 +53,8 @@ CASES = [
          ["load.0.volume_ratio=2.5", "steps.count=10"], ["mesh.params.n=4"],
          "volume control to 2.5 V0 (λ = 1.36), through the pressure maximum at λ = 1.21 "
          "(the demo's refinement run; the scene's own 4 V0 ends past the bifurcation)"),
+    Case("bias_10k", "demos/locking_bias_extension.toml", bias(20), bias(6),
+         "QTR_SRI 20 x 40 right, fibre/bulk 1e4 (the Krylov study's size)"),
     Case("bias_40k", "demos/locking_bias_extension.toml", bias(50), bias(6),
          "QTR_SRI 50 x 100 right, fibre/bulk 1e4"),
     Case("bias_150k", "demos/locking_bias_extension.toml", bias(97), bias(10),
@@ -61,7 +63,7 @@ CASES = [
          ["steps.count=20", "steps.max_increment=0.1", "mesh.params.nx=5",
           "mesh.params.ny=5"], "hemisphere, quarter, 10 x 10 LTR, inertia, contact"),
     Case("dome", "demos/dome_forming.toml", [], ["mesh.params.elements=98"],
-         "dome forming, laminate (the dome branch's scene; skipped where it does not exist)"),
+         "dome forming, lay-up A, 97 cells, ML_QTR_CMF, to closure"),
 ]
 
 
@@ -189,8 +191,10 @@ def _from_summary(summary: dict) -> dict:
     newton = linear.get("linear_solves")
     if newton is None:       # an older solver: count the iteration records after iteration 0
         newton = sum(max(len(s.get("iterations", [])) - 1, 0) for s in steps)
+    per_step = [max(len(s.get("iterations", [])) - 1, 0) for s in converged]
     return {"dofs": summary.get("dofs"), "status": summary.get("status"),
             "steps": len(converged), "attempts": len(steps), "newton": newton,
+            "max_step_newton": max(per_step, default=None),
             "timing": timing, "linear": linear,
             "load_factor": converged[-1]["load_factor"] if converged else None}
 
@@ -230,7 +234,8 @@ def median_row(records: list[dict]) -> dict:
     for key in (*PARTS, "newton_loop_s"):
         row[key] = statistics.median(s[key] for s in splits)
     row["wall_s"] = statistics.median(r["wall_s"] for r in good)
-    for key in ("dofs", "steps", "attempts", "newton", "status"):
+    for key in ("dofs", "steps", "attempts", "newton", "max_step_newton", "load_factor",
+                "status"):
         row[key] = good[-1].get(key)
     row["linear"] = good[-1].get("linear", {})
     newton = row["newton"] or 0

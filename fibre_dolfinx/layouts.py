@@ -122,6 +122,16 @@ class Blocks:
     def jacobian(self, A: PETSc.Mat) -> None:
         self.assembly.matrix(A, self.assembly.bcs)
 
+    def split_index_sets(self) -> list[PETSc.IS]:
+        """The global rows of block 0 (the displacement) and of every further block together
+        (the multi-field elements' assumed strains): the two fields of PCFIELDSPLIT. Each
+        rank owns its part of every block, one after the other (`offsets`)."""
+        start = self.b.getOwnershipRange()[0]
+        rows = (np.arange(self.offsets[0], self.offsets[1]),
+                np.arange(self.offsets[1], self.offsets[-1]))
+        return [PETSc.IS().createGeneral((start + r).astype(PETSc.IntType), comm=self.comm)
+                for r in rows]
+
     def unbalance(self, b: PETSc.Vec) -> tuple[float, float]:
         """(||R|| over the free dofs of block 0, ||R|| over every constrained dof)."""
         residual = self.blocks(b)

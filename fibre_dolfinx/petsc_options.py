@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 
+import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -62,6 +63,14 @@ def _dry_run(options: dict[str, str], comm: MPI.Comm) -> str | None:
             A.setValue(row, row, 1.0)
         A.assemble()
         ksp.setOperators(A)
+        if ksp.getPC().getType() == "fieldsplit":       # the solver's two fields, as there
+            half = (start + end) // 2
+            pc = ksp.getPC()
+            pc.setFieldSplitIS(
+                ("0", PETSc.IS().createGeneral(np.arange(start, half, dtype=PETSc.IntType),
+                                               comm=comm)),
+                ("1", PETSc.IS().createGeneral(np.arange(half, end, dtype=PETSc.IntType),
+                                               comm=comm)))
         ksp.setUp()
         return None
     except PETSc.Error as exc:

@@ -17,8 +17,8 @@ from mpi4py import MPI
 from . import __version__, _compat
 from . import checkpoint as checkpoints
 from .collective import warn
-from .elements import resolve
-from .errors import Interrupted, StepFailure
+from .elements import TECHNOLOGIES, resolve
+from .errors import Interrupted, SceneError, StepFailure
 from .interrupt import StopRequests
 from .locations import validate_locations
 from .mesh import build_mesh
@@ -49,6 +49,14 @@ def check_solver_options(scene: dict, options: dict, comm: MPI.Comm) -> None:
     user = {**spec["petsc_options"], **options}
     fields = {key: f"solver.petsc_options.{key}" for key in spec["petsc_options"]}
     fields.update({key: "--petsc" for key in options})
+    if user.get("pc_type") == "fieldsplit":
+        name = scene["element"]["type"]
+        technology = TECHNOLOGIES.get(name)
+        if (technology is None or not technology.assumed_fibre_strain
+                or technology.semi_quadratic or len(scene.get("ply") or []) > 1):
+            raise SceneError(fields["pc_type"], "fieldsplit", "splits the displacement from "
+                             "the assumed fibre strains: it needs a multi-field element (QTR_CMF,"
+                             f" QUAD_CMF, QTR_TMF) of one ply, not {name}")
     check_options(base_options(spec["line_search"], spec["max_it"], spec["linear_solver"]),
                   user, fields, comm)
 

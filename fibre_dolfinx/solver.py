@@ -135,6 +135,16 @@ class SNESSolver:
         snes.setFromOptions()
         snes.getKSP().setFromOptions()
         self.snes = snes
+        self._field_split()
+
+    def _field_split(self) -> None:
+        """pc_type = fieldsplit: the fields are the displacement ("0") and the assumed fibre
+        strains ("1"), so that fieldsplit_0_* and fieldsplit_1_* options address them."""
+        pc = self.snes.getKSP().getPC()
+        if pc.getType() != "fieldsplit":
+            return
+        u, strains = self.layout.split_index_sets()
+        pc.setFieldSplitIS(("0", u), ("1", strains))
 
     def _collective(self, callback: Callable) -> Callable:
         """Callbacks run collectively inside SNES: an exception on one rank would leave the
@@ -219,6 +229,7 @@ class SNESSolver:
                 # a failed factorisation leaves the PC marked failed, and every later solve
                 # (the cut-back's too) would fail at once: start the linear solver afresh
                 self.snes.getKSP().reset()
+                self._field_split()
             raise NonConvergence(reason, REASONS.get(reason, str(reason)),
                                  self.snes.getIterationNumber())
         return self.history

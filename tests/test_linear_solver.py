@@ -57,6 +57,42 @@ def test_gamg_with_rigid_body_modes_reaches_the_lu_answer(shared_tmp):
     assert "mumps_ordering" not in linear
 
 
+FIELDSPLIT = {"ksp_type": "fgmres", "ksp_rtol": "1e-12", "ksp_max_it": "1000",
+              "ksp_gmres_restart": "200", "pc_type": "fieldsplit",
+              "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
+              "pc_fieldsplit_schur_precondition": "selfp", "fieldsplit_0_ksp_type": "preonly",
+              "fieldsplit_0_pc_type": "gamg", "fieldsplit_1_ksp_type": "gmres",
+              "fieldsplit_1_ksp_rtol": "1e-1", "fieldsplit_1_pc_type": "jacobi"}
+
+
+def test_field_split_of_the_multi_field_element_survives_stiff_fibres(shared_tmp):
+    """QTR_CMF at fibre/bulk 1e4, where GAMG on the whole Jacobian fails (README,
+    Performance): FGMRES with a Schur complement field split, the displacement (bulk and stress
+    stiffness: GAMG) against the DG0 assumed fibre strains, gives MUMPS' force to the Newton
+    tolerance (1e-8: both stop at eps 1e-9 on this O(1) force) with the same Newton iterations;
+    the Krylov iterations are many per Newton iteration, and nothing is factorised whole."""
+    sets = BIAS[:-1] + ["element.type=QTR_CMF", "material.0.modulus=0.4"]
+    direct = run_raw(demo_raw("locking_bias_extension.toml"), shared_tmp / "lu", sets)
+    split = run_raw(demo_raw("locking_bias_extension.toml"), shared_tmp / "fieldsplit",
+                    [*sets, *(f"solver.petsc_options.{k}={v}" for k, v in FIELDSPLIT.items())])
+    assert split["status"] == "completed"
+    force = direct["steps"][-1]["probes"]["force_N"]
+    assert abs(split["steps"][-1]["probes"]["force_N"] - force) < 1e-8 * abs(force)
+    assert split["linear"]["linear_solves"] == direct["linear"]["linear_solves"]
+    assert split["linear"]["krylov_iterations"] > 5 * split["linear"]["linear_solves"]
+    assert "mumps_ordering" not in split["linear"]
+
+
+def test_field_split_needs_the_multi_field_element(tmp_path):
+    """pc_type = fieldsplit on an element without assumed strains: the one-line scene error,
+    exit 2, before anything is compiled."""
+    result = cli(["run", str(DEMOS / "locking_bias_extension.toml"), "--out", str(tmp_path),
+                  "--set", "element.type=QTR_SRI", "--petsc", "pc_type=fieldsplit"])
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith(
+        "fibre-dolfinx: scene error: --petsc = 'fieldsplit': splits the displacement")
+
+
 def _benchlib():
     path = Path(__file__).resolve().parents[1] / "bench" / "benchlib.py"
     spec = importlib.util.spec_from_file_location("benchlib", path)
