@@ -338,18 +338,21 @@ def cell_midpoints(msh: dmesh.Mesh) -> np.ndarray:
 
 
 def owned_cells_at(msh: dmesh.Mesh, points: np.ndarray) -> np.ndarray:
-    """For each point (n, 3) an owned cell of this rank containing it, or −1 (0.7+:
-    geometry.bb_tree; 0.5.2: BoundingBoxTree, compute_collisions, compute_colliding_cells)."""
+    """For each point (n, 3) the owned cell of this rank containing it, or −1 (0.7+:
+    geometry.bb_tree; 0.5.2: BoundingBoxTree, compute_collisions, compute_colliding_cells). A
+    point on an edge or vertex lies in several cells: the one of lowest input index is taken,
+    so that the choice does not depend on the partition nor on the local cell order."""
     tdim = msh.topology.dim
     owned = msh.topology.index_map(tdim).size_local
     tree = geometry.BoundingBoxTree(msh, tdim, np.arange(owned, dtype=np.int32))
     candidates = geometry.compute_collisions(tree, points)
     colliding = geometry.compute_colliding_cells(msh, candidates, points)
+    original = np.asarray(original_cell_index(msh))
     cells = np.full(len(points), -1, dtype=np.int32)
     for i in range(len(points)):
         found = colliding.links(i)
         if len(found):
-            cells[i] = found[0]
+            cells[i] = found[np.argmin(original[found])]
     return cells
 
 

@@ -27,11 +27,15 @@ class Profile:
         self.s, self.points = polyline_samples(spec["points"], spec["samples"])
         self.cells = locate_points(f"{path}.points", problem.mesh, self.points)
         self.mine = self.cells >= 0
-        # each point is reported by the lowest rank whose owned cells contain it
-        claim = np.where(self.mine, self.comm.rank, self.comm.size).astype(np.int64)
+        # a point on a cell edge lies in cells of several ranks: it is reported from the cell
+        # of lowest input index (as within a rank, _compat.owned_cells_at), so that the
+        # piecewise-constant profile is the same on any number of ranks
+        original = np.asarray(_compat.original_cell_index(problem.mesh), dtype=np.int64)
+        claim = np.where(self.mine, original[np.maximum(self.cells, 0)],
+                         np.iinfo(np.int64).max).astype(np.int64)
         first = np.empty_like(claim)
         self.comm.Allreduce(claim, first, op=MPI.MIN)        # elementwise (buffer) reduction
-        self.mine &= first == self.comm.rank
+        self.mine &= first == claim
         self._compiled = None
 
     def _compile(self) -> None:
