@@ -25,14 +25,13 @@
 # %%
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx import dome
 from fibre_dolfinx.demo import command_line, say
-from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.output import pyplot, write_csv, write_json
 from fibre_dolfinx.scene import read_toml
 from fibre_dolfinx.speed_error import pareto_front, profile_error
 
@@ -113,19 +112,9 @@ def main(out: Path, short: bool = False) -> dict:
                | {"element": ref_element}, "ranks": COMM.size, "rows": rows,
                "pareto_front": [(r["element"], r["cells"]) for r in front]}
     write_json(out / "dome_speed_error.json", summary, COMM)
-    write_csv(rows, out / "dome_speed_error.csv")
+    write_csv(out / "dome_speed_error.csv", rows, COMM, skip=("shear_s_mm", "shear_135_deg"))
     plot(rows, front, summary["reference"], out / "dome_speed_error.png")
     return summary
-
-
-def write_csv(rows: list[dict], path: Path) -> None:
-    if COMM.rank != 0 or not rows:
-        return
-    columns = [k for k in rows[0] if k not in ("shear_s_mm", "shear_135_deg")]
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def plot(rows: list[dict], front: list[dict], reference: dict, path: Path) -> None:

@@ -20,14 +20,13 @@
 # Run: `mpirun -n 2 python3 demos/locking_speed_error.py [--short] [--out DIR]`
 
 # %%
-import csv
 from pathlib import Path
 
 from mpi4py import MPI
 
 from fibre_dolfinx.demo import command_line, say
 from fibre_dolfinx.locking import bias_extension, reference_force, refined, table_mesh
-from fibre_dolfinx.output import pyplot, write_json
+from fibre_dolfinx.output import pyplot, write_csv, write_json
 from fibre_dolfinx.scene import read_toml
 from fibre_dolfinx.speed_error import pareto_front
 
@@ -134,15 +133,6 @@ def fastest_to_target(rows: list[dict], ladders: dict) -> dict | None:
 # ## Outputs: CSV, JSON and the plot of error against time
 
 # %%
-def write_csv(rows: list[dict], path: Path) -> None:
-    if COMM.rank != 0:
-        return
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def plot(rows: list[dict], front: list[dict], ladders: dict, path: Path) -> None:
     if COMM.rank != 0:
         return
@@ -182,7 +172,7 @@ def main(out: Path, short: bool = False) -> dict:
     results = {"reference": ref, "ranks": COMM.size, "rows": rows, "pareto_front": front,
                "fastest_to_1_percent": winner}
     write_json(out / "speed_error.json", results, COMM)
-    write_csv(rows, out / "speed_error.csv")
+    write_csv(out / "speed_error.csv", rows, COMM)
     plot(rows, front, ladders, out / "speed_error.png")
     say(f"\noutputs in {out}")
     return results

@@ -11,6 +11,7 @@ fraction's rule (the same as the midpoint value for one-point rules).
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import time
@@ -165,6 +166,25 @@ def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
             tmp.unlink(missing_ok=True)         # no stray .tmp next to a path that failed
             raise
     comm.barrier()
+
+
+def write_csv(path: Path, rows: list[dict], comm: MPI.Comm | None = None,
+              skip: tuple[str, ...] = ()) -> None:
+    """Rank 0 (or the caller, without `comm`) writes a table atomically: one column per key of
+    any row (first seen first) except `skip`, an empty cell for a missing or None value."""
+    if comm is not None and comm.rank != 0:
+        comm.barrier()
+        return
+    columns = [k for k in dict.fromkeys(k for r in rows for k in r) if k not in skip]
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
+    os.replace(tmp, path)
+    if comm is not None:
+        comm.barrier()
 
 
 def finite(value):

@@ -33,7 +33,6 @@ the plots as PNG.
 
 from __future__ import annotations
 
-import csv
 import itertools
 import json
 import math
@@ -46,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SceneError
-from .output import pyplot
+from .output import pyplot, write_csv
 from .scene import apply_overrides, load_scene, read_toml
 from .spec import (
     REQUIRED,
@@ -240,13 +239,7 @@ def run_study(path: Path, out: Path | None = None, say=print) -> list[dict]:
 
 def write_table(rows: list[dict], out: Path) -> None:
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    tmp = out / "study.csv.tmp"
-    with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
-    tmp.replace(out / "study.csv")
+    write_csv(out / "study.csv", rows)
     clean = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
               for k, v in r.items()} for r in rows]
     tmp = out / "study.json.tmp"
