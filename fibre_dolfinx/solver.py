@@ -53,6 +53,9 @@ SOLVER_SPEC: Spec = {
     "eps_u": Key(non_negative, 1e-9, "unbalance norm tolerance, eq. 2.48"),
     "eps_d": Key(non_negative, 1e-9, "displacement norm tolerance, eq. 2.48"),
     "max_it": Key(integer(1), 25, "Newton iterations per step"),
+    "divergence": Key(non_negative, 0.0, "give a step up as diverged (cut back at once) when "
+                      "its residual norm exceeds this multiple of the norm at iteration 0, "
+                      "e.g. 1e4 (0: run to max_it)"),
     "load_stiffness": Key(boolean, True, "include the linearisation of follower loads "
                           "(eq. G.5-G.11); false: the material tangent only (table G.1)"),
     "roundoff_stop": Key(boolean, True, "accept a step whose increments stagnate at round-off "
@@ -72,7 +75,7 @@ class SNESSolver:
                  bcs: list, *, external: list | None = None,
                  nodal_loads: Callable[[np.ndarray], None] | None = None,
                  eps_u: float = 1e-9, eps_d: float = 1e-9, max_it: int = 25,
-                 roundoff_stop: bool = True, line_search: str = "basic",
+                 divergence: float = 0.0, roundoff_stop: bool = True, line_search: str = "basic",
                  linear_solver: str = "mumps", options: dict | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  before_assembly: Callable[[], None] | None = None,
@@ -82,6 +85,7 @@ class SNESSolver:
         self.unknowns = unknowns
         self.comm = unknowns[0].function_space.mesh.comm
         self.eps_u, self.eps_d, self.roundoff_stop = eps_u, eps_d, roundoff_stop
+        self.divergence = divergence
         self.on_iteration, self.before_assembly = on_iteration, before_assembly
         self.should_stop = should_stop      # collective: True ends the solve as not converged
         self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
@@ -199,7 +203,7 @@ class SNESSolver:
         if self.should_stop is not None and self.should_stop():
             return VERDICTS["diverged"]       # a stop was requested (interrupt.py)
         return VERDICTS[convergence.verdict(self.history, self.eps_u, self.eps_d,
-                                            self.roundoff_stop)]
+                                            self.roundoff_stop, self.divergence)]
 
     # -- public ---------------------------------------------------------------------------------
     def solve(self) -> list[dict]:

@@ -48,6 +48,12 @@ def test_verdicts():
     assert verdict(stagnating, 1e-9, 0.0, False) is None
     halving = history(1e-3, 0.9 * ROUNDOFF, 0.4 * ROUNDOFF, eps_u=1e-3)
     assert verdict(halving, 1e-9, 0.0, True) is None     # still converging: go on
+    # divergence: the residual norm grown beyond that multiple of iteration 0's (0: off)
+    growing = history(1e-3)
+    growing.append(record(2, 0.9, [1e-2], 2e4, 0.0, growing[-1]))
+    assert verdict(growing, 1e-9, 1e-9, True) is None
+    assert verdict(growing, 1e-9, 1e-9, True, divergence=1e5) is None
+    assert verdict(growing, 1e-9, 1e-9, True, divergence=1e4) == "diverged"
     # every block must meet eps_d
     blocks = history(1e-3)
     blocks.append(record(2, 1e-12, [1e-12, 1e-5], 1.0, 0.0, blocks[-1]))
