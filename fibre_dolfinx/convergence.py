@@ -49,9 +49,9 @@ def verdict(history: list[dict], eps_u: float, eps_d: float, roundoff_stop: bool
             divergence: float = 0.0) -> str | None:
     """Decide after the last record of `history`: "converged" (ε_u ≤ eps_u and every block's
     ε_d ≤ eps_d), "roundoff" (with roundoff_stop: the increments stagnate below ROUNDOFF, no
-    longer halving), "diverged" (a non-finite norm, or with divergence > 0 a residual norm
-    above divergence times that of iteration 0), "at_rest" (a zero residual at iteration 0),
-    or None (iterate on)."""
+    longer halving), "diverged" (a non-finite norm), "exploded" (with divergence > 0: a
+    residual norm above divergence times that of iteration 0), "at_rest" (a zero residual at
+    iteration 0), or None (iterate on)."""
     last = history[-1]
     it = last["iteration"]
     if it == 0:
@@ -61,7 +61,7 @@ def verdict(history: list[dict], eps_u: float, eps_d: float, roundoff_stop: bool
     if any(not math.isfinite(v) for v in values if v is not None):
         return "diverged"
     if divergence > 0.0 and last["residual_norm"] > divergence * history[0]["residual_norm"]:
-        return "diverged"
+        return "exploded"
     worst = max(blocks)
     if last["eps_u"] <= eps_u and worst <= eps_d:
         return "converged"

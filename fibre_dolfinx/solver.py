@@ -41,6 +41,7 @@ VERDICTS = {"converged": PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE,
             "roundoff": PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE,
             "at_rest": PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS,
             "diverged": PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN,
+            "exploded": PETSc.SNES.ConvergedReason.DIVERGED_DTOL,
             None: PETSc.SNES.ConvergedReason.ITERATING}
 _instances = itertools.count()
 

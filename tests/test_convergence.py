@@ -53,7 +53,7 @@ def test_verdicts():
     growing.append(record(2, 0.9, [1e-2], 2e4, 0.0, growing[-1]))
     assert verdict(growing, 1e-9, 1e-9, True) is None
     assert verdict(growing, 1e-9, 1e-9, True, divergence=1e5) is None
-    assert verdict(growing, 1e-9, 1e-9, True, divergence=1e4) == "diverged"
+    assert verdict(growing, 1e-9, 1e-9, True, divergence=1e4) == "exploded"
     # every block must meet eps_d
     blocks = history(1e-3)
     blocks.append(record(2, 1e-12, [1e-12, 1e-5], 1.0, 0.0, blocks[-1]))
