@@ -18,6 +18,12 @@
 # sees), so even the exact solution sampled on a coarse mesh differs from the reference by the
 # shear gradient times half a cell: that error is part of what the mesh buys.
 #
+# The thesis' mesh (392 target cells; gmsh makes 359) reaches closure only with a stiffer
+# rubber than the scene's (README, "The thesis' mesh"): the study runs every case with the
+# mould's penalty at 5 N/mm³ (a 10 MPa rubber over 2 mm), up to 10 cut-backs and the divergence
+# rule of the solver (`solver.divergence = 1e4`: a step whose residual grows 1e4-fold is cut
+# back at once), so that all cases share one model.
+#
 # Run: `mpirun -n 2 python3 demos/dome_speed_error.py [--short] [--out DIR]`. `--short`: the
 # CMF element on 24 and 40 cells against 60, only the first 0.1 s of the stroke (10 mm, the
 # sheet draped over the apex): the suite's smoke run of the study, not its result.
@@ -40,7 +46,8 @@ SCENE = HERE / "dome_forming.toml"
 COMM = MPI.COMM_WORLD
 ELEMENTS = ("ML_QTR_CMF", "ML_QTR_SRI")
 MESHES = (40, 98, 200)          # target cells of the quarter
-REFERENCE = ("ML_QTR_CMF", 300)
+REFERENCE = ("ML_QTR_CMF", 392)
+MOULD_PENALTY = 5.0             # N/mm³, for every case (the scene's is 1)
 SHORT = {"elements": ("ML_QTR_CMF",), "meshes": (24, 40), "reference": ("ML_QTR_CMF", 60),
          "duration": 0.1}
 
@@ -63,6 +70,11 @@ def form(raw: dict, element: str, cells: int, out: Path) -> dict:
 def main(out: Path, short: bool = False) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
+    for tool in raw["tool"]:
+        if tool["name"] == "mould":
+            tool["penalty"] = MOULD_PENALTY
+    raw["steps"] = dict(raw["steps"], max_cutbacks=10)
+    raw["solver"] = dict(raw.get("solver", {}), divergence=1e4)
     if short:                           # the load path's first 0.1 s (velocity against time)
         raw["steps"] = dict(raw["steps"], duration=SHORT["duration"], count=10,
                             max_increment=0.2)
