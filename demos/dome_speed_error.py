@@ -12,7 +12,11 @@
 # element technologies of the multi-layer element (ML_QTR_CMF, ML_QTR_SRI). The error is the
 # top ply's shear profile along the bias line at closure (fig. 4.16: the quantity a user reads
 # off a formed part) against a fine reference, ML_QTR_CMF on the finest mesh; the RMS over the
-# line's samples, in degrees. The time is the wall time of the run without the JIT (a one-off
+# line's samples, in degrees, on the cap (the first 70 mm of the line in the flat blank: the
+# material that ends on the hemisphere, whose quarter arc is 78.5 mm) and over the whole line.
+# Beyond the cap the flange folds on the scale of the mesh, and its shear does not converge
+# under refinement (measured: the whole-line error grows from 96 to 187 cells); the Pareto
+# front is the cap's. The time is the wall time of the run without the JIT (a one-off
 # per element, cached afterwards, reported apart). The Pareto front is the set of runs that no
 # other run beats in both. The profile is piecewise constant per element (what the element
 # sees), so even the exact solution sampled on a coarse mesh differs from the reference by the
@@ -48,6 +52,7 @@ ELEMENTS = ("ML_QTR_CMF", "ML_QTR_SRI")
 MESHES = (40, 98, 200)          # target cells of the quarter
 REFERENCE = ("ML_QTR_CMF", 392)
 MOULD_PENALTY = 5.0             # N/mm³, for every case (the scene's is 1)
+CAP_S = 70.0                    # mm along the line: on the hemisphere after forming
 SHORT = {"elements": ("ML_QTR_CMF",), "meshes": (24, 40), "reference": ("ML_QTR_CMF", 60),
          "duration": 0.1}
 
@@ -97,9 +102,14 @@ def main(out: Path, short: bool = False) -> dict:
                    "increments": r.get("increments"),
                    "iterations_per_increment": r.get("iterations_per_increment")}
             if r["closed"]:
-                e = profile_error(r["shear_s_mm"], r["shear_135_deg"],
+                cap = [(x, v) for x, v in zip(r["shear_s_mm"], r["shear_135_deg"], strict=True)
+                       if x <= CAP_S]
+                e = profile_error([x for x, _ in cap], [v for _, v in cap],
                                   reference["shear_s_mm"], reference["shear_135_deg"])
+                line = profile_error(r["shear_s_mm"], r["shear_135_deg"],
+                                     reference["shear_s_mm"], reference["shear_135_deg"])
                 row.update(error=e["rms"], error_max=e["max"], samples=e["samples"],
+                           error_line=line["rms"], error_line_max=line["max"],
                            shear_s_mm=r["shear_s_mm"], shear_135_deg=r["shear_135_deg"])
             rows.append(row)
     closed = [r for r in rows if r["closed"]]
@@ -111,12 +121,13 @@ def main(out: Path, short: bool = False) -> dict:
     say(f"\nreference: {ref_element} on {reference['cells']} cells, {reference['wall_s']:.1f} s"
         f"; shear at the centre of the line {reference['shear_135_deg'][0]:.2f} deg")
     say(f"{'element':11s} {'cells':>5s} {'dofs':>6s} {'time s':>7s} {'JIT s':>6s} "
-        f"{'its/inc':>7s} {'RMS deg':>8s} {'max deg':>8s}")
+        f"{'its/inc':>7s} {'cap RMS':>8s} {'cap max':>8s} {'line RMS':>8s} [deg]")
     for r in rows:
         if r["closed"]:
             say(f"{r['element']:11s} {r['cells']:5d} {r['dofs']:6d} {r['time_s']:7.1f} "
                 f"{r['jit_s']:6.1f} {r['iterations_per_increment']:7.1f} {r['error']:8.3f} "
-                f"{r['error_max']:8.3f}" + ("  Pareto" if r in front else ""))
+                f"{r['error_max']:8.3f} {r['error_line']:8.3f}"
+                + ("  Pareto" if r in front else ""))
         else:
             say(f"{r['element']:11s} {r['target_cells']:5d}   not closed")
     summary = {"reference": {k: reference[k] for k in ("cells", "dofs", "wall_s", "jit_s",
@@ -148,12 +159,13 @@ def plot(rows: list[dict], front: list[dict], reference: dict, path: Path) -> No
     ax.loglog([r["time_s"] for r in front], [r["error"] for r in front], "k-", lw=3,
               alpha=0.25, label="Pareto front")
     ax.set(xlabel=f"wall time without JIT [s], {COMM.size} rank(s)",
-           ylabel="RMS error of the shear profile [deg]",
+           ylabel=f"RMS error of the shear on the cap (s ≤ {CAP_S:.0f} mm) [deg]",
            title="Dome forming, lay-up A: speed against error")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     bx.plot(reference["shear_s_mm"], reference["shear_135_deg"], "k-", lw=1.6,
             label=f"reference: {reference['element']}, {reference['cells']} cells")
+    bx.axvline(CAP_S, color="k", ls=":", lw=0.8)
     bx.set(xlabel="distance from the centre along the bias line [mm]",
            ylabel="top ply shear angle [deg]", title="Shear along the bias line at closure")
     bx.grid(True, alpha=0.3)

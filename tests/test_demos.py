@@ -24,7 +24,7 @@ def check_dome_speed_error(results):
     # speed-error helpers themselves are checked in test_speed_error.py
     rows = results["rows"]
     assert len(rows) == 2 and all(r["closed"] for r in rows)
-    assert all(r["samples"] >= 50 and math.isfinite(r["error"]) for r in rows)
+    assert all(r["samples"] >= 30 and math.isfinite(r["error"]) for r in rows)
     # the profiles differ (piecewise constant on different meshes), by less than the largest
     # shear on the line: a comparison of the same quantity, not of noise
     largest = max(abs(v) for v in results["reference"]["shear_135_deg"] if v is not None)
