@@ -67,8 +67,8 @@ def merge_file(gmsh, path: str, field: str = "mesh.file") -> None:
 COUNT_TOLERANCE, SIZE_TRIALS = 0.1, 8
 
 
-def generate_unstructured(gmsh, surface: int, area: float, params: dict) -> None:
-    """Mesh a gmsh surface with Frontal-Delaunay triangles (or blossom-recombined
+def generate_unstructured(gmsh, surface: int | list[int], area: float, params: dict) -> None:
+    """Mesh a gmsh surface (or several) with Frontal-Delaunay triangles (or blossom-recombined
     quadrilaterals, params["cell"] = "quadrilateral") of target size params["size"], or with
     about params["elements"] cells: the size is adjusted until the count is within 10 %, else
     the closest of 8 sizes is kept (coarse meshes come in steps)."""
@@ -92,8 +92,9 @@ def generate_unstructured(gmsh, surface: int, area: float, params: dict) -> None
     _generate(gmsh, surface, best[1])
 
 
-def _generate(gmsh, surface: int, size: float) -> int:
+def _generate(gmsh, surface: int | list[int], size: float) -> int:
     gmsh.option.setNumber("Mesh.CharacteristicLengthMax", size)
     gmsh.option.setNumber("Mesh.CharacteristicLengthMin", size)
     gmsh.model.mesh.generate(2)
-    return sum(len(tags) for tags in gmsh.model.mesh.getElements(2, surface)[1])
+    surfaces = surface if isinstance(surface, list) else [surface]
+    return sum(len(tags) for s in surfaces for tags in gmsh.model.mesh.getElements(2, s)[1])

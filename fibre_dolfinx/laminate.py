@@ -94,6 +94,20 @@ Scene
     remap = false
 A ply's `angle` turns every fibre fraction of its materials about the reference normal (z);
 `thickness` defaults to kinematics.thickness, `materials` to the scene's [[material]].
+
+Partial plies (``where``): a ply that exists only in part of the sheet (a blank between two
+larger diaphragms, demos/diaphragm_forming.py). `where` is a coordinate predicate of the
+reference mesh (fibre_dolfinx.expressions): the ply's thickness is h in the cells whose midpoint
+satisfies it and `residual_thickness` × h elsewhere (default 1e-6): outside, a ghost ply of
+the same laws that carries that fraction of the stress, whose slip unknowns stay regular (its
+stiffness and the film to its neighbours hold them). A mesh with cell edges on the predicate's
+boundary (meshes/disc.py `inner_radius`) ends the ply on element edges. The thickness is then
+a DG0 Function for every ply of the scene (a full ply: h everywhere), so that every ply keeps
+one compiled kernel (a Constant and a Function thickness are two kernels; scenes without a
+partial ply keep their Constants, and their kernels). Without `remap` the ply state is
+total-Lagrangian: a cell's thickness belongs to the material labelled there, wherever the
+slip takes it, so the thickness needs no convection; ``remap = true`` with a partial ply is
+refused (the re-map would have to convect it).
 `friction = "none"` switches the film off (the plies act independently). Supports of a ply's
 slip: [[bc]] with `ply = k` (k ≥ 2), `fix` or `displacement` of the slip's components (the
 ply held to, or pulled relative to, the top ply; a clamp that holds the whole laminate holds
@@ -115,8 +129,10 @@ from dolfinx import fem
 from dolfinx import la as dla
 
 from . import _compat, friction, indicators
+from .collective import agree
 from .curves import amplitude
 from .errors import SceneError
+from .expressions import CoordinatePredicate
 from .kinematics import Kinematics, kinematics
 from .locations import locate_dofs
 from .materials import LAWS, Setting, create_laws, validate_fraction
@@ -174,6 +190,11 @@ PLY_SPEC: Spec = {
     "materials": Key(array_of_tables, None, "the ply's fractions, as [[material]] (default: "
                      "the scene's [[material]])"),
     "name": Key(string, None, "label in outputs"),
+    "where": Key(string, None, "coordinate predicate of the reference mesh: the ply exists in "
+                 "the cells whose midpoint satisfies it (a partial ply: a blank between larger "
+                 "diaphragms); elsewhere its thickness is residual_thickness x h"),
+    "residual_thickness": Key(positive, 1e-6, "a partial ply's thickness factor outside "
+                              "`where` (a ghost ply carrying that fraction of its stress)"),
 }
 
 
@@ -256,6 +277,14 @@ def validate_laminate(scene: dict) -> None:
                                      "fibre laws that take an assumed fibre strain")
         if ply["thickness"] is None:
             ply["thickness"] = scene["kinematics"]["thickness"]
+        if ply["where"] is not None:
+            CoordinatePredicate(ply["where"], f"{path}.where")      # its syntax, now
+            if laminate["remap"]:
+                raise SceneError("laminate.remap", True, f"{path} is a partial ply (where): "
+                                 "its thickness is not convected by the re-map")
+        if ply["residual_thickness"] > 1.0:
+            raise SceneError(f"{path}.residual_thickness", ply["residual_thickness"],
+                             "must be at most 1 (a fraction of the ply's thickness)")
         out.append(ply)
     scene["ply"] = out
     for i, bc in enumerate(scene["bc"]):
@@ -520,7 +549,8 @@ class Ply:
         self.index, self.spec, self.slip = index, spec, slip
         msh = laminate.mesh
         self.label = spec["name"] or f"ply{index}"
-        self.thickness = fem.Constant(msh, _compat.ScalarType(spec["thickness"]))
+        self.thickness = (laminate.thickness_field(index, spec) if laminate.partial
+                          else fem.Constant(msh, _compat.ScalarType(spec["thickness"])))
         self.slip_n = fem.Function(slip.function_space, name=f"slip_previous_ply{index}")
         W = slip.function_space
         self.displacement = fem.Function(W, name=f"displacement_ply{index}")        # u + s
@@ -576,6 +606,9 @@ class Laminate:
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
         self.pressure = fem.Constant(msh, _compat.ScalarType(self.spec["pressure"]))
         self.spaces = [_compat.vector_space(msh, "Lagrange", 2, 3) for _ in scene["ply"]]
+        # partial plies: every ply's thickness a DG0 field (module doc)
+        self.partial = any(ply["where"] is not None for ply in scene["ply"])
+        self.DG0 = _compat.scalar_space(msh, "DG", 0) if self.partial else None
         self.remapper = Remapper(self) if self.spec["remap"] else None
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
@@ -590,6 +623,24 @@ class Laminate:
         self.bcs, self._ramped = self._supports()
         self.load_factor = self.committed_factor = 0.0
         self.tractions = [self._traction(k) for k in range(1, len(self.plies))]
+
+    def thickness_field(self, index: int, spec: dict) -> fem.Function:
+        """Ply `index`'s thickness per cell: h where spec["where"] holds at the cell's midpoint
+        (everywhere without it), residual_thickness × h elsewhere."""
+        h = spec["thickness"]
+        field = fem.Function(self.DG0, name=f"reference_thickness_ply{index}")
+        field.x.array[:] = h
+        if spec["where"] is not None:
+            path = f"ply[{index - 1}].where"
+            inside = CoordinatePredicate(spec["where"], path)
+            factor = spec["residual_thickness"]
+            agree(self.comm, lambda: field.interpolate(
+                lambda x: np.where(inside(x), h, factor * h)))
+            owned = self.DG0.dofmap.index_map.size_local
+            found = self.comm.allreduce(int(np.count_nonzero(field.x.array[:owned] == h)))
+            if found == 0:
+                raise SceneError(path, spec["where"], "selects no cell (midpoints)")
+        return field
 
     # -- unknowns and supports --------------------------------------------------------------
     def block(self, unknown: fem.Function) -> int:

@@ -7,6 +7,7 @@ from mpi4py import MPI
 
 from . import _compat, laminate, materials
 from .errors import SceneError
+from .expressions import CoordinatePredicate
 from .kinematics import VARYING_THICKNESS
 from .locations import locate_dofs, nearest_node, node_marker
 from .profiles import Profile
@@ -49,7 +50,9 @@ PROBE_SPEC: Spec = {
                   "[[x, y(, z)], ...] [mm]"),
     "samples": Key(integer(2), 50, "profile: points sampled evenly along the polyline"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
-    "where": Key(predicate, None, "reaction probe: coordinate predicate"),
+    "where": Key(predicate, None, "reaction probe: coordinate predicate (its nodes); "
+                 "field_max/min: only the cells whose reference midpoint satisfies it (e.g. "
+                 "a partial ply's region)"),
     "field": Key(string, None, "field_max/min: output field name, e.g. fibre_strain_1, "
                  "fibre_stress_2, shear_angle, thickness"),
     "ply": Key(integer(2), None, "reaction probe of a multi-layer element: the force that holds "
@@ -176,7 +179,8 @@ class Probes:
             else:
                 reduce = np.max if kind == "field_max" else np.min
                 op = MPI.MAX if kind == "field_max" else MPI.MIN
-                self._evaluators[spec["name"]] = self._field(spec["field"], reduce, op)
+                self._evaluators[spec["name"]] = self._field(spec["field"], reduce, op,
+                                                             spec["where"])
 
     def _displacement(self, owned: np.ndarray):
         def evaluate() -> float:
@@ -226,10 +230,16 @@ class Probes:
             return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
         return evaluate
 
-    def _field(self, name: str, reduce, op):
-        """Extreme value over the quadrature points of the field's fraction; compiled at the
-        first evaluation, so that probe locations are all checked before any JIT."""
+    def _field(self, name: str, reduce, op, where: str | None = None):
+        """Extreme value over the quadrature points of the field's fraction (with `where`: of
+        the cells whose reference midpoint satisfies it); compiled at the first evaluation, so
+        that probe locations are all checked before any JIT."""
         cells = np.arange(self.problem.num_owned_cells, dtype=np.int32)
+        if where is not None:
+            msh = self.problem.mesh
+            corners = msh.geometry.x[_compat.geometry_dofmap(msh)[: len(cells)]]
+            inside = CoordinatePredicate(where, "probe.where")(corners.mean(axis=1).T)
+            cells = cells[inside]
         empty = -np.inf if op == MPI.MAX else np.inf
         compiled = []
 

@@ -324,6 +324,14 @@ BAD = {
                                                "component": "x", "ply": 4}), "probe[4].ply"),
     "probe_field": (lambda r: r["probe"].append({"name": "s", "type": "field_max",
                                                  "field": "shear_angle"}), "probe[4].field"),
+    "partial_ply_predicate": (lambda r: r["ply"][1].update(where="y <"), "ply[1].where"),
+    "partial_ply_remap": (lambda r: (r["ply"][1].update(where="y < 5"),
+                                     r.update(laminate={"remap": True})), "laminate.remap"),
+    "residual_thickness": (lambda r: r["ply"][1].update(where="y < 5", residual_thickness=2.0),
+                           "ply[1].residual_thickness"),
+    "probe_where_predicate": (lambda r: r["probe"].append({
+        "name": "s", "type": "field_max", "field": "thickness_ply2", "where": "q > 1"}),
+        "probe[4].where"),
     "helix_turned": (lambda r: r["ply"][1].update(angle=10.0, materials=[
         {"law": "elastic_fibre", "volume_fraction": 1.0, "modulus": 1.0,
          "helix": {"axis": [0, 0, 1], "angle": 30.0}}]), "ply[1].angle"),
@@ -447,3 +455,53 @@ def test_per_ply_fields_and_probe_names():
     assert vectors == {f"fibre_direction_{f}_ply{k}" for f in (1, 2) for k in (1, 2, 3)} | {
         f"{v}_ply{k}" for v in ("slip", "interface_traction") for k in (1, 2)}
     assert {"principal_stress_2_ply3", "shear_angle_ply2", "slip_magnitude_ply2"} <= scalars
+
+
+# -- g. partial plies (diaphragm forming, demos/diaphragm_forming.py) -----------------------------
+
+def test_partial_ply_in_planar_tension(shared_tmp):
+    """A partial ply carries its residual thickness factor f outside `where`: a 10 x 4 mm strip
+    of two Mooney–Rivlin plies (the diaphragm rubber of demos/diaphragm_forming.toml, so that
+    the kernels are the demo's), ply 1 of 1 mm everywhere, ply 2 of 0.5 mm in y < 2 and
+    f = 0.25 of it in y > 2, stretched to λ = 1.2 in x, the long edges free (uniaxial tension;
+    ply 2's slip held at the ends). Both halves are of the same incompressible law, so they
+    contract alike whatever their thickness, λ2 = λ3 = λ^-1/2: the state is homogeneous and
+    the membrane stress σ11 = g1 (λ² − 1/λ) + g2 (1/λ² − λ) (g1 = 2 C10, g2 = −2 C01); the
+    clamp force is σ11 (h λ3)(W λ2) = σ11 h W/λ summed over the parts, ply 2's own force (its
+    slip's reaction) σ11 (0.5/λ)(2 + 2 f)."""
+    rubber = tomllib.loads((Path(load_demo("dome_forming").SCENE).parent
+                            / "diaphragm_forming.toml").read_text())["ply"][0]["materials"]
+    f, stretch = 0.25, 1.2
+    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 10.0, "height": 4.0,
+                                                        "nx": 2, "ny": 2}},
+           "kinematics": {"kind": "membrane", "thickness": 1.0},
+           "element": {"type": "ML_QTR_CMF"}, "material": rubber,
+           "ply": [{"materials": rubber, "thickness": 1.0},
+                   {"materials": rubber, "thickness": 0.5, "where": "y < 2",
+                    "residual_thickness": f}],
+           "laminate": {"friction": "none"},
+           "bc": [{"where": "z < 1", "fix": ["z"]}, {"tag": "left", "fix": ["x"]},
+                  {"tag": "right", "displacement": {"x": 10.0 * (stretch - 1)}},
+                  {"point": [0.0, 0.0], "fix": ["y"]},
+                  {"point": [0.0, 0.0], "ply": 2, "fix": ["x", "y"]},
+                  *({"tag": t, "ply": 2, "fix": ["x"]} for t in ("left", "right"))],
+           "steps": {"count": 2, "duration": 1.0},
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+           "probe": [{"name": "f", "type": "reaction", "tag": "right", "component": "x"},
+                     {"name": "f2", "type": "reaction", "tag": "right", "component": "x",
+                      "ply": 2},
+                     {"name": "h2", "type": "field_max", "field": "thickness_ply2",
+                      "where": "y > 2"}]}
+    last = probes(run_raw(raw, shared_tmp / "partial"))[-1]
+    C10, C01 = rubber[0]["C10"], rubber[0]["C01"]
+    g1, g2 = 2.0 * C10, -2.0 * C01
+    sigma = g1 * (stretch ** 2 - 1.0 / stretch) + g2 * (stretch ** -2 - stretch)
+    total = sigma / stretch * (1.0 * 4.0 + 0.5 * (2.0 + 2.0 * f))
+    ply2 = sigma / stretch * 0.5 * (2.0 + 2.0 * f)
+    # the P2 plies represent the homogeneous state exactly: what is left is Newton's tolerance
+    # (1e-12) and round-off in the sums over the clamp's nodes, so 1e-9 relative
+    assert last["f"] == pytest.approx(total, rel=1e-9)
+    assert last["f2"] == pytest.approx(ply2, rel=1e-9)
+    # the ghost part's current thickness: f h λ3 = f h λ^-1/2 (homogeneous: round-off and
+    # Newton's tolerance)
+    assert last["h2"] == pytest.approx(f * 0.5 / math.sqrt(stretch), rel=1e-9)
