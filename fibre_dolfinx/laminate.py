@@ -55,7 +55,8 @@ ply and stiff family). Tangents: ufl.derivative of every part (the thesis gives 
 friction); tests/test_laminate.py checks all blocks by central differences.
 
 Compile cost. Every ply's displacement u + s_k is a Function of its own (kept equal to it
-before every assembly), its fibre directions and thickness are Constants, and the residual
+before every assembly), its fibre directions are Constants and its thickness a DG0 Function
+(a coefficient, like the Constants, not a literal: partial plies, below), and the residual
 and Jacobian are a `_compat.FormSum` of one part per ply and interface: the four Jacobian
 blocks of every ply (u-u, u-s, s-u, s-s) are one kernel, and every ply reuses it. Measured
 cold: two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two
@@ -101,12 +102,12 @@ reference mesh (fibre_dolfinx.expressions): the ply's thickness is h in the cell
 satisfies it and `residual_thickness` × h elsewhere (default 1e-6): outside, a ghost ply of
 the same laws that carries that fraction of the stress, whose slip unknowns stay regular (its
 stiffness and the film to its neighbours hold them). A mesh with cell edges on the predicate's
-boundary (meshes/disc.py `inner_radius`) ends the ply on element edges. The thickness is then
-a DG0 Function for every ply of the scene (a full ply: h everywhere), so that every ply keeps
-one compiled kernel (a Constant and a Function thickness are two kernels; scenes without a
-partial ply keep their Constants, and their kernels). Without `remap` the ply state is
-total-Lagrangian: a cell's thickness belongs to the material labelled there, wherever the
-slip takes it, so the thickness needs no convection; ``remap = true`` with a partial ply is
+boundary (meshes/disc.py `inner_radius`) ends the ply on element edges. Every ply's thickness
+is a DG0 Function (a full ply: h everywhere), partial or not, so that every ply of every scene
+keeps one compiled kernel (a Constant and a Function thickness are two kernels: the glass/PPS
+plies of the rubber press and of the diaphragm forming share theirs). Without `remap` the ply
+state is total-Lagrangian: a cell's thickness belongs to the material labelled there, wherever
+the slip takes it, so the thickness needs no convection; ``remap = true`` with a partial ply is
 refused (the re-map would have to convect it).
 `friction = "none"` switches the film off (the plies act independently). Supports of a ply's
 slip: [[bc]] with `ply = k` (k ≥ 2), `fix` or `displacement` of the slip's components (the
@@ -549,8 +550,7 @@ class Ply:
         self.index, self.spec, self.slip = index, spec, slip
         msh = laminate.mesh
         self.label = spec["name"] or f"ply{index}"
-        self.thickness = (laminate.thickness_field(index, spec) if laminate.partial
-                          else fem.Constant(msh, _compat.ScalarType(spec["thickness"])))
+        self.thickness = laminate.thickness_field(index, spec)     # DG0 (module doc)
         self.slip_n = fem.Function(slip.function_space, name=f"slip_previous_ply{index}")
         W = slip.function_space
         self.displacement = fem.Function(W, name=f"displacement_ply{index}")        # u + s
@@ -606,9 +606,7 @@ class Laminate:
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
         self.pressure = fem.Constant(msh, _compat.ScalarType(self.spec["pressure"]))
         self.spaces = [_compat.vector_space(msh, "Lagrange", 2, 3) for _ in scene["ply"]]
-        # partial plies: every ply's thickness a DG0 field (module doc)
-        self.partial = any(ply["where"] is not None for ply in scene["ply"])
-        self.DG0 = _compat.scalar_space(msh, "DG", 0) if self.partial else None
+        self.DG0 = _compat.scalar_space(msh, "DG", 0)       # the plies' thickness (module doc)
         self.remapper = Remapper(self) if self.spec["remap"] else None
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
