@@ -1,9 +1,15 @@
-"""Rubber-press dome forming of four-ply laminates (thesis section 4.4): the lay-ups of table 4.4
-as scene values, one run per lay-up, and what the thesis measures on the formed part.
+"""Dome forming of four-ply laminates (thesis section 4.4): the lay-ups of table 4.4 as scene
+values, one run per lay-up, and what the thesis measures on the formed part; by rubber pressing
+(``demos/dome_forming.toml``: a female mould closes over the dome) or by diaphragm forming
+(``demos/diaphragm_forming.toml``: the laminate between two rubber diaphragms, plies of the same
+multi-layer element, the laminate plies partial (`where`), the frame lowered over the dome and
+a pressure difference).
 
-The scene is ``demos/dome_forming.toml`` (a quarter of the 217.5 mm blank, symmetry on the
-axes); :func:`layup_scene` sets its ply angles (and, short, a coarse mesh), :func:`run_layup`
-runs it and returns, per lay-up:
+The laminate's plies are those without materials of their own (the scene's fabric); the
+blank's radius is the disc's `inner_radius` if it has one (the diaphragms' frame is larger),
+else its radius. :func:`layup_scene` sets the laminate plies' angles (and, short, a coarse mesh
+of the same element size for both processes), :func:`run_layup` runs it and returns, per lay-up
+(ply k below is the k-th ply of the laminate, whatever its index in the scene):
 
 * the deformed rim of every ply (the blank's circumference, X + u + s_k projected on the top
   view) and its deviation from a circle about the axis (the least-squares circle with its
@@ -15,9 +21,10 @@ runs it and returns, per lay-up:
   90° to 80°"): it measures the angle of the yarns bisected by the radial line, which is θ
   of the quarter's 45° line. So ``shear_135_deg`` is γ = θ − 90° along our 45° line;
 * the minimum second principal stress S2 (section 4.5) of every ply against the distance to
-  closure, fig. 4.19, and where S2 < 0 at the end (the fraction of cells per ply);
-* the largest fibre stress, the z-balance of the tools' and the d'Alembert forces, the
-  penetrations, wall time and Newton iterations per increment.
+  closure (rubber press; diaphragms: per step, with the pressure and the frame's travel),
+  fig. 4.19, and where S2 < 0 at the end (the fraction of the blank's cells per ply);
+* the largest fibre stress, the z-balance of the tools' and the d'Alembert forces (rubber
+  press), the penetrations, wall time and Newton iterations per increment.
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _compat
+from .curves import amplitude
 from .errors import SceneError, StepFailure
 from .laminate_tables import LAYUPS
 from .runner import Simulation
@@ -48,13 +57,41 @@ def layup_angles(layup: str) -> list[float]:
     return [float(a) for a in LAYUPS[layup]]
 
 
+def laminate_plies(raw: dict) -> list[int]:
+    """Indices (1 = top) of the laminate's plies: those of the scene's fabric, without
+    materials of their own (a diaphragm has its own)."""
+    return [k for k, ply in enumerate(raw["ply"], start=1) if not ply.get("materials")]
+
+
+def blank_radius(raw: dict) -> float:
+    """The blank's radius [mm]: the disc's inner_radius (a frame around it) or its radius."""
+    params = raw["mesh"]["params"]
+    return float(params.get("inner_radius") or params["radius"])
+
+
+def same_size(raw: dict, blank_cells: int) -> int:
+    """Cells of the scene's disc at the element size of `blank_cells` on the blank alone."""
+    return round(blank_cells * (raw["mesh"]["params"]["radius"] / blank_radius(raw)) ** 2)
+
+
 def layup_scene(raw: dict, layup: str, short: bool = False) -> dict:
-    """The dome scene with the plies of lay-up A–D; short: the coarse mesh."""
+    """The scene with its laminate plies at lay-up A–D (their other keys kept); short: the
+    coarse mesh (SHORT_MESH cells on the blank's area)."""
     raw = copy.deepcopy(raw)
-    raw["ply"] = [{"angle": a} for a in layup_angles(layup)]
+    plies = laminate_plies(raw)
+    angles = layup_angles(layup)
+    if len(plies) != len(angles):
+        raise SceneError("ply", len(plies), f"lay-up {layup} has {len(angles)} plies")
+    for k, angle in zip(plies, angles, strict=True):
+        raw["ply"][k - 1] = {**raw["ply"][k - 1], "angle": angle}
     if short:
-        raw["mesh"]["params"]["elements"] = SHORT_MESH
+        raw["mesh"]["params"]["elements"] = same_size(raw, SHORT_MESH)
     return raw
+
+
+def mould(raw: dict) -> dict | None:
+    """The rubber press' mould tool, or None (diaphragm forming)."""
+    return next((t for t in raw["tool"] if t["name"] == "mould"), None)
 
 
 def mould_stroke(raw: dict) -> float:
@@ -64,19 +101,18 @@ def mould_stroke(raw: dict) -> float:
     return float(dome.get("height") or dome["radius"])
 
 
-def ply_rims(simulation: Simulation) -> list[np.ndarray]:
-    """(n, 2) top-view points of the blank's rim per ply (its vertices at the reference radius),
-    sorted by polar angle, the same on every rank."""
+def ply_rims(simulation: Simulation, plies: list[int], radius: float) -> list[np.ndarray]:
+    """(n, 3) deformed points of the blank's rim (its nodes at the reference `radius`) of each
+    of `plies` (1 = top), sorted by polar angle, the same on every rank (x, y: the top view)."""
     problem = simulation.problem
     comm = problem.comm
-    radius = simulation.scene["mesh"]["params"]["radius"]
     rims = []
-    for ply in problem.laminate.plies:
+    for ply in (problem.laminate.plies[k - 1] for k in plies):
         W = ply.displacement.function_space
         owned = W.dofmap.index_map.size_local
         X = W.tabulate_dof_coordinates()[:owned]
-        on_rim = np.hypot(X[:, 0], X[:, 1]) > radius * (1.0 - 1e-9)
-        x = X[on_rim, :2] + ply.displacement.x.array.reshape(-1, 3)[:owned][on_rim, :2]
+        on_rim = np.abs(np.hypot(X[:, 0], X[:, 1]) - radius) < radius * 1e-9
+        x = X[on_rim] + ply.displacement.x.array.reshape(-1, 3)[:owned][on_rim]
         points = np.concatenate(comm.allgather(x))
         rims.append(points[np.argsort(np.arctan2(points[:, 1], points[:, 0]))])
     return rims
@@ -101,64 +137,78 @@ def diagonal_asymmetry(points: np.ndarray) -> float:
     return float(np.abs(r - np.interp(90.0 - theta, theta, r)).max())
 
 
-def negative_s2_fraction(simulation: Simulation, ply: int) -> float:
-    """The area-unweighted fraction of cells with S2 < 0 in ply `ply` (1 = top)."""
+def negative_s2_fraction(simulation: Simulation, ply: int, radius: float) -> float:
+    """The area-unweighted fraction of the blank's cells (midpoint within `radius`) with S2 < 0
+    in ply `ply` (1 = top)."""
     problem = simulation.problem
-    values = problem.field_expression(f"principal_stress_2_ply{ply}").eval(
-        np.arange(problem.num_owned_cells, dtype=np.int32)).mean(axis=1)
+    msh = problem.mesh
+    cells = np.arange(problem.num_owned_cells, dtype=np.int32)
+    middle = msh.geometry.x[_compat.geometry_dofmap(msh)[cells]].mean(axis=1)
+    cells = cells[np.hypot(middle[:, 0], middle[:, 1]) < radius]
+    values = problem.field_expression(f"principal_stress_2_ply{ply}").eval(cells).mean(axis=1)
     comm = problem.comm
     negative = comm.allreduce(int(np.count_nonzero(values < 0.0)))
     return negative / comm.allreduce(int(values.size))
 
 
+def frame_and_pressure(raw: dict, lam: float) -> tuple[float, float]:
+    """Diaphragm forming at load factor λ: the frame's travel [mm] (the ramped z displacement
+    of the clamp on the rim) and the pressure difference [MPa] (the pressure load)."""
+    frame = next(bc for bc in raw["bc"] if bc.get("tag") == "rim" and bc.get("ply") is None)
+    load = next(load for load in raw["load"] if load["type"] == "pressure")
+    travel = -amplitude(frame.get("ramp"), lam) * frame["displacement"]["z"]
+    return travel, -amplitude(load.get("ramp"), lam) * load["pressure"]
+
+
 def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
-              scene_path: Path | None = None) -> dict:
-    """One lay-up to closure; what the thesis measures on it (see the module docstring)."""
+              scene_path: Path | None = None, name: str | None = None) -> dict:
+    """One lay-up to closure (rubber press) or to the full pressure (diaphragms); what the
+    thesis measures on it (see the module docstring). `name`: the output folder."""
     raw = layup_scene(raw, layup, short)
-    stroke = mould_stroke(raw)
-    mould = next(t for t in raw["tool"] if t["name"] == "mould")
+    press = mould(raw)
+    duration = raw["steps"]["duration"]
+    travel = (Motion(press["direction"], press.get("stroke"), press.get("velocity"))
+              if press else None)
     t0 = time.perf_counter()
     simulation = Simulation(load_scene(scene_path, raw=raw))
     try:
-        summary = simulation.run(Path(out) / f"layup_{layup}", quiet=True)
+        summary = simulation.run(Path(out) / (name or f"layup_{layup}"), quiet=True)
     except StepFailure as exc:           # a lay-up that does not close is a result, not a crash
-        duration = raw["steps"]["duration"]
-        travel = Motion(mould["direction"], mould.get("stroke"), mould.get("velocity"))
-        return {"layup": layup, "name": LAYUP_NAMES[layup], "closed": False, "failed": str(exc),
-                "stroke_mm": travel.displacement(exc.load_factor * duration),
-                "wall_s": time.perf_counter() - t0}
+        failed = {"layup": layup, "name": LAYUP_NAMES[layup], "closed": False,
+                  "failed": str(exc), "load_factor": exc.load_factor,
+                  "wall_s": time.perf_counter() - t0}
+        if press:
+            failed["stroke_mm"] = travel.displacement(exc.load_factor * duration)
+        else:
+            failed["frame_mm"], failed["pressure_MPa"] = frame_and_pressure(raw,
+                                                                            exc.load_factor)
+        return failed
     wall = time.perf_counter() - t0
     steps = [s for s in summary["steps"] if s["converged"]]
     probes = [s["probes"] for s in steps]
-    plies = len(raw["ply"])
-    duration = raw["steps"]["duration"]
-    travel = Motion(mould["direction"], mould.get("stroke"), mould.get("velocity"))
-    distance = [stroke - travel.displacement(s["load_factor"] * duration) for s in steps]
-    s2 = {k: [p[f"s2_min_ply{k}"] for p in probes] for k in range(1, plies + 1)}
+    plies = laminate_plies(raw)
+    radius = blank_radius(raw)
+    s2 = {j: [p[f"s2_min_ply{k}"] for p in probes] for j, k in enumerate(plies, start=1)}
     fibre = max(max(p[f"fibre_stress_max_ply{k}"], p[f"fibre_stress_2_max_ply{k}"])
-                for p in probes for k in (1, 2))
+                for p in probes for k in plies[:2])
     iterations = [max(len(s["iterations"]) - 1, 0) for s in summary["steps"]]
-    rims = ply_rims(simulation)
+    rims = ply_rims(simulation, plies, radius)
     profile = steps[-1]["profiles"]["shear_135"]
-    z = [p["mould_z_N"] + p["dome_z_N"] + p["inertia_z_N"] for p in probes]
-    scale = max(max(abs(p["mould_z_N"]), abs(p["dome_z_N"])) for p in probes)
-    return {
+    result = {
         "layup": layup, "name": LAYUP_NAMES[layup], "angles": layup_angles(layup),
+        "process": "rubber press" if press else "diaphragms",
         "cells": summary["mesh"]["cells"], "dofs": summary["dofs"],
         "closed": bool(abs(steps[-1]["load_factor"] - 1.0) < 1e-12),
-        "stroke_mm": stroke - distance[-1],
-        "distance_to_closure_mm": distance,
+        "load_factor": [s["load_factor"] for s in steps],
         "s2_min_MPa": s2,
         "s2_min_overall_MPa": float(min(min(v) for v in s2.values())),
-        "s2_negative_fraction": [negative_s2_fraction(simulation, k)
-                                 for k in range(1, plies + 1)],
+        "s2_negative_fraction": [negative_s2_fraction(simulation, k, radius) for k in plies],
         "fibre_stress_max_MPa": float(fibre),
-        "mould_force_z_N": [4.0 * p["mould_z_N"] for p in probes],     # the whole blank
-        "z_balance_relative": float(max(abs(v) for v in z) / scale) if scale > 0 else 0.0,
-        "mould_penetration_max_mm": float(max(p["mould_penetration_mm"] for p in probes)),
+        "shear_min_deg": float(min(p[f"shear_min_ply{plies[0]}"] for p in probes)),
         "dome_penetration_max_mm": float(max(p["dome_penetration_mm"] for p in probes)),
         "contours": [rim.tolist() for rim in rims],
         "contour_deviation": [circle_deviation(rim) for rim in rims],
+        "rim_depth_mm": float(-rims[0][:, 2].mean()),     # how far the blank's rim sank
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
         "shear_s_mm": profile["s"],
         "shear_135_deg": [None if v is None or not math.isfinite(v) else v
@@ -168,3 +218,20 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "iterations_per_increment": sum(iterations) / max(len(iterations), 1),
         "wall_s": wall, "jit_s": float(summary["timing"].get("jit_s", 0.0)),
     }
+    if press:
+        stroke = mould_stroke(raw)
+        distance = [stroke - travel.displacement(s["load_factor"] * duration) for s in steps]
+        z = [p["mould_z_N"] + p["dome_z_N"] + p["inertia_z_N"] for p in probes]
+        scale = max(max(abs(p["mould_z_N"]), abs(p["dome_z_N"])) for p in probes)
+        result.update({
+            "stroke_mm": stroke - distance[-1], "distance_to_closure_mm": distance,
+            "mould_force_z_N": [4.0 * p["mould_z_N"] for p in probes],     # the whole blank
+            "z_balance_relative": float(max(abs(v) for v in z) / scale) if scale > 0 else 0.0,
+            "mould_penetration_max_mm": float(max(p["mould_penetration_mm"] for p in probes))})
+    else:
+        frame, pressure = zip(*(frame_and_pressure(raw, s["load_factor"]) for s in steps),
+                              strict=True)
+        result.update({"frame_mm": list(frame), "pressure_MPa": list(pressure),
+                       "dome_force_z_N": [4.0 * p["dome_z_N"] for p in probes],
+                       "frame_force_z_N": [4.0 * p["frame_z_N"] for p in probes]})
+    return result
