@@ -6,7 +6,7 @@ import math
 
 import pytest
 from reference import rubber_ball
-from util import COMM, DEMOS, load_demo
+from util import COMM, DEMOS, demo_raw, load_demo
 
 from fibre_dolfinx.locking import pin_jointed_shear_angle
 
@@ -31,6 +31,35 @@ def check_dome_speed_error(results):
     assert all(0.0 < r["error"] < largest for r in rows)
     front = {tuple(p) for p in results["pareto_front"]}
     assert front and front <= {(r["element"], r["cells"]) for r in rows}
+
+
+def check_diaphragm_forming(results):
+    """--short: lay-up A between the diaphragms and in the rubber press, the first 30 % of each
+    load path on the coarse meshes of one element size."""
+    runs = results["results"]
+    assert set(runs) == {"diaphragms A", "rubber press A"}, results["failed"]
+    d, p = runs["diaphragms A"], runs["rubber press A"]
+    # the shortened path ends at 30 % of the frame's 49 mm and of the 0.02 MPa pressure (the
+    # ramps λ ↦ amplitude of the scene, read back: round-off)
+    raw = demo_raw("diaphragm_forming.toml")
+    frame = next(bc for bc in raw["bc"] if bc.get("tag") == "rim" and "displacement" in bc)
+    assert d["frame_mm"][-1] == pytest.approx(-0.3 * frame["displacement"]["z"], rel=1e-12)
+    assert d["pressure_MPa"][-1] == pytest.approx(-0.3 * raw["load"][0]["pressure"], rel=1e-12)
+    # the measures are of the four laminate plies only (the diaphragms have their own
+    # materials), their rims at the blank's radius inside the frame's
+    assert len(d["contours"]) == len(d["s2_min_MPa"]) == 4
+    assert all(0.0 <= f <= 1.0 for f in d["s2_negative_fraction"])
+    # the penalty rule keeps the dome's penetration within 1 % of the sheet: the stack's
+    # 2 + 4 x 0.2375 mm, the laminate's 0.95 mm in the press
+    assert d["dome_penetration_max_mm"] <= 0.01 * 2.95 * (1 + 1e-9)
+    assert p["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1 + 1e-9)
+    # the comparison the demo promises: in this first part the press' mould has travelled
+    # 16 mm and squeezes the blank, the diaphragms hang it over the dome at 0.006 MPa: the
+    # press compresses more (measured S2 min −0.90 against −0.09 MPa) and shears more (−6.9°
+    # against −0.4°)
+    assert results["comparison"]["A"]["s2_min_overall_MPa"][1] < \
+        results["comparison"]["A"]["s2_min_overall_MPa"][0]
+    assert p["shear_min_deg"] < d["shear_min_deg"]
 
 
 def check_appendix_c(results):
@@ -153,6 +182,7 @@ def check_laminate_remap(results):
 
 
 CHECKS = {"appendix_c_one_element": check_appendix_c,
+          "diaphragm_forming": check_diaphragm_forming,
           "dome_speed_error": check_dome_speed_error,
           "laminate_remap": check_laminate_remap,
           "appendix_d3_elastoplastic": check_appendix_d3,
@@ -175,7 +205,8 @@ FILES = {"appendix_c_one_element": ["appendix_c_convergence.png"],
          "locking_refinement": ["refinement.png"], "locking_step_size": ["step_size.png"],
          "locking_speed_error": ["speed_error.png", "speed_error.csv"],
          "dome_speed_error": ["dome_speed_error.png", "dome_speed_error.csv"],
-         "rubber_ball_inflation": ["ball_pressure_stretch.png"]}
+         "rubber_ball_inflation": ["ball_pressure_stretch.png"],
+         "diaphragm_forming": ["contours.png", "shear_135.png", "s2.png"]}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 

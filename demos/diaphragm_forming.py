@@ -1,0 +1,152 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # Diaphragm forming of the dome laminate, against rubber pressing (section 4.4)
+#
+# The rubber press of `dome_forming.py` closes a female mould over the blank. In diaphragm
+# forming the blank lies between two rubber diaphragms clamped in a frame, and a pressure
+# difference (vacuum under the lower diaphragm) draws the stack onto the tool. There is no
+# contact between two deformable bodies in this code, so the whole stack is one multi-layer
+# element (`fibre_dolfinx/laminate.py`): ply 1 the upper diaphragm (block 0 of Newton's vector),
+# plies 2–5 the laminate of table 4.1 (lay-up A), ply 6 the lower diaphragm; the laminate plies
+# are *partial* (`[[ply]] where`: the blank's 108.75 mm inside the frame's 150 mm; outside they
+# are ghost plies of 1e-6 of their thickness). Everything else is the rubber press' scene: the
+# dome, the film of table 4.2 (also between the diaphragms and the laminate: assumed), inertia
+# with mass scaling 1e4. The frame is lowered over the fixed dome while the pressure rises (see
+# `diaphragm_forming.toml` for the numbers and where they come from).
+#
+# Measured, as for the rubber press (`fibre_dolfinx/dome.py`, one function for both): the top
+# views of every laminate ply's contour and its deviation from a circle, the laminate's top
+# ply's shear along the bias line, S2 per step, the largest fibre stress; and the rubber press
+# on the same element size beside it. Section 4.4's expectation (the thesis discusses diaphragm
+# forming as the process whose tension in the diaphragms suppresses wrinkles): less
+# compression (S2 less negative) and a more even shear.
+#
+# Run: `python3 demos/diaphragm_forming.py [--out DIR] [--short] [--layups AD]` (or under
+# `mpirun -n 2`). `--short`: lay-up A on the coarse mesh, the first part of the load path.
+
+# %%
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from pathlib import Path
+
+from mpi4py import MPI
+
+from fibre_dolfinx import dome
+from fibre_dolfinx.curves import amplitude
+from fibre_dolfinx.demo import say
+from fibre_dolfinx.output import write_json
+from fibre_dolfinx.scene import read_toml
+
+HERE = Path(__file__).resolve().parent
+SCENE = HERE / "diaphragm_forming.toml"
+PRESS = HERE / "dome_forming.toml"
+COMM = MPI.COMM_WORLD
+SHORT_CELLS = 16          # --short: cells on the blank's area (the frame's disc: 30)
+SHORT_END = 0.3           # --short: the first 30 % of the load path
+
+
+def _figures():
+    """The rubber press demo's figures (fig. 4.14, 4.16, 4.19), shared, not copied."""
+    spec = importlib.util.spec_from_file_location("dome_forming_demo", HERE / "dome_forming.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def shortened(raw: dict, end: float) -> dict:
+    """The scene up to load factor `end`: the duration cut there (a tool's velocity is a
+    curve in time: it stops there by itself) and every ramp in λ rescaled to the shorter path."""
+    raw["steps"]["duration"] *= end
+    raw["steps"]["count"] = max(int(raw["steps"]["count"] * end), 1)
+    for entry in [*raw.get("bc", []), *raw.get("load", [])]:
+        if entry.get("displacement") or entry.get("pressure"):
+            curve = entry.get("ramp") or [[0.0, 0.0], [1.0, 1.0]]     # default: λ itself
+            kept = [[t / end, a] for t, a in curve if t < end]
+            entry["ramp"] = [*kept, [1.0, amplitude(curve, end)]]
+    return raw
+
+
+def report(r: dict) -> None:
+    if not r["closed"]:
+        where = (f"frame {r['frame_mm']:.1f} mm, pressure {r['pressure_MPa']:.4f} MPa"
+                 if "frame_mm" in r else f"stroke {r['stroke_mm']:.2f} mm")
+        say(f"{r['layup']}: NOT finished, stopped at load factor {r['load_factor']:.4f} "
+            f"({where}) after {r['wall_s']:.0f} s: {r['failed']}")
+        return
+    dev = ", ".join(f"{d['max_deviation_mm']:.2f}" for d in r["contour_deviation"])
+    say(f"{r['process']:12s} {r['layup']} {r['cells']} cells: contour deviation per laminate "
+        f"ply [{dev}] mm; S2 min {r['s2_min_overall_MPa']:.3g} MPa, S2 < 0 in "
+        f"{100 * max(r['s2_negative_fraction']):.0f} % of the blank's cells; max fibre stress "
+        f"{r['fibre_stress_max_MPa']:.3g} MPa; top ply shear min {r['shear_min_deg']:.1f} "
+        f"deg; {r['increments']} increments, {r['iterations_per_increment']:.1f} its each, "
+        f"{r['wall_s']:.1f} s")
+
+
+def main(out: Path, short: bool = False, layups: str | None = None,
+         blank_cells: int | None = None) -> dict:
+    out = Path(out)
+    raw, press = read_toml(SCENE), read_toml(PRESS)
+    cells = blank_cells or (SHORT_CELLS if short else press["mesh"]["params"]["elements"])
+    raw["mesh"]["params"]["elements"] = dome.same_size(raw, cells)   # the same element size
+    press["mesh"]["params"]["elements"] = cells
+    if short:
+        raw, press = shortened(raw, SHORT_END), shortened(press, SHORT_END)
+    layups = layups or ("A" if short else "AD")
+    results, failed = {}, {}
+    for layup in layups:
+        for label, scene, path in (("diaphragms", raw, SCENE), ("rubber press", press, PRESS)):
+            r = dome.run_layup(scene, layup, out, scene_path=path,
+                               name=f"{label.replace(' ', '_')}_{layup}")
+            report(r)
+            (results if r["closed"] else failed)[f"{label} {layup}"] = r
+            r["name"] = f"{label}, {dome.LAYUP_NAMES[layup]}"
+
+    # %% [markdown]
+    # ### Side by side: contours (fig. 4.14), shear along the bias line (4.16), S2 (4.19)
+    # The load factor runs over each process' own load path (the mould's stroke; the frame's
+    # travel and the pressure).
+    # %%
+    if results:
+        figures = _figures()
+        figures.plot_contours(results, out / "contours.png")
+        figures.plot_lines(results, out / "shear_135.png", "shear_s_mm", "shear_135_deg",
+                           "distance from the centre along the line in the flat blank [mm]",
+                           "laminate top ply shear angle [deg]",
+                           "Shear of the laminate's top ply along the bias line")
+        figures.plot_lines(results, out / "s2.png", "load_factor", "s2_min_MPa",
+                           "load factor", "minimum S2 over the laminate plies [MPa]",
+                           "Minimum second principal stress per step")
+    comparison = {}
+    for layup in layups:
+        pair = [results.get(f"{p} {layup}") for p in ("diaphragms", "rubber press")]
+        if all(pair):
+            comparison[layup] = {key: [r[key] for r in pair] for key in (
+                "s2_min_overall_MPa", "fibre_stress_max_MPa", "shear_min_deg")}
+            comparison[layup]["top_ply_contour_range_mm"] = [
+                r["contour_deviation"][0]["range_mm"] for r in pair]
+            comparison[layup]["s2_negative_fraction_max"] = [
+                max(r["s2_negative_fraction"]) for r in pair]
+            say(f"{layup} diaphragms | rubber press: " + "; ".join(
+                f"{k} {v[0]:.3g} | {v[1]:.3g}" for k, v in comparison[layup].items()))
+    summary = {"short": short, "results": results, "failed": failed,
+               "comparison": comparison}
+    write_json(out / "diaphragm_forming.json", summary, COMM)
+    return summary
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="Diaphragm forming against rubber pressing")
+    parser.add_argument("--out", type=Path, default=Path("results/diaphragm_forming"))
+    parser.add_argument("--short", action="store_true", help="lay-up A, coarse, 30 %% of it")
+    parser.add_argument("--layups", default=None, help="e.g. AD (default: AD, short: A)")
+    parser.add_argument("--cells", type=int, default=None, help="cells on the blank's area")
+    args = parser.parse_args()
+    main(args.out, args.short, args.layups, args.cells)
