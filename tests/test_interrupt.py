@@ -119,13 +119,15 @@ def scene_file(tmp_path_factory) -> Path:
     return Path(COMM.bcast(str(path) if path else None, root=0))
 
 
-def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> dict:
-    """Start `fibre-dolfinx run` (the block, STEPS steps) on `ranks` ranks, wait until `after`
-    steps converged, stop it `how`; rank 0 returns what happened, every rank gets it."""
+def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2,
+               extra: tuple[str, ...] = ()) -> dict:
+    """Start `fibre-dolfinx run` (the block, STEPS steps, or as `extra` --set says) on `ranks`
+    ranks, wait until `after` steps converged, stop it `how`; rank 0 returns what happened,
+    every rank gets it."""
     result = None
     if COMM.rank == 0:
         command = [sys.executable, "-m", "fibre_dolfinx", "run", str(scene), "--out",
-                   str(out), *ARGS]
+                   str(out), *ARGS, *extra]
         if how == "sigterm_mpirun":
             # the ranks are mpirun's own children: mpirun forwards a signal to its children,
             # and a shell between (as below) would take it and leave the run going
@@ -172,7 +174,7 @@ def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2) -> 
     return COMM.bcast(result, root=0)
 
 
-def check_outputs(out: Path, status: str | None) -> int:
+def check_outputs(out: Path, status: str | None, steps: int = STEPS) -> int:
     """Every converged step readable through the indexes; summary.json and the journal strict
     JSON; the number of converged steps (the journal's: the summary is rewritten at most every
     5 s while running, and whenever a signal stops the run)."""
@@ -181,7 +183,7 @@ def check_outputs(out: Path, status: str | None) -> int:
         assert summary["status"] == status, summary["status"]
     records = journal(out)
     n = sum(r["converged"] for r in records)
-    assert 2 <= n < STEPS
+    assert 2 <= n < steps
     if status == "interrupted":                        # written at the stop: complete
         assert len(summary["steps"]) == len(records)
     times = [r["load_factor"] for r in records if r["converged"]]
@@ -248,9 +250,13 @@ def test_sigterm_to_mpirun(shared_tmp, scene_file):
     """mpirun forwards SIGTERM to the ranks and kills them 1 s later: the steps are kept and
     the summary is valid (interrupted when the ranks made it within that second)."""
     out = shared_tmp / "out"
-    stopped = stop_a_run(scene_file, out, 2, "sigterm_mpirun")
+    # mpirun takes its time to pass the signal on: 40 steps once ran to the end before it did
+    # (with OpenBLAS the run is faster), so this run has 10 x the steps
+    steps = 10 * STEPS
+    stopped = stop_a_run(scene_file, out, 2, "sigterm_mpirun",
+                         extra=("--set", f"steps.count={steps}"))
     assert stopped["returncode"] != 0
-    check_outputs(out, None)
+    check_outputs(out, None, steps)
 
 
 def test_sigint_single_process(shared_tmp, scene_file, reference):

@@ -177,7 +177,7 @@ def test_e3_as_a_full_anisotropic_stiffness(shared_tmp):
 def test_table_f1(tangent, shared_tmp):
     """The rubber cube with the thesis' 4-point rule at 7-digit abscissae (a custom rule of the
     scene): every iterate of table F.1 to 1e-15 (all 15 printed decimals; 6e-16 measured on 1
-    and 2 ranks); with dolfinx's exact rule instead, the numpy model with that rule to 1e-15
+    and 2 ranks); with dolfinx's exact rule instead, the numpy model with that rule to 3e-15
     (3.0e-10 off the table at convergence); the powers, machine precision at iteration 8
     ("within eight iterations"); and a 10 mm cube compressed by 5 mm converges in exactly the
     same way (iterates x 10, the same ε_d to 1e-6 relative while ε_d > 1e-9, above the
@@ -192,7 +192,10 @@ def test_table_f1(tangent, shared_tmp):
     exact = iterates(run_raw(exact_rule, shared_tmp / f"{tangent}_exact",
                              [f"solver.tangent={tangent}"]), "u_node1")
     model = model_u(appendix_f.solve(appendix_f.EXACT_RULE), 7)
-    assert np.allclose([v for _, v, _ in exact][:7], model, rtol=0.0, atol=1e-15)
+    # both sides are LU solves of O(0.3) unknowns whose last digits move with the BLAS: 3e-15
+    # is ~50 ulps (6e-16 measured with the reference BLAS, 8e-16 to 1.0e-15 with OpenBLAS,
+    # whose kernels round differently with the data's alignment)
+    assert np.allclose([v for _, v, _ in exact][:7], model, rtol=0.0, atol=3e-15)
     check_powers(rows, TABLE_F1_N)
     assert machine_precision_at(summary) == 8      # "within eight iterations"
     if tangent == "thesis":
