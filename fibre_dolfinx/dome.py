@@ -141,9 +141,8 @@ def negative_s2_fraction(simulation: Simulation, ply: int, radius: float) -> flo
     """The area-unweighted fraction of the blank's cells (midpoint within `radius`) with S2 < 0
     in ply `ply` (1 = top)."""
     problem = simulation.problem
-    msh = problem.mesh
     cells = np.arange(problem.num_owned_cells, dtype=np.int32)
-    middle = msh.geometry.x[_compat.geometry_dofmap(msh)[cells]].mean(axis=1)
+    middle = _compat.cell_midpoints(problem.mesh)[cells]
     cells = cells[np.hypot(middle[:, 0], middle[:, 1]) < radius]
     values = problem.field_expression(f"principal_stress_2_ply{ply}").eval(cells).mean(axis=1)
     comm = problem.comm

@@ -236,10 +236,8 @@ class Probes:
         that probe locations are all checked before any JIT."""
         cells = np.arange(self.problem.num_owned_cells, dtype=np.int32)
         if where is not None:
-            msh = self.problem.mesh
-            corners = msh.geometry.x[_compat.geometry_dofmap(msh)[: len(cells)]]
-            inside = CoordinatePredicate(where, "probe.where")(corners.mean(axis=1).T)
-            cells = cells[inside]
+            middle = _compat.cell_midpoints(self.problem.mesh)[cells]
+            cells = cells[CoordinatePredicate(where, "probe.where")(middle.T)]
         empty = -np.inf if op == MPI.MAX else np.inf
         compiled = []
 

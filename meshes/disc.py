@@ -42,17 +42,19 @@ def build(gmsh, params: dict, gdim: int) -> None:
     inner = params["inner_radius"]
     if inner is not None and not inner < R:
         raise SceneError("mesh.params.inner_radius", inner, f"must be below the radius {R:g}")
-    surface = occ.addDisk(0.0, 0.0, 0.0, R, R)
-    if quarter:
-        box = occ.addRectangle(0.0, 0.0, 0.0, 2.0 * R, 2.0 * R)
-        surface = occ.intersect([(2, surface)], [(2, box)])[0][0][1]
-    surfaces = [surface]
-    if inner is not None:           # the inner disc (quarter) fragments the outer one
-        core = occ.addDisk(0.0, 0.0, 0.0, inner, inner)
+
+    def disc(radius: float) -> int:
+        """The disc of `radius` about the origin, cut to the quarter x, y >= 0 if asked."""
+        surface = occ.addDisk(0.0, 0.0, 0.0, radius, radius)
         if quarter:
             box = occ.addRectangle(0.0, 0.0, 0.0, 2.0 * R, 2.0 * R)
-            core = occ.intersect([(2, core)], [(2, box)])[0][0][1]
-        surfaces = [tag for _, tag in occ.fragment([(2, surface)], [(2, core)])[0]]
+            surface = occ.intersect([(2, surface)], [(2, box)])[0][0][1]
+        return surface
+
+    surface = disc(R)
+    surfaces = [surface]
+    if inner is not None:           # the inner disc (quarter) fragments the outer one
+        surfaces = [tag for _, tag in occ.fragment([(2, surface)], [(2, disc(inner))])[0]]
     occ.synchronize()
     gmsh.model.addPhysicalGroup(2, surfaces, 1)
     gmsh.model.setPhysicalName(2, 1, "blank")
