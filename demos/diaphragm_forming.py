@@ -17,7 +17,11 @@
 # are *partial* (`[[ply]] where`: the blank's 108.75 mm inside the frame's 150 mm; outside they
 # are ghost plies of 1e-6 of their thickness). Everything else is the rubber press' scene: the
 # dome, the film of table 4.2 (also between the diaphragms and the laminate: assumed), inertia
-# with mass scaling 1e4. The frame is lowered over the fixed dome while the pressure rises (see
+# with mass scaling 1e4. The frame is fixed over the fixed dome, the vacuum under the stack
+# rises to 1 bar and holds: the stack is drawn down over the dome onto the flange. The run is a
+# dynamic relaxation: mass-proportional damping (`[dynamics] damping`) takes the kinetic
+# energy out, and at the end the d'Alembert and damping forces are checked against the
+# pressure's resultant (`dynamic_share_end`), so the formed state is quasi-static (see
 # `diaphragm_forming.toml` for the numbers and where they come from).
 #
 # Measured, as for the rubber press (`fibre_dolfinx/dome.py`, one function for both): the top
@@ -66,6 +70,8 @@ def shortened(raw: dict, end: float) -> dict:
     curve in time: it stops there by itself) and every ramp in λ rescaled to the shorter path."""
     raw["steps"]["duration"] *= end
     raw["steps"]["count"] = max(int(raw["steps"]["count"] * end), 1)
+    if raw["steps"].get("max_increment"):      # the same largest time step on the shorter path
+        raw["steps"]["max_increment"] = min(raw["steps"]["max_increment"] / end, 1.0)
     for entry in [*raw.get("bc", []), *raw.get("load", [])]:
         if entry.get("displacement") or entry.get("pressure"):
             curve = entry.get("ramp") or [[0.0, 0.0], [1.0, 1.0]]     # default: λ itself
@@ -76,12 +82,18 @@ def shortened(raw: dict, end: float) -> dict:
 
 def report(r: dict) -> None:
     if not r["closed"]:
-        where = (f"frame {r['frame_mm']:.1f} mm, pressure {r['pressure_MPa']:.4f} MPa"
+        where = (f"t = {r['time_s']:.2f} s, pressure {r['pressure_MPa']:.4f} MPa"
                  if "frame_mm" in r else f"stroke {r['stroke_mm']:.2f} mm")
         say(f"{r['layup']}: NOT finished, stopped at load factor {r['load_factor']:.4f} "
             f"({where}) after {r['wall_s']:.0f} s: {r['failed']}")
         return
     dev = ", ".join(f"{d['max_deviation_mm']:.2f}" for d in r["contour_deviation"])
+    if r["process"] == "diaphragms":
+        say(f"diaphragms   {r['layup']}: at {r['pressure_MPa'][-1]:.3g} MPa the frame carries "
+            f"{r['frame_force_z_N'][-1]:.0f} N and the dome {-r['dome_force_z_N'][-1]:.0f} N of "
+            f"the pressure's {r['pressure_resultant_z_N'][-1]:.0f} N; d'Alembert + damping "
+            f"{r['dynamic_z_N'][-1]:.1f} N ({100 * r['dynamic_share_end']:.2f} %); balance "
+            f"{r['z_balance_relative']:.1e}")
     say(f"{r['process']:12s} {r['layup']} {r['cells']} cells: contour deviation per laminate "
         f"ply [{dev}] mm; S2 min {r['s2_min_overall_MPa']:.3g} MPa, S2 < 0 in "
         f"{100 * max(r['s2_negative_fraction']):.0f} % of the blank's cells; max fibre stress "
@@ -129,7 +141,7 @@ def main(out: Path, short: bool = False, layups: str | None = None,
         pair = [results.get(f"{p} {layup}") for p in ("diaphragms", "rubber press")]
         if all(pair):
             comparison[layup] = {key: [r[key] for r in pair] for key in (
-                "s2_min_overall_MPa", "fibre_stress_max_MPa", "shear_min_deg")}
+                "s2_min_overall_MPa", "fibre_stress_max_MPa", "shear_min_deg", "rim_depth_mm")}
             comparison[layup]["top_ply_contour_range_mm"] = [
                 r["contour_deviation"][0]["range_mm"] for r in pair]
             comparison[layup]["s2_negative_fraction_max"] = [

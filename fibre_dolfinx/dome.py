@@ -2,8 +2,8 @@
 values, one run per lay-up, and what the thesis measures on the formed part; by rubber pressing
 (``demos/dome_forming.toml``: a female mould closes over the dome) or by diaphragm forming
 (``demos/diaphragm_forming.toml``: the laminate between two rubber diaphragms, plies of the same
-multi-layer element, the laminate plies partial (`where`), the frame lowered over the dome and
-a pressure difference).
+multi-layer element, the laminate plies partial (`where`), the frame fixed over the dome and a
+pressure difference, held until the stack is at rest).
 
 The laminate's plies are those without materials of their own (the scene's fabric); the
 blank's radius is the disc's `inner_radius` if it has one (the diaphragms' frame is larger),
@@ -24,7 +24,10 @@ of the same element size for both processes), :func:`run_layup` runs it and retu
   closure (rubber press; diaphragms: per step, with the pressure and the frame's travel),
   fig. 4.19, and where S2 < 0 at the end (the fraction of the blank's cells per ply);
 * the largest fibre stress, the z-balance of the tools' and the d'Alembert forces (rubber
-  press), the penetrations, wall time and Newton iterations per increment.
+  press; diaphragms: the frame's, the dome's, the d'Alembert and damping forces against the
+  pressure's resultant p·A, and the share of the last two at the end: a quasi-static state
+  keeps it small), the laminate's largest slip against the top ply at the rim, the
+  penetrations, wall time and Newton iterations per increment.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from mpi4py import MPI
 
 from . import _compat
 from .curves import amplitude
@@ -155,8 +159,19 @@ def frame_and_pressure(raw: dict, lam: float) -> tuple[float, float]:
     of the clamp on the rim) and the pressure difference [MPa] (the pressure load)."""
     frame = next(bc for bc in raw["bc"] if bc.get("tag") == "rim" and bc.get("ply") is None)
     load = next(load for load in raw["load"] if load["type"] == "pressure")
-    travel = -amplitude(frame.get("ramp"), lam) * frame["displacement"]["z"]
+    travel = -amplitude(frame.get("ramp"), lam) * frame.get("displacement", {}).get("z", 0.0)
     return travel, -amplitude(load.get("ramp"), lam) * load["pressure"]
+
+
+def reference_area(simulation: Simulation) -> float:
+    """The mesh's reference area [mm²] (the quarter disc's polygon): times the pressure, the
+    vertical resultant of a follower pressure on a sheet whose edges stay in their planes."""
+    msh = simulation.problem.mesh
+    owned = msh.topology.index_map(msh.topology.dim).size_local
+    corners = msh.geometry.x[_compat.geometry_dofmap(msh)[:owned, :3]]     # straight triangles
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1).sum()
+    return msh.comm.allreduce(float(area), op=MPI.SUM)
 
 
 def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
@@ -175,7 +190,7 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
     except StepFailure as exc:           # a lay-up that does not close is a result, not a crash
         failed = {"layup": layup, "name": LAYUP_NAMES[layup], "closed": False,
                   "failed": str(exc), "load_factor": exc.load_factor,
-                  "wall_s": time.perf_counter() - t0}
+                  "wall_s": time.perf_counter() - t0, "time_s": exc.load_factor * duration}
         if press:
             failed["stroke_mm"] = travel.displacement(exc.load_factor * duration)
         else:
@@ -192,6 +207,11 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
                 for p in probes for k in plies[:2])
     iterations = [max(len(s["iterations"]) - 1, 0) for s in summary["steps"]]
     rims = ply_rims(simulation, plies, radius)
+    # the laminate's slip against the top ply at the rim (diaphragms: against the upper
+    # diaphragm), |x_k − x_1| at the same nodes: the plies stay parallel only while it is a
+    # fraction of an element (fibre_dolfinx.laminate)
+    top = ply_rims(simulation, [1], radius)[0]
+    rim_slip = float(max(np.linalg.norm(rim - top, axis=1).max() for rim in rims))
     profile = steps[-1]["profiles"]["shear_135"]
     result = {
         "layup": layup, "name": LAYUP_NAMES[layup], "angles": layup_angles(layup),
@@ -208,6 +228,8 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "contours": [rim.tolist() for rim in rims],
         "contour_deviation": [circle_deviation(rim) for rim in rims],
         "rim_depth_mm": float(-rims[0][:, 2].mean()),     # how far the blank's rim sank
+        "rim_slip_max_mm": rim_slip,
+        "element_size_mm": float(simulation.mesh_data.element_size()),
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
         "shear_s_mm": profile["s"],
         "shear_135_deg": [None if v is None or not math.isfinite(v) else v
@@ -230,7 +252,25 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
     else:
         frame, pressure = zip(*(frame_and_pressure(raw, s["load_factor"]) for s in steps),
                               strict=True)
+        # the sheet's vertical balance: the frame's and the dome's forces on it carry the
+        # pressure's resultant p·A less the d'Alembert and damping forces (quarter, N)
+        area = reference_area(simulation)
+        damping = [p.get("damping_z_N", 0.0) for p in probes]
+        carried = [p["frame_z_N"] - p["dome_z_N"] - p["inertia_z_N"] - d
+                   for p, d in zip(probes, damping, strict=True)]
+        load = [q * area for q in pressure]
+        end = load[-1]
         result.update({"frame_mm": list(frame), "pressure_MPa": list(pressure),
                        "dome_force_z_N": [4.0 * p["dome_z_N"] for p in probes],
-                       "frame_force_z_N": [4.0 * p["frame_z_N"] for p in probes]})
+                       "frame_force_z_N": [4.0 * p["frame_z_N"] for p in probes],
+                       "pressure_resultant_z_N": [4.0 * v for v in load],
+                       "dynamic_z_N": [4.0 * (p["inertia_z_N"] + d)
+                                       for p, d in zip(probes, damping, strict=True)],
+                       # |d'Alembert + damping| against the pressure's resultant at the end: a
+                       # quasi-static state keeps it small (dynamic relaxation, dynamics.py)
+                       "dynamic_share_end": (abs(probes[-1]["inertia_z_N"] + damping[-1]) / end
+                                             if end > 0 else None),
+                       "z_balance_relative": (max(abs(c - v) for c, v in zip(carried, load,
+                                                                           strict=True)) / end
+                                              if end > 0 else 0.0)})
     return result

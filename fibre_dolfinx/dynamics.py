@@ -68,6 +68,16 @@ element, rigid parts and volume control, eq. 2.48 convergence measures) and its 
 (cut-backs, adaptive increments, re-solves when a penalty is raised, probes per iteration) live
 outside TS, so the scheme is written as UFL residual terms and a state update in commit().
 
+Damping (``damping = c`` [1/s], default 0): a mass-proportional (Rayleigh) viscous force c·M·v,
+the residual term ∫ρ c v_{n+1}·w dV0 with the scheme's own v_{n+1} (backward Euler: (u − u_n)/Δt,
+tangent c M/Δt; generalised-α: Newmark's v, linear in u, tangent c γ/(β Δt) M; its force is
+part of F and averaged with it). It gives every mode the damping ratio ξ = c/(2ω): a free
+body falls at the terminal velocity g/c instead of accelerating, and with a hold at the final
+load the motion dies out as e^(−ct) (overdamped modes as e^(−ω²t/c)): dynamic relaxation, a
+quasi-static answer from a dynamic run once the d'Alembert and damping forces
+(``inertia_force``, ``damping_force`` probes) are small against the loads. c = 0 leaves the
+forms exactly what they were.
+
 Start: at rest and in balance (v_0 = a_0 = z_0 = 0; TSALPHA2 instead computes a_0 from two
 backward Euler half-steps). A start_from state out of balance is taken as balanced.
 
@@ -93,7 +103,7 @@ from mpi4py import MPI
 from . import _compat
 from .errors import SceneError
 from .kinematics import Kinematics
-from .spec import REQUIRED, Key, Spec, choice, number, positive, validate_table
+from .spec import REQUIRED, Key, Spec, choice, non_negative, number, positive, validate_table
 
 KG_PER_M3 = 1e-12           # t/mm³ per kg/m³
 SCHEMES = ("backward_euler", "generalized_alpha")
@@ -114,6 +124,8 @@ DYNAMICS_SPEC: Spec = {
                         "mass is density x mass_scaling"),
     "scheme": Key(choice(*SCHEMES), "backward_euler", "backward_euler (first order, "
                   "L-stable) | generalized_alpha (Chung-Hulbert, second order)"),
+    "damping": Key(non_negative, 0.0, "mass-proportional viscous damping c [1/s]: the force "
+                   "c x M x v (module doc: dynamic relaxation); 0: none"),
     "spectral_radius": Key(unit_interval, None, "generalized_alpha: rho_inf in [0, 1], the "
                            "amplification of modes with omega dt >> 1 per step (1: trapezoidal "
                            f"rule, no damping; default {DEFAULT_SPECTRAL_RADIUS})"),
@@ -171,10 +183,17 @@ class Inertia:
             self.acceleration = ((1 - p["alpha_m"]) * a_new + p["alpha_m"] * self.a_n
                                  - p["alpha_f"] * self.z_n) / (1 - p["alpha_f"])    # z_{n+1}
             self._shift = (1 - p["alpha_m"]) / ((1 - p["alpha_f"]) * p["beta"] * self.dt ** 2)
+            self.velocity = self.v_n + self.dt * ((1 - p["gamma"]) * self.a_n
+                                                  + p["gamma"] * a_new)
+            self._velocity_shift = p["gamma"] / (p["beta"] * self.dt)
         else:
             self.parameters = {}
             self.acceleration = (u - self.u_n - self.dt * self.v_n) / self.dt ** 2
             self._shift = None
+            self.velocity = (u - self.u_n) / self.dt
+            self._velocity_shift = 1 / self.dt
+        # ρ c [t/(mm² s)]: the damping per reference area, a float as the density (None: none)
+        self.damping = self.density * spec["damping"] if spec["damping"] > 0.0 else None
         self._internal_form: ufl.Form | None = None
         self._compiled: dict[str, list] = {}
         self._f_n = np.zeros(self.n_owned)     # owned f_int(u_n)
@@ -185,13 +204,27 @@ class Inertia:
     def work(self, w) -> ufl.Form:
         """∫ρ a·w dV0 (backward Euler) or ∫ρ z_{n+1}·w dV0 (eq. ∗), added to the internal
         virtual work."""
-        return self.density * ufl.dot(self.acceleration, w) * self.measure
+        work = self.density * ufl.dot(self.acceleration, w) * self.measure
+        if self.damping is not None:           # + ∫ρ c v_{n+1}·w dV0
+            work += self.damping * ufl.dot(self.velocity, w) * self.measure
+        return work
 
     def tangent(self, w, v) -> ufl.Form:
-        """Its derivative: the mass matrix times 1/Δt² or (1 − α_m)/((1 − α_f) β Δt²)."""
+        """Its derivative: the mass matrix times 1/Δt² or (1 − α_m)/((1 − α_f) β Δt²), and
+        with damping c M/Δt or c γ/(β Δt) M."""
         if self._shift is None:                # backward Euler: the expression it always had
-            return self.density * ufl.dot(v, w) / self.dt ** 2 * self.measure
-        return self.density * self._shift * ufl.dot(v, w) * self.measure
+            form = self.density * ufl.dot(v, w) / self.dt ** 2 * self.measure
+        else:
+            form = self.density * self._shift * ufl.dot(v, w) * self.measure
+        if self.damping is not None:
+            form += self.damping * self._velocity_shift * ufl.dot(v, w) * self.measure
+        return form
+
+    def damping_force(self, component: int) -> ufl.Form | None:
+        """∫ρ c v_c dV0 [N], the damping force on the sheet along a component (None: none)."""
+        if self.damping is None:
+            return None
+        return self.damping * self.velocity[component] * self.measure
 
     def track_internal_work(self, internal: ufl.Form) -> None:
         """The linear form of the material internal forces (without inertia, contact, loads)
@@ -315,7 +348,8 @@ class Inertia:
         """What the run's JSON summary says about the dynamics."""
         out = {"scheme": self.scheme, "density_kg_m3": self.spec["density"],
                "mass_scaling": self.spec["mass_scaling"],
-               "scaled_density_kg_m3": self.spec["density"] * self.spec["mass_scaling"]}
+               "scaled_density_kg_m3": self.spec["density"] * self.spec["mass_scaling"],
+               "damping_per_s": self.spec["damping"]}
         if self.scheme == "generalized_alpha":
             out["spectral_radius"] = self.spec["spectral_radius"]
             out.update(self.parameters)

@@ -30,7 +30,7 @@ PROBE_SPEC: Spec = {
     "name": Key(string, REQUIRED, "key in the JSON summary"),
     "type": Key(choice("displacement", "reaction", "field_max", "field_min", "frame_force",
                        "pressure", "volume", "tool_force", "penetration", "profile",
-                       "inertia_force", "kinetic_energy"),
+                       "inertia_force", "damping_force", "kinetic_energy"),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min (field), frame_force (the crosshead force of the "
                 "picture_frame bc, by virtual work), pressure (of the first pressure load "
@@ -38,7 +38,8 @@ PROBE_SPEC: Spec = {
                 "the force of the sheet on the tool [N]; component \"stroke\": against the "
                 "stroke direction, e.g. the punch force), penetration (tool: the largest "
                 "penetration of the sheet's contact face into it [mm]), inertia_force "
-                "(component: the resultant ∫ρa dV0 of the d'Alembert forces [N]), profile "
+                "(component: the resultant ∫ρa dV0 of the d'Alembert forces [N]), damping_force "
+                "(component: the resultant ∫ρcv dV0 of [dynamics] damping [N]), profile "
                 "(field along points: a line probe, per converged step, in the JSON's "
                 "steps[k].profiles), kinetic_energy (1/2 int rho v.v dV0 [N mm = mJ], needs "
                 "[dynamics])"),
@@ -100,6 +101,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
         need("component")
         if scene["dynamics"] is None:
             raise SceneError(f"{path}.type", kind, "needs [dynamics]")
+    elif kind == "damping_force":
+        need("component")
+        if scene["dynamics"] is None or not scene["dynamics"]["damping"] > 0.0:
+            raise SceneError(f"{path}.type", kind, "needs [dynamics] damping > 0")
     elif kind in ("tool_force", "penetration"):
         need("tool", *(["component"] if kind == "tool_force" else []))
         if probe["tool"] not in [t.get("name") for t in scene["tool"]]:
@@ -173,9 +178,9 @@ class Probes:
                 self._evaluators[spec["name"]] = problem.inertia.kinetic_energy
             elif kind == "volume":
                 self._evaluators[spec["name"]] = self._volume()
-            elif kind == "inertia_force":
+            elif kind in ("inertia_force", "damping_force"):
                 self._evaluators[spec["name"]] = self._inertia_force(
-                    COMPONENTS.index(spec["component"]))
+                    COMPONENTS.index(spec["component"]), kind == "damping_force")
             else:
                 reduce = np.max if kind == "field_max" else np.min
                 op = MPI.MAX if kind == "field_max" else MPI.MIN
@@ -207,15 +212,17 @@ class Probes:
                      else np.eye(3)[COMPONENTS.index(component)])
         return lambda: float(np.dot(contact.force_on_tool(), direction))
 
-    def _inertia_force(self, component: int):
-        """∫ ρ a_c dV0 [N] over the sheet (compiled at the first evaluation)."""
+    def _inertia_force(self, component: int, damping: bool = False):
+        """∫ ρ a_c dV0 (or the damping's ∫ ρ c v_c dV0) [N] over the sheet, compiled at the
+        first evaluation."""
         compiled = []
 
         def evaluate() -> float:
             if not compiled:
                 inertia = self.problem.inertia
-                compiled.append(_compat.form(inertia.density * inertia.acceleration[component]
-                                             * inertia.measure))
+                compiled.append(_compat.form(
+                    inertia.damping_force(component) if damping
+                    else inertia.density * inertia.acceleration[component] * inertia.measure))
             return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
         return evaluate
 

@@ -39,12 +39,16 @@ def check_diaphragm_forming(results):
     runs = results["results"]
     assert set(runs) == {"diaphragms A", "rubber press A"}, results["failed"]
     d, p = runs["diaphragms A"], runs["rubber press A"]
-    # the shortened path ends at 30 % of the frame's 49 mm and of the 0.02 MPa pressure (the
-    # ramps λ ↦ amplitude of the scene, read back: round-off)
+    # the frame stays, the pressure reaches its final value at 1 s of the 12 (in the 3.6 s of
+    # the shortened path; the ramp λ ↦ amplitude of the scene, read back: round-off)
     raw = demo_raw("diaphragm_forming.toml")
-    frame = next(bc for bc in raw["bc"] if bc.get("tag") == "rim" and "displacement" in bc)
-    assert d["frame_mm"][-1] == pytest.approx(-0.3 * frame["displacement"]["z"], rel=1e-12)
-    assert d["pressure_MPa"][-1] == pytest.approx(-0.3 * raw["load"][0]["pressure"], rel=1e-12)
+    assert d["pressure_MPa"][-1] == pytest.approx(-raw["load"][0]["pressure"], rel=1e-12)
+    assert max(abs(f) for f in d["frame_mm"]) == 0.0
+    # the sheet's vertical balance against the closed form p·A (A the quarter disc's polygon:
+    # a follower pressure on a sheet whose edges stay in their planes has that resultant):
+    # frame + dome + d'Alembert + damping forces. 3e-13 at the first step; it grows with the
+    # deformation to 9.4e-4 at the end (measured; not explained, README), so 2e-3
+    assert d["z_balance_relative"] < 2e-3
     # the measures are of the four laminate plies only (the diaphragms have their own
     # materials), their rims at the blank's radius inside the frame's
     assert len(d["contours"]) == len(d["s2_min_MPa"]) == 4
@@ -53,13 +57,10 @@ def check_diaphragm_forming(results):
     # 2 + 4 x 0.2375 mm, the laminate's 0.95 mm in the press
     assert d["dome_penetration_max_mm"] <= 0.01 * 2.95 * (1 + 1e-9)
     assert p["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1 + 1e-9)
-    # the comparison the demo promises: in this first part the press' mould has travelled
-    # 16 mm and squeezes the blank, the diaphragms hang it over the dome at 0.006 MPa: the
-    # press compresses more (measured S2 min −0.90 against −0.09 MPa) and shears more (−6.9°
-    # against −0.4°)
+    # the comparison the demo promises: the press' mould squeezes the blank, the vacuum draws
+    # it over the dome: the press compresses more (measured S2 min −0.81 against −0.19 MPa)
     assert results["comparison"]["A"]["s2_min_overall_MPa"][1] < \
         results["comparison"]["A"]["s2_min_overall_MPa"][0]
-    assert p["shear_min_deg"] < d["shear_min_deg"]
 
 
 def check_appendix_c(results):

@@ -80,10 +80,10 @@ def chung_hulbert(rho_inf: float) -> tuple[float, float, float, float]:
 
 
 def generalized_alpha(force, m: float, dt: float, steps: int, rho_inf: float,
-                      internal=f_int) -> np.ndarray:
+                      internal=f_int, damping: float = 0.0) -> np.ndarray:
     """The textbook recurrence: Newmark's u, v update and the balance
-    m ((1 − α_m) a_{n+1} + α_m a_n) = (1 − α_f) F_{n+1} + α_f F_n, F = f_ext − f_int, from
-    rest in balance; rows (t, u, v, a) after each step."""
+    m ((1 − α_m) a_{n+1} + α_m a_n) = (1 − α_f) F_{n+1} + α_f F_n, F = f_ext − f_int − c m v
+    (`damping` c [1/s]), from rest in balance; rows (t, u, v, a) after each step."""
     alpha_m, alpha_f, gamma, beta = chung_hulbert(rho_inf)
     u = v = a = out_of_balance = 0.0
     rows = []
@@ -93,26 +93,32 @@ def generalized_alpha(force, m: float, dt: float, steps: int, rho_inf: float,
         def acceleration(x, u=u, v=v, a=a):
             return (x - u - dt * v) / (beta * dt * dt) - (0.5 - beta) / beta * a
 
+        def velocity(x, v=v, a=a):
+            return v + dt * ((1 - gamma) * a + gamma * acceleration(x))
+
         def residual(x, a=a, load=load, previous=out_of_balance):
             return (m * ((1 - alpha_m) * acceleration(x) + alpha_m * a)
-                    - (1 - alpha_f) * (load - internal(x)) - alpha_f * previous)
+                    - (1 - alpha_f) * (load - internal(x) - damping * m * velocity(x))
+                    - alpha_f * previous)
         x = brentq(residual, -0.5, 5.0, xtol=1e-15, rtol=1e-15)
-        a_new = acceleration(x)
-        v = v + dt * ((1 - gamma) * a + gamma * a_new)
-        u, a, out_of_balance = x, a_new, load - internal(x)
+        a_new, v = acceleration(x), velocity(x)
+        u, a, out_of_balance = x, a_new, load - internal(x) - damping * m * v
         rows.append((k * dt, u, v, a))
     return np.array(rows)
 
 
-def backward_euler(force, m: float, dt: float, steps: int, internal=f_int) -> np.ndarray:
-    """m (u − u_n − Δt v_n)/Δt² + f_int(u) = f_ext, v = (u − u_n)/Δt; rows (t, u, v)."""
+def backward_euler(force, m: float, dt: float, steps: int, internal=f_int,
+                   damping: float = 0.0) -> np.ndarray:
+    """m (u − u_n − Δt v_n)/Δt² + c m (u − u_n)/Δt + f_int(u) = f_ext, v = (u − u_n)/Δt
+    (`damping` c [1/s]); rows (t, u, v)."""
     u = v = 0.0
     rows = []
     for k in range(1, steps + 1):
         load = force(k * dt)
 
         def residual(x, u=u, v=v, load=load):
-            return m * (x - u - dt * v) / dt ** 2 + internal(x) - load
+            return (m * (x - u - dt * v) / dt ** 2 + damping * m * (x - u) / dt + internal(x)
+                    - load)
         x = brentq(residual, -0.5, 5.0, xtol=1e-15, rtol=1e-15)
         u, v = x, (x - u) / dt
         rows.append((k * dt, u, v))
@@ -175,6 +181,39 @@ def test_generalized_alpha_recurrence(shared_tmp):
     assert np.max(np.abs(internal / exact_internal - 1)) < 1e-10
     assert np.allclose(ratio, kinetic / internal, rtol=1e-14)
     assert np.max(np.abs(probes(summary, "kinetic") / kinetic - 1)) < 1e-14
+
+
+@pytest.mark.parametrize("scheme", ["backward_euler", "generalized_alpha"])
+def test_mass_proportional_damping(scheme, shared_tmp):
+    """`damping = c`: the FE run is the scheme's recurrence with the force c m v in the balance
+    (to 1e-12 mm, the solver tolerance), at ξ = c/(2ω) = 0.25 over three periods, and the
+    damping_force probe is the resultant c ρ h0 (A/3) v: a linear triangle's consistent mass
+    rows of node 3 sum to ρ h0 A/3 (the closed form of the resultant, to round-off). The
+    damping is felt: the undamped recurrence differs by more than 1e-3 mm."""
+    c, steps = 0.5 * OMEGA, 60
+    duration = 3 * 2 * math.pi / OMEGA
+    dynamics = {**THESIS, "scheme": scheme, "damping": c}
+    if scheme == "generalized_alpha":
+        dynamics["spectral_radius"] = 0.8
+    # 0.5 N over half a period, then held: a damped vibration about u ≈ 0.3 mm (nonlinear)
+    raw = scene(dynamics, steps, duration, 0.5, ramp=[[0.0, 0.0], [1 / 6, 1.0], [1.0, 1.0]])
+    raw["probe"].append({"name": "damping", "type": "damping_force", "component": "x"})
+    summary = run_raw(raw, shared_tmp)
+    m, dt = mass(2.0e7), duration / steps
+
+    def load(t: float) -> float:
+        return 0.5 * min(6 * t / duration, 1.0)
+    recurrence = (backward_euler if scheme == "backward_euler"
+                  else lambda *a, **k: generalized_alpha(*a[:4], 0.8, **k))
+    expected = recurrence(load, m, dt, steps, damping=c)
+    undamped = recurrence(load, m, dt, steps)
+    u = probes(summary)
+    assert len(u) == steps and np.max(np.abs(u - expected[:, 1])) < 1e-12
+    assert np.max(np.abs(u - undamped[:, 1])) > 1e-3
+    resultant = c * 2.0e7 * 1e-12 * 1.0 * 0.5 / 3.0 * expected[:, 2]
+    assert np.max(np.abs(probes(summary, "damping") - resultant)) < 1e-12 * np.max(
+        np.abs(resultant)) + 1e-15
+    assert summary["dynamics"]["damping_per_s"] == c
 
 
 def test_second_order_in_time(shared_tmp):
@@ -438,6 +477,9 @@ def test_mass_scaling_is_a_factor_on_the_density(shared_tmp):
     ({"density": 1.0, "mass_scaling": 0.0}, None, "dynamics.mass_scaling"),
     ({"density": 1.0, "scheme": "newmark"}, None, "dynamics.scheme"),
     (None, {"name": "k", "type": "kinetic_energy"}, "probe[0].type"),
+    ({"density": 1.0, "damping": -1.0}, None, "dynamics.damping"),
+    ({"density": 1.0}, {"name": "d", "type": "damping_force", "component": "x"},
+     "probe[0].type"),
 ])
 def test_dynamics_scene_errors(dynamics, probe, path):
     """Bad [dynamics] tables and a kinetic_energy probe without dynamics name their field."""

@@ -1,6 +1,7 @@
 """The same scene on 1 and 2 ranks; outputs that keep their data; the CLI end to end."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -88,11 +89,15 @@ def test_cli_run_writes_summary_and_progress(shared_tmp):
                   "--json", str(shared_tmp / "c3.json")], ranks=1)
     assert result.returncode == 0, result.stderr[-2000:]
     lines = [line for line in result.stdout.splitlines() if line.strip()]
-    assert lines[0].startswith("step 1 of 1  load factor 1.0000  10 Newton its")
-    assert "elapsed" in lines[0] and "left" in lines[0]
+    progress = re.match(r"step 1 of 1  load factor 1\.0000  (\d+) Newton its", lines[0])
+    assert progress and "elapsed" in lines[0] and "left" in lines[0]
     assert lines[-1].startswith("done in") and str(out) in lines[-1]
     summary = json.loads((shared_tmp / "c3.json").read_text())
     assert summary["status"] == "completed"
+    # the line counts the step's iterations; machine precision at iteration 9 (table C.1), the
+    # round-off stop one or two later: 10 here before, 11 on an AMD EPYC (OpenBLAS' last bits)
+    assert int(progress.group(1)) == len(summary["steps"][0]["iterations"]) - 1
+    assert int(progress.group(1)) in (10, 11)
     assert abs(summary["steps"][0]["probes"]["u_top"] - 1.088627323651718) < 1e-14
     for key in ("total_s", "jit_s", "assemble_s", "solve_s"):
         assert summary["timing"][key] >= 0.0
