@@ -105,9 +105,9 @@ def test_appendix_d_model_reproduces_table_d2(hardening):
 def test_appendix_e_model_reproduces_table_e1():
     """E.3 with G12 acting on the tensor shear strain and 0.5 N: all 9 iterates of table E.1
     to 2e-15 (9e-16 to 1.1e-15 measured: all printed digits) and the powers to their last
-    printed digit; machine precision at iteration 9 as in the table. The stated inputs (G12 = 0.5 MPa on the
-    engineering strain, 0.75 N) converge quadratically to another state, the iterates the
-    suite cited."""
+    printed digit; machine precision at iteration 9 as in the table. The stated inputs
+    (G12 = 0.5 MPa on the engineering strain, 0.75 N) converge quadratically to another state,
+    the iterates the suite cited."""
     records = appendix_e.solve()
     # 2e-15: 9e-16 before, 1.1e-15 on an AMD EPYC (2.5 ulps at 2.8; OpenBLAS' last bits)
     assert np.allclose(values(records)[:9], appendix_e.TABLE_E1_U, rtol=0.0, atol=2e-15)
