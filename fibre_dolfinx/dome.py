@@ -252,11 +252,13 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
     else:
         frame, pressure = zip(*(frame_and_pressure(raw, s["load_factor"]) for s in steps),
                               strict=True)
-        # the sheet's vertical balance: the frame's and the dome's forces on it carry the
-        # pressure's resultant p·A less the d'Alembert and damping forces (quarter, N)
+        # the sheet's vertical balance: the supports' and the dome's forces on it carry the
+        # pressure's resultant p·A less the d'Alembert and damping forces (quarter, N); the
+        # supports: every node's reaction if the scene probes it (the frame's tag alone misses
+        # the symmetry planes' share: README), else the frame's
         area = reference_area(simulation)
         damping = [p.get("damping_z_N", 0.0) for p in probes]
-        carried = [p["frame_z_N"] - p["dome_z_N"] - p["inertia_z_N"] - d
+        carried = [p.get("supports_z_N", p["frame_z_N"]) - p["dome_z_N"] - p["inertia_z_N"] - d
                    for p, d in zip(probes, damping, strict=True)]
         load = [q * area for q in pressure]
         end = load[-1]

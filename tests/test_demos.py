@@ -46,9 +46,9 @@ def check_diaphragm_forming(results):
     assert max(abs(f) for f in d["frame_mm"]) == 0.0
     # the sheet's vertical balance against the closed form p·A (A the quarter disc's polygon:
     # a follower pressure on a sheet whose edges stay in their planes has that resultant):
-    # frame + dome + d'Alembert + damping forces. 3e-13 at the first step; it grows with the
-    # deformation to 9.4e-4 at the end (measured; not explained, README), so 2e-3
-    assert d["z_balance_relative"] < 2e-3
+    # supports + dome + d'Alembert + damping forces, at every step to the solver's tolerance
+    # (ε_u ≤ 1e-9 of the internal forces; measured 2e-15)
+    assert d["z_balance_relative"] < 1e-9
     # the measures are of the four laminate plies only (the diaphragms have their own
     # materials), their rims at the blank's radius inside the frame's
     assert len(d["contours"]) == len(d["s2_min_MPa"]) == 4
