@@ -128,11 +128,12 @@ import numpy as np
 import ufl
 from dolfinx import fem
 from dolfinx import la as dla
+from mpi4py import MPI
 
 from . import _compat, friction, indicators
 from .collective import agree
 from .curves import amplitude
-from .errors import SceneError
+from .errors import NonConvergence, SceneError
 from .expressions import CoordinatePredicate
 from .kinematics import Kinematics, kinematics
 from .locations import locate_dofs
@@ -401,6 +402,9 @@ class SlipFrames:
         """Frames at the configuration X + u (the converged one after a step); the slip
         projected on the new tangent planes; Q and L rebuilt."""
         u = self.u if u is None else u
+        # the frames have left the reference configuration (SlipDirichlet: a support that no
+        # longer fits them is then a failed step, not a bad scene)
+        self.moved = bool(self.comm.allreduce(bool(np.any(u.x.array)), op=MPI.LOR))
         x = self.reference + u.x.array.reshape(-1, 3)
         n = self.nodal_normals(x)
         self.normal[:] = n
@@ -496,6 +500,21 @@ class SlipDirichlet:
         if not np.any(frames.lock >= 0):               # the first call: symmetry planes
             frames.set_locks(constrained)
         owned = constrained.reshape(-1, 3)[: frames.n_owned]
+        try:
+            self._fix(frames, owned)
+            failure = None
+        except SceneError as exc:
+            failure = exc
+        if frames.comm.allreduce(failure is not None, op=MPI.LOR):     # on every rank
+            if not frames.moved:       # at the reference: the scene's supports do not fit
+                raise failure or SceneError("bc", "another rank's node", "a support fixes "
+                                            "only a combination of a node's in-plane unknowns")
+            # a deformed frame no longer fits a support (a symmetry node whose normal has
+            # turned towards the fixed direction): the step fails and is cut back
+            raise NonConvergence(-100, f"SLIP_FRAME_UNFIT ({failure or 'another rank'})", 0)
+
+    def _fix(self, frames: SlipFrames, owned: np.ndarray) -> None:
+        """The fixed reduced rows and their weights (fixed_unknowns)."""
         nodes = np.flatnonzero(owned.any(axis=1))
         framed, mid = nodes[frames.framed[nodes]], nodes[~frames.framed[nodes]]
         node, direction, w_framed = fixed_unknowns(
