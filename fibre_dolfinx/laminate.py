@@ -430,6 +430,25 @@ class SlipFrames:
                 M.destroy()
         self.T, self.L = self._prolongation(), self._restriction()
 
+    def get_state(self) -> dict:
+        """The frames' first axes T1 of the last converged configuration (checkpoint): each
+        update turns the last T1 into the new tangent plane, so T1 is history (and where a
+        symmetry support locks it, the lock's choice); the normals follow from u."""
+        return {"frame_T1": (self.V, self.T1.ravel())}
+
+    def set_state(self, values: dict) -> None:
+        """T1 from a checkpoint; the normals, T2, Q and L at the restored u, as update() left
+        them (the slip is already in its tangent planes)."""
+        self.T1 = np.asarray(values["frame_T1"], dtype=float).reshape(-1, 3).copy()
+        self.moved = bool(self.comm.allreduce(bool(np.any(self.u.x.array)), op=MPI.LOR))
+        n = self.nodal_normals(self.reference + self.u.x.array.reshape(-1, 3))
+        self.normal[:] = n
+        self.T2 = np.cross(n, self.T1)
+        for M in (self.T, self.L):
+            if M is not None:
+                M.destroy()
+        self.T, self.L = self._prolongation(), self._restriction()
+
     def directions(self, blocks: np.ndarray) -> np.ndarray:
         """(m, 3, 2): the frames of these nodes."""
         return np.stack([self.T1[blocks], self.T2[blocks]], axis=2)
@@ -551,6 +570,20 @@ class Prolongations:
     def update(self, u: fem.Function | None = None) -> None:
         for block in self.blocks:
             block.update(u)
+
+    def get_state(self) -> dict:
+        """Every block's frames (checkpoint), named block<k>.<name>: without them a restart
+        would go on with the frames of the reference configuration."""
+        return {f"block{k}.{name}": value for k, block in enumerate(self.blocks)
+                if block is not None and hasattr(block, "get_state")
+                for name, value in block.get_state().items()}
+
+    def set_state(self, values: dict) -> None:
+        for k, block in enumerate(self.blocks):
+            if block is not None and hasattr(block, "set_state"):
+                prefix = f"block{k}."
+                block.set_state({name[len(prefix):]: value for name, value in values.items()
+                                 if name.startswith(prefix)})
 
 
 # -- the laminate -----------------------------------------------------------------------------

@@ -117,12 +117,20 @@ class SemiQuadratic:
 
     def get_state(self) -> dict:
         """The mid-edge normals n_e of the last converged configuration (checkpoint), one
-        vector per P2 node block (zero at the corners)."""
-        return {"edge_normals": (self.V, self.normal.ravel())}
+        vector per P2 node block (zero at the corners); the in-plane variant also its edge
+        tangents (its second mid-edge direction)."""
+        state = {"edge_normals": (self.V, self.normal.ravel())}
+        if self.tangential:
+            state["edge_tangents"] = (self.V, self.tangent.ravel())
+        return state
 
     def set_state(self, values: dict) -> None:
-        """n_e from a checkpoint, and T, L built on them (as update() would have)."""
+        """n_e (and the tangents) from a checkpoint, and T, L built on them (as update() would
+        have)."""
         self.normal[self.mid] = np.asarray(values["edge_normals"]).reshape(-1, self.bs)[self.mid]
+        if self.tangential:
+            self.tangent[self.mid] = np.asarray(values["edge_tangents"]).reshape(
+                -1, self.bs)[self.mid]
         for M in (self.T, self.L):
             if M is not None:
                 M.destroy()

@@ -127,9 +127,24 @@ def _laminate_scene() -> dict:
                        "tag": "right"}]}
 
 
+def _laminate_turning_scene() -> dict:
+    """The same two plies without re-map, the strip's right edge lifted by 4 mm and pulled by
+    0.5 mm while ply 2 slides 2 mm: the sheet turns out of its plane, and the top ply's
+    mid-edge frames and the slip frames (T1, history) turn with it (inertia regularises the
+    flat start)."""
+    raw = _laminate_scene()
+    raw["laminate"] = {"friction": FILM}
+    raw["bc"] = [{"tag": "left", "fix": ["x", "y", "z"]},
+                 {"tag": "right", "fix": ["y"], "displacement": {"x": 0.5, "z": 4.0}},
+                 {"tag": "right", "ply": 2, "fix": ["y"], "displacement": {"x": 2.0}}]
+    raw["dynamics"] = {"density": 1900.0, "mass_scaling": 1.0e4}
+    return raw
+
+
 SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
           "volume_control": _volume_scene, "contact_friction": _contact_scene,
-          "force_control": _force_control_scene, "laminate_remap": _laminate_scene}
+          "force_control": _force_control_scene, "laminate_remap": _laminate_scene,
+          "laminate_turning": _laminate_turning_scene}
 # the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
 # quadratic displacement goes to VTK, the tools write contact.xdmf and a VTU of the tool per
 # step: every kind of series is continued
@@ -146,6 +161,8 @@ EXPECTED = {
     "contact_friction": ["tool[0].contact.penalty",
                          "tool[0].friction.displacement_previous"],
     "force_control": ["scalar.stroke", "committed_scalar", "tool[1].contact.penalty"],
+    "laminate_turning": ["element.block0.edge_normals", "element.block0.edge_tangents",
+                         "element.block1.frame_T1", "laminate.ply2.slip_previous"],
     "laminate_remap": ["laminate.committed_factor", "laminate.ply2.reference_map",
                        "laminate.ply2.slip_previous", "unknown[1]",
                        "material[5].displacement_last_converged"],
@@ -183,7 +200,7 @@ def _records(summary: dict) -> list[dict]:
 # residual norms to this fraction of the step's first one: the laminate's glass fibres (72.4 GPa)
 # make its element forces some 1e3 times the out-of-balance force they sum to, so another
 # partition's order of the sums moves the residual by ~1e-10 of it (1.4e-10 measured)
-RESIDUAL = {"laminate_remap": 1e-9}
+RESIDUAL = {"laminate_remap": 1e-9, "laminate_turning": 1e-9}
 
 
 def same_to_roundoff(a, b, path: str = "") -> None:
