@@ -133,6 +133,23 @@ def circle_deviation(points: np.ndarray) -> dict:
             "angle_of_min_deg": float(theta[r.argmin()])}
 
 
+def rim_slip(simulation: Simulation, plies: list[int], radius: float) -> float:
+    """The largest slip |s_k| = |u_k − u_1| [mm] of `plies` against the top ply (diaphragms:
+    the upper diaphragm) at the blank's rim nodes, the same on every rank: the plies stay
+    parallel only while it is a fraction of an element (fibre_dolfinx.laminate)."""
+    problem = simulation.problem
+    top = problem.laminate.plies[0].displacement
+    W = top.function_space
+    owned = W.dofmap.index_map.size_local
+    X = W.tabulate_dof_coordinates()[:owned]
+    on_rim = np.abs(np.hypot(X[:, 0], X[:, 1]) - radius) < radius * 1e-9
+    u1 = top.x.array.reshape(-1, 3)[:owned][on_rim]
+    local = max((float(np.linalg.norm(problem.laminate.plies[k - 1].displacement.x.array
+                                      .reshape(-1, 3)[:owned][on_rim] - u1, axis=1).max())
+                 for k in plies), default=0.0) if on_rim.any() else 0.0
+    return problem.comm.allreduce(local, op=MPI.MAX)
+
+
 def diagonal_asymmetry(points: np.ndarray) -> float:
     """max |r(θ) − r(90° − θ)| [mm] of a quarter contour (r interpolated in θ): 0 for a contour
     mirror-symmetric about the diagonal."""
@@ -207,11 +224,6 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
                 for p in probes for k in plies[:2])
     iterations = [max(len(s["iterations"]) - 1, 0) for s in summary["steps"]]
     rims = ply_rims(simulation, plies, radius)
-    # the laminate's slip against the top ply at the rim (diaphragms: against the upper
-    # diaphragm), |x_k − x_1| at the same nodes: the plies stay parallel only while it is a
-    # fraction of an element (fibre_dolfinx.laminate)
-    top = ply_rims(simulation, [1], radius)[0]
-    rim_slip = float(max(np.linalg.norm(rim - top, axis=1).max() for rim in rims))
     profile = steps[-1]["profiles"]["shear_135"]
     result = {
         "layup": layup, "name": LAYUP_NAMES[layup], "angles": layup_angles(layup),
@@ -228,7 +240,7 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "contours": [rim.tolist() for rim in rims],
         "contour_deviation": [circle_deviation(rim) for rim in rims],
         "rim_depth_mm": float(-rims[0][:, 2].mean()),     # how far the blank's rim sank
-        "rim_slip_max_mm": rim_slip,
+        "rim_slip_max_mm": rim_slip(simulation, plies, radius),
         "element_size_mm": float(simulation.mesh_data.element_size()),
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
         "shear_s_mm": profile["s"],
