@@ -290,10 +290,11 @@ def validate_laminate(scene: dict) -> None:
         out.append(ply)
     scene["ply"] = out
     for i, bc in enumerate(scene["bc"]):
-        k = bc.get("ply")
-        if k is not None and not 2 <= k <= len(out):
-            raise SceneError(f"bc[{i}].ply", k, f"a ply support acts on the slip of ply 2..."
-                             f"{len(out)} (ply 1, the top ply, is the displacement itself)")
+        for k in bc.get("ply") or []:          # validated: a list of plies k >= 2
+            if not 2 <= k <= len(out):
+                raise SceneError(f"bc[{i}].ply", k, f"a ply support acts on the slip of ply "
+                                 f"2...{len(out)} (ply 1, the top ply, is the displacement "
+                                 "itself)")
 
 
 def field_names(scene: dict) -> list[str]:
@@ -717,18 +718,17 @@ class Laminate:
         """Dirichlet conditions of the [[bc]] entries with `ply`: on that ply's slip."""
         bcs, ramped = [], []
         for i, spec in enumerate(self.scene["bc"]):
-            if spec.get("ply") is None:
-                continue
-            path, W = f"bc[{i}]", self.spaces[spec["ply"] - 1]
-            for c in spec["fix"] or []:
-                dofs = locate_dofs(path, spec, W, self.mesh_data, COMPONENTS.index(c))
-                zero = fem.Constant(self.mesh, _compat.ScalarType(0.0))
-                bcs.append(_compat.dirichletbc(zero, dofs, W, COMPONENTS.index(c)))
-            for c, value in (spec["displacement"] or {}).items():
-                dofs = locate_dofs(path, spec, W, self.mesh_data, COMPONENTS.index(c))
-                g = fem.Constant(self.mesh, _compat.ScalarType(0.0))
-                bcs.append(_compat.dirichletbc(g, dofs, W, COMPONENTS.index(c)))
-                ramped.append((g, value, spec["ramp"]))
+            for k in spec.get("ply") or []:    # every ply of the list, alike
+                path, W = f"bc[{i}]", self.spaces[k - 1]
+                for c in spec["fix"] or []:
+                    dofs = locate_dofs(path, spec, W, self.mesh_data, COMPONENTS.index(c))
+                    zero = fem.Constant(self.mesh, _compat.ScalarType(0.0))
+                    bcs.append(_compat.dirichletbc(zero, dofs, W, COMPONENTS.index(c)))
+                for c, value in (spec["displacement"] or {}).items():
+                    dofs = locate_dofs(path, spec, W, self.mesh_data, COMPONENTS.index(c))
+                    g = fem.Constant(self.mesh, _compat.ScalarType(0.0))
+                    bcs.append(_compat.dirichletbc(g, dofs, W, COMPONENTS.index(c)))
+                    ramped.append((g, value, spec["ramp"]))
         return bcs, ramped
 
     def set_load_factor(self, lam: float, dt: float) -> None:

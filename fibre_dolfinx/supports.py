@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from dolfinx import fem
@@ -35,6 +36,19 @@ from .spec import (
     vector,
 )
 
+
+def ply_indices(path: str, value: Any) -> list[int]:
+    """A ply k >= 2 or a list of distinct ones, as a list."""
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise SceneError(path, value, "must name at least one ply")
+    out = [integer(2)(f"{path}[{i}]" if isinstance(value, list) else path, k)
+           for i, k in enumerate(values)]
+    if len(set(out)) != len(out):
+        raise SceneError(path, value, "names a ply twice")
+    return out
+
+
 BC_SPEC: Spec = {
     "tag": Key(tag, None, "physical tag (number or name) of a boundary/facet group"),
     "where": Key(predicate, None, 'coordinate predicate on nodes, e.g. "isclose(y, 0)"'),
@@ -50,9 +64,10 @@ BC_SPEC: Spec = {
     "picture_frame": Key(free_table, None, "trellis (picture) frame in the xy-plane: the "
                          "nodes follow a pin-jointed square frame { side, crosshead, hinge } (z "
                          "untouched: hold it with fix on a membrane)"),
-    "ply": Key(integer(2), None, "multi-layer element: the support acts on the slip of ply k "
+    "ply": Key(ply_indices, None, "multi-layer element: the support acts on the slip of ply k "
                "(k >= 2) relative to the top ply (fix: the ply held to it; displacement: "
-               "pulled relative to it); see fibre_dolfinx.laminate"),
+               "pulled relative to it), or of every ply of a list [k, ...]; see "
+               "fibre_dolfinx.laminate"),
 }
 
 FRAME_SPEC: Spec = {

@@ -171,6 +171,23 @@ def test_pull_out_rigid_ply(law, shared_tmp):
         assert 7.0 < decade[0] < 7.5 and 2.0 < decade[-1] < 2.5, decade
 
 
+def test_ply_list_support(shared_tmp):
+    """`ply = [2, 3]`: one [[bc]] on several plies' slips is those supports one by one. Four
+    plies, 1 and 4 held, the middle two pulled rigidly together by one list support: the pull
+    force of the pair is the closed form of its two outer faces, 2 A τ(v) (the pair moves as
+    one, so the film between them does not shear), to the solver tolerance (1e-9)."""
+    raw = pull_out("ML_QTR_SRI", FILM, rigid=True)
+    raw["ply"] = [{}, {}, {}, {}]
+    raw["bc"][1]["ply"] = 4
+    raw["bc"][2]["ply"] = [2, 3]
+    raw["probe"] = [{"name": f"force{k}", "type": "reaction", "component": "x", "ply": k,
+                     "where": "z < 1"} for k in (2, 3)]
+    summary = run_raw(raw, shared_tmp)
+    forces = [p["force2"] + p["force3"] for p in probes(summary)]
+    exact = [2.0 * W * H * film_traction(v) for v in np.repeat(SPEEDS, 2)]
+    assert np.allclose(forces, exact, rtol=1e-9, atol=0.0), (forces, exact)
+
+
 # -- d, e: the demo's trellis lay-ups and stacked plies (demos/laminate_interfaces.py) ----------
 
 @pytest.fixture(scope="module")
@@ -315,6 +332,12 @@ BAD = {
                    "bc[3].ply"),
     "bc_ply_rigid": (lambda r: r["bc"].append({"tag": "top", "ply": 2, "rigid": True}),
                      "bc[3].rigid"),
+    "bc_ply_list_twice": (lambda r: r["bc"].append({"tag": "top", "ply": [2, 2], "fix": ["x"]}),
+                          "bc[3].ply"),
+    "bc_ply_list_one": (lambda r: r["bc"].append({"tag": "top", "ply": [2, 1], "fix": ["x"]}),
+                        "bc[3].ply[1]"),
+    "bc_ply_list_empty": (lambda r: r["bc"].append({"tag": "top", "ply": [], "fix": ["x"]}),
+                          "bc[3].ply"),
     "friction_law": (lambda r: r.update(laminate={"friction": {"law": "glue"}}),
                      "laminate.friction.law"),
     "friction_text": (lambda r: r.update(laminate={"friction": "off"}), "laminate.friction"),
