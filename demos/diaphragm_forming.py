@@ -18,7 +18,7 @@
 # are ghost plies of 1e-6 of their thickness). Everything else is the rubber press' scene: the
 # dome, the film of table 4.2 (also between the diaphragms and the laminate: assumed), inertia
 # with mass scaling 1e4. The frame is fixed over the fixed dome, the vacuum under the stack
-# rises to 1 bar and holds: the stack is drawn down over the dome onto the flange. The run is a
+# rises to 0.05 MPa and holds: the stack is drawn down over the dome. The run is a
 # dynamic relaxation: mass-proportional damping (`[dynamics] damping`) takes the kinetic
 # energy out, and at the end the d'Alembert and damping forces are checked against the
 # pressure's resultant (`dynamic_share_end`), so the formed state is quasi-static (see

@@ -105,19 +105,23 @@ def mould_stroke(raw: dict) -> float:
     return float(dome.get("height") or dome["radius"])
 
 
+def _rim(ply, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(reference points, displacements) (m, 3) of a ply's owned nodes at the reference
+    `radius` (the blank's rim)."""
+    W = ply.displacement.function_space
+    owned = W.dofmap.index_map.size_local
+    X = W.tabulate_dof_coordinates()[:owned]
+    on_rim = np.abs(np.hypot(X[:, 0], X[:, 1]) - radius) < radius * 1e-9
+    return X[on_rim], ply.displacement.x.array.reshape(-1, 3)[:owned][on_rim]
+
+
 def ply_rims(simulation: Simulation, plies: list[int], radius: float) -> list[np.ndarray]:
     """(n, 3) deformed points of the blank's rim (its nodes at the reference `radius`) of each
     of `plies` (1 = top), sorted by polar angle, the same on every rank (x, y: the top view)."""
     problem = simulation.problem
-    comm = problem.comm
     rims = []
     for ply in (problem.laminate.plies[k - 1] for k in plies):
-        W = ply.displacement.function_space
-        owned = W.dofmap.index_map.size_local
-        X = W.tabulate_dof_coordinates()[:owned]
-        on_rim = np.abs(np.hypot(X[:, 0], X[:, 1]) - radius) < radius * 1e-9
-        x = X[on_rim] + ply.displacement.x.array.reshape(-1, 3)[:owned][on_rim]
-        points = np.concatenate(comm.allgather(x))
+        points = np.concatenate(problem.comm.allgather(np.add(*_rim(ply, radius))))
         rims.append(points[np.argsort(np.arctan2(points[:, 1], points[:, 0]))])
     return rims
 
@@ -138,15 +142,10 @@ def rim_slip(simulation: Simulation, plies: list[int], radius: float) -> float:
     the upper diaphragm) at the blank's rim nodes, the same on every rank: the plies stay
     parallel only while it is a fraction of an element (fibre_dolfinx.laminate)."""
     problem = simulation.problem
-    top = problem.laminate.plies[0].displacement
-    W = top.function_space
-    owned = W.dofmap.index_map.size_local
-    X = W.tabulate_dof_coordinates()[:owned]
-    on_rim = np.abs(np.hypot(X[:, 0], X[:, 1]) - radius) < radius * 1e-9
-    u1 = top.x.array.reshape(-1, 3)[:owned][on_rim]
-    local = max((float(np.linalg.norm(problem.laminate.plies[k - 1].displacement.x.array
-                                      .reshape(-1, 3)[:owned][on_rim] - u1, axis=1).max())
-                 for k in plies), default=0.0) if on_rim.any() else 0.0
+    ply_of = problem.laminate.plies
+    u1 = _rim(ply_of[0], radius)[1]
+    local = max((float(np.linalg.norm(_rim(ply_of[k - 1], radius)[1] - u1, axis=1).max())
+                 for k in plies), default=0.0) if len(u1) else 0.0
     return problem.comm.allreduce(local, op=MPI.MAX)
 
 
@@ -269,21 +268,19 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         # supports: every node's reaction if the scene probes it (the frame's tag alone misses
         # the symmetry planes' share: README), else the frame's
         area = reference_area(simulation)
-        damping = [p.get("damping_z_N", 0.0) for p in probes]
-        carried = [p.get("supports_z_N", p["frame_z_N"]) - p["dome_z_N"] - p["inertia_z_N"] - d
-                   for p, d in zip(probes, damping, strict=True)]
+        dynamic = [p["inertia_z_N"] + p.get("damping_z_N", 0.0) for p in probes]
+        carried = [p.get("supports_z_N", p["frame_z_N"]) - p["dome_z_N"] - f
+                   for p, f in zip(probes, dynamic, strict=True)]
         load = [q * area for q in pressure]
         end = load[-1]
         result.update({"frame_mm": list(frame), "pressure_MPa": list(pressure),
                        "dome_force_z_N": [4.0 * p["dome_z_N"] for p in probes],
                        "frame_force_z_N": [4.0 * p["frame_z_N"] for p in probes],
                        "pressure_resultant_z_N": [4.0 * v for v in load],
-                       "dynamic_z_N": [4.0 * (p["inertia_z_N"] + d)
-                                       for p, d in zip(probes, damping, strict=True)],
+                       "dynamic_z_N": [4.0 * f for f in dynamic],
                        # |d'Alembert + damping| against the pressure's resultant at the end: a
                        # quasi-static state keeps it small (dynamic relaxation, dynamics.py)
-                       "dynamic_share_end": (abs(probes[-1]["inertia_z_N"] + damping[-1]) / end
-                                             if end > 0 else None),
+                       "dynamic_share_end": abs(dynamic[-1]) / end if end > 0 else None,
                        "z_balance_relative": (max(abs(c - v) for c, v in zip(carried, load,
                                                                            strict=True)) / end
                                               if end > 0 else 0.0)})

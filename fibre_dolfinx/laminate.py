@@ -403,12 +403,7 @@ class SlipFrames:
         """Frames at the configuration X + u (the converged one after a step); the slip
         projected on the new tangent planes; Q and L rebuilt."""
         u = self.u if u is None else u
-        # the frames have left the reference configuration (SlipDirichlet: a support that no
-        # longer fits them is then a failed step, not a bad scene)
-        self.moved = bool(self.comm.allreduce(bool(np.any(u.x.array)), op=MPI.LOR))
-        x = self.reference + u.x.array.reshape(-1, 3)
-        n = self.nodal_normals(x)
-        self.normal[:] = n
+        n = self._normals_at(u)
         t1 = self.T1 - np.einsum("ij,ij->i", self.T1, n)[:, None] * n
         weak = np.linalg.norm(t1, axis=1) < 0.1        # E1 (nearly) normal to the sheet
         if np.any(weak):
@@ -423,9 +418,21 @@ class SlipFrames:
             rows = np.flatnonzero(locked)[fine]
             t1[rows] = (sign[:, None] * along)[fine]
         self.T1 = t1 / np.linalg.norm(t1, axis=1)[:, None]
-        self.T2 = np.cross(n, self.T1)
         s = self.slip.x.array.reshape(-1, 3)
         s -= np.einsum("ij,ij->i", s, n)[:, None] * n     # back into the new tangent planes
+        self._rebuild(n)
+
+    def _normals_at(self, u: fem.Function) -> np.ndarray:
+        """The nodal normals at X + u (kept in `normal`), and whether the frames have left the
+        reference configuration (SlipDirichlet: a support that no longer fits them is then a
+        failed step, not a bad scene)."""
+        self.moved = bool(self.comm.allreduce(bool(np.any(u.x.array)), op=MPI.LOR))
+        self.normal[:] = self.nodal_normals(self.reference + u.x.array.reshape(-1, 3))
+        return self.normal
+
+    def _rebuild(self, n: np.ndarray) -> None:
+        """T2 = n × T1, and Q and L on the frames."""
+        self.T2 = np.cross(n, self.T1)
         for M in (self.T, self.L):
             if M is not None:
                 M.destroy()
@@ -441,14 +448,7 @@ class SlipFrames:
         """T1 from a checkpoint; the normals, T2, Q and L at the restored u, as update() left
         them (the slip is already in its tangent planes)."""
         self.T1 = np.asarray(values["frame_T1"], dtype=float).reshape(-1, 3).copy()
-        self.moved = bool(self.comm.allreduce(bool(np.any(self.u.x.array)), op=MPI.LOR))
-        n = self.nodal_normals(self.reference + self.u.x.array.reshape(-1, 3))
-        self.normal[:] = n
-        self.T2 = np.cross(n, self.T1)
-        for M in (self.T, self.L):
-            if M is not None:
-                M.destroy()
-        self.T, self.L = self._prolongation(), self._restriction()
+        self._rebuild(self._normals_at(self.u))
 
     def directions(self, blocks: np.ndarray) -> np.ndarray:
         """(m, 3, 2): the frames of these nodes."""
