@@ -211,8 +211,8 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # | + `element.stabilisation = 0.01` | 84.7 | 13.1 | 187 cells: 154 against 571 MPa |
 #
 # So neither compression-free fibres nor a stiffness for the element's intra-cell modes make the
-# late peak converge; they move it. What remains is the membrane's: wrinkles need a bending
-# stiffness ([dome_wrinkles.py](dome_wrinkles.py), docs/bending.md).
+# late peak converge; they move it. What remains is the membrane's: folds at the element's
+# scale, which only a bending stiffness can widen into wrinkles (the thesis' own conclusion).
 #
 # ### Side by side with the thesis
 #
@@ -256,6 +256,9 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # load.
 #
 # ### The thesis' mesh
+#
+# (These runs predate the condensed assumed strains and the element's fibre stress above: their
+# fibre stresses are the old probe's.)
 #
 # With the scene's κ = 1 N/mm³ (`--elements 392 --layups A`, 2 ranks; gmsh makes 359 cells) 72
 # increments converge to a stroke of 49.17 mm (load factor 0.9406), then every attempt fails
