@@ -10,7 +10,8 @@
 #
 # The hemisphere drape of section 3.4 (`hemisphere_drape.toml`) models the fabric's in-plane
 # shear by a linear isotropic bulk (0.2 MPa at 0.5), which cannot follow a measured shear curve
-# that stiffens towards locking. Here the same drape (tools, stroke, mesh, fibres, dynamics) is
+# that stiffens towards locking. Here the same drape (tools with the holder's pressure and the
+# friction, stroke, mesh, fibres, dynamics) is
 # run with the `fabric_shear` law calibrated on the woven-fabric benchmark's 115 × 230 mm bias
 # extension (`cao_bias_extension.py`: F_sh = c1 γ + c3 γ³ + c5 γ⁵), scene
 # `hemisphere_drape_fabric.toml`, against the linear-bulk drape, both with the aligned LTR mesh.
@@ -31,13 +32,13 @@ from mpi4py import MPI
 
 from fibre_dolfinx.outputs.plots import gather_deformed_cells, plot_top_views, pyplot
 from fibre_dolfinx.outputs.records import write_json
+from fibre_dolfinx.parts.tools import Motion
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
 from fibre_dolfinx.studies.demo import command_line, say
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "hemisphere_drape_fabric.toml"
-STROKE = 100.0                                   # mm: 10 mm/s for the scene's 10 s
 LINEAR_BULK = {"name": "bulk", "law": "elastic_isotropic", "volume_fraction": 0.5,
                "modulus": 0.2, "poisson": 0.0}   # hemisphere_drape.toml's (table 3.2)
 
@@ -63,7 +64,8 @@ def variant(raw: dict, name: str, stroke_fraction: float, short: bool = False) -
 def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float,
                 locking_angle: float, short: bool = False) -> dict:
     t0 = time.perf_counter()
-    simulation = Simulation(load_scene(SCENE, raw=variant(raw, name, stroke_fraction, short)))
+    raw = variant(raw, name, stroke_fraction, short)
+    simulation = Simulation(load_scene(SCENE, raw=raw))
     summary = simulation.run(out / name.replace(" ", "_"), quiet=True)
     wall = time.perf_counter() - t0
     steps = [s for s in summary["steps"] if s["converged"]]
@@ -75,10 +77,14 @@ def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float,
     comm = problem.comm
     area = comm.allreduce(float((np.abs(shear) > locking_angle).sum()), op=MPI.SUM) / \
         comm.allreduce(len(cells), op=MPI.SUM)
+    punch = next(tool for tool in raw["tool"] if tool["name"] == "punch")
+    motion = Motion(punch["direction"], punch.get("stroke"), punch.get("velocity"))
+    duration = raw["steps"]["duration"]
     attempts = len(summary["steps"])
     iterations = sum(max(len(s["iterations"]) - 1, 0) for s in summary["steps"])
     return {
-        "stroke_mm": [STROKE * stroke_fraction * s["load_factor"] for s in steps],
+        "stroke_mm": [motion.displacement(s["load_factor"] * duration) for s in steps],  # [mm]
+        "inertia_share_median": float(np.median([abs(p["inertia_share"]) for p in probes])),
         "punch_force_N": [4.0 * p["punch_force_N"] for p in probes],     # the whole blank
         "shear_min_deg": float(min(p["shear_angle_min_deg"] for p in probes)),
         "fibre_stress_max_MPa": float(max(max(p["fibre_stress_max_MPa"],
