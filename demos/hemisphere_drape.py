@@ -229,57 +229,68 @@ def main(out: Path, short: bool = False) -> dict:
 # %% [markdown]
 # ## Results
 #
-# The seven variants to the full stroke, adaptive increments aiming at 8 Newton iterations
-# (`python3 demos/hemisphere_drape.py`; 1 rank, on a machine shared with other jobs, load ≈ 9 on
-# 2 cores, so the times are pessimistic; ratios against the aligned LTR). On an idle machine the
-# aligned LTR takes about 4.2 s to the full stroke (docs/performance.md).
+# The seven variants to the full stroke on the quasi-static scene (holder pressure 0.02 MPa,
+# Coulomb μ = 0.2 on every tool, the punch ramped up in 1 s; docs/forming.md), adaptive
+# increments aiming at 8 Newton iterations (`python3 demos/hemisphere_drape.py`, 1 rank, on a
+# machine shared with other jobs at a load of 5–12 on 2 cores: the wall times are not
+# comparable between rows). Fibre stress and ratio against the aligned LTR; the punch force of
+# the whole blank; the d'Alembert share (probe `inertia_share`) over the increments, median /
+# 90th percentile:
 #
-# | variant | cells | max fibre stress [MPa] | ratio | punch force at 100 mm [N] |
-# |---|---|---|---|---|
-# | LTR aligned | 200 | 0.259 | 1 | 16.2 |
-# | QUAD aligned | 100 | 38.7 | 149 | 172 |
-# | SQTR_SRI, unaligned | 200 | 0.284 | 1.10 | 17.2 |
-# | SQTR_CMF, unaligned | 200 | 0.301 | 1.16 | 18.0 |
-# | QUAD_SRI, unaligned | 119 | 0.604 | 2.33 | 18.6 |
-# | QUAD_CMF, unaligned | 119 | 0.419 | 1.62 | 18.3 |
-# | LTR unaligned | 200 | 55.5 | 214 | 22.9 |
+# | variant | cells | σ_f max [MPa] | ratio | ε_f max | punch force, 50 / 100 mm [N] | d'Alembert |
+# |---|---|---|---|---|---|---|
+# | LTR aligned | 200 | 5.52 | 1 | 1.4e-3 | 193 / 581 | 0.39 % / 2.8 % |
+# | QUAD aligned | 100 | 40.1 | 7.3 | 9.8e-3 | 195 / 822 | 0.47 % / 1.8 % |
+# | SQTR_SRI, unaligned | 200 | 6.13 | 1.11 | 1.5e-3 | 194 / 596 | 0.37 % / 1.0 % |
+# | SQTR_CMF, unaligned | 200 | 6.15 | 1.11 | 1.5e-3 | 191 / 581 | 0.38 % / 0.8 % |
+# | QUAD_SRI, unaligned | 119 | 8.49 | 1.54 | 2.1e-3 | 184 / 547 | 0.36 % / 1.5 % |
+# | QUAD_CMF, unaligned | 119 | 8.15 | 1.48 | 2.0e-3 | 186 / 553 | 0.36 % / 1.5 % |
+# | LTR unaligned | 200 | 79.2 | 14.3 | 1.8e-2 | 263 / 887 | 0.38 % / 1.5 % |
 #
-# | variant | increments (mean travel) | attempts | its/attempt | wall [s] |
-# |---|---|---|---|---|
-# | LTR aligned | 64 (1.56 mm) | 67 | 8.0 | 21 |
-# | QUAD aligned | 154 (0.65 mm) | 231 | 11.4 | 80 |
-# | SQTR_SRI, unaligned | 78 (1.28 mm) | 90 | 9.3 | 38 |
-# | SQTR_CMF, unaligned | 102 (0.98 mm) | 139 | 10.4 | 71 |
-# | QUAD_SRI, unaligned | 72 (1.39 mm) | 80 | 8.5 | 20 |
-# | QUAD_CMF, unaligned | 92 (1.09 mm) | 123 | 10.4 | 48 |
-# | LTR unaligned | 435 (0.23 mm) | 751 | 13.1 | 236 |
+# | variant | increments (mean travel) | attempts | its/attempt | Newton its in all | wall [s] |
+# |---|---|---|---|---|---|
+# | LTR aligned | 146 (0.68 mm) | 159 | 8.7 | 1383 | 173 |
+# | QUAD aligned | 185 (0.54 mm) | 211 | 9.3 | 1962 | 429 |
+# | SQTR_SRI, unaligned | 237 (0.42 mm) | 352 | 11.9 | 4189 | 1413 |
+# | SQTR_CMF, unaligned | 209 (0.48 mm) | 324 | 12.2 | 3953 | 370 |
+# | QUAD_SRI, unaligned | 331 (0.30 mm) | 545 | 12.7 | 6922 | 513 |
+# | QUAD_CMF, unaligned | 240 (0.42 mm) | 344 | 11.7 | 4025 | 343 |
+# | LTR unaligned | 326 (0.31 mm) | 524 | 12.7 | 6655 | 539 |
 #
-# Against the thesis' findings, point by point:
-# * *SQTR close to the aligned mesh*: yes, 1.10 and 1.16 times its fibre stress; the top views
-#   (`fig_3_9_top_views.png`) of aligned LTR, SQTR and the locking-free quadrilaterals agree.
-# * *Unaligned QUAD more than 5 x*: ours are 2.3 x (QUAD_SRI) and 1.6 x (QUAD_CMF), higher than
-#   SQTR as in the thesis but not 5 x. The fully integrated QUAD locks even on the aligned mesh
-#   (149 x): in 3D its bilinear elements warp and the fibres through its 2x2 Gauss points
-#   stretch, which the thesis' aligned QUAD, its reference, evidently did not.
-# * *Unaligned LTR ~1000 x too high*: fibre stress 214 x, punch force 2–50 x along the stroke
-#   (fig. 3.11 panel); the locked mesh cannot shear along the fibres and shears the whole blank
-#   instead: its top view is a star, nothing like the others.
-# * *SQTR with a lower punch force than the aligned mesh*: not reproduced (6–11 % higher). Our
-#   punch force is small (16 N for the whole blank) and a large part of it is the fabric's
-#   inertia at mass scaling 1e4 (the tools' and the d'Alembert forces balance to 1e-8 in the
-#   test; in the first 20 mm the inertia carries ~95 % of the punch force), so it is a poor
-#   measure of stiffness.
-# * *Multi-field increments ~2 x SRI's at 10–15 % more cost per increment, ~40 % less time*: not
-#   reproduced: CMF's increments are 0.77 x (SQTR) and 0.78 x (QUAD) SRI's at 20 % and 54 % more
-#   time per attempt. Here the increment is limited by contact and by the fabric's dynamics, not
-#   by the element's own nonlinearity, where CMF does allow larger steps (fig. 3.6: 1.6 x).
-# * *Ears and high-shear zones*: the blank draws in along the fibre directions (the mid-edges
-#   move in by ~50 mm) and keeps its corners (the ears, on the bias); the shear reaches −40° to
-#   −48° on the bias around the die shoulder and flange and stays near 0 on the fibre axes.
-# * *FE against the kinematic drape* (`bias_line_fe_vs_kinematic.png`): where the fabric lies on
-#   the punch (the first 93 mm of the bias line) the aligned LTR follows the pin-jointed net of
-#   the punch within 5.7° (2.05° on average; the FE shear is constant per 20 mm element);
+# Every variant's tool and d'Alembert z-forces balance to ≤ 7e-10 N; penetrations ≤ 0.0100 mm
+# (the 1 % rule). Against the thesis' findings, point by point:
+# * *SQTR close to the aligned mesh*: yes, 1.11 times its fibre stress, the same punch force
+#   (581 N, SRI +2.5 %); the top views (`fig_3_9_top_views.png`) of aligned LTR, SQTR and the
+#   locking-free quadrilaterals agree.
+# * *Unaligned QUAD more than 5 ×*: not reproduced: 1.54 × (QUAD_SRI) and 1.48 × (QUAD_CMF),
+#   higher than SQTR as in the thesis. The fully integrated aligned QUAD is 7.3 × on these
+#   20 mm elements; it does not lock (exact on a developable surface) and converges to LTR
+#   with the mesh (docs/forming.md, "The aligned QUAD": +41 % punch force at 20 mm elements,
+#   +0.8 % at 10 mm).
+# * *Unaligned LTR ~1000 × too high*: 14 × in fibre stress, 1.5 × in punch force at the end;
+#   the locked mesh shears the whole blank instead of along the fibres (its top view a star).
+#   The holder's friction loads every variant's fibres (5.5 MPa in the aligned LTR), so the
+#   ratios are smaller than on the frictionless drape, where the aligned LTR's fibres carried
+#   almost nothing (0.26 MPa) and the same locking read 214 ×.
+# * *SQTR with a lower punch force than the aligned mesh*: SQTR_CMF's equals it (581.1 against
+#   581.4 N), SQTR_SRI's is 2.5 % higher.
+# * *Multi-field increments ~2 × SRI's, ~40 % less time*: in part: with the condensed assumed
+#   strains (`element.assumed_strain = "auto"`) CMF needs fewer attempts than SRI (324 against
+#   352 for SQTR, 344 against 545 for QUAD), 1.14 × and 1.38 × SRI's mean increment, and 6 %
+#   and 42 % fewer Newton iterations in all; per attempt SQTR_CMF takes 0.3 more. The
+#   increments are set by contact events and the friction's stick–slip, not by the element's
+#   own nonlinearity (in the plane the iterated element takes 1.6 × larger steps: fig. 3.6).
+#   Times under this load do not compare.
+# * *Ears and high-shear zones*: the blank draws in along the fibre directions and keeps its
+#   corners (the ears, on the bias); the shear reaches −44° to −48° on the bias around the die
+#   shoulder and flange and stays near 0 on the fibre axes.
+# * *FE against the kinematic drape* (`bias_line_fe_vs_kinematic.png`): where the fabric lies
+#   on the punch (the first 110 mm of the bias line) the aligned LTR follows the pin-jointed net
+#   of the punch within 7.6° (2.6° on average; the FE shear is constant per 20 mm element);
 #   beyond, the fabric spans freely to the die and the net no longer applies.
+# * *Mass scaling changes results by at most 2 %*: yes on this scene at the thesis' 1e4 (the
+#   d'Alembert force 0.4 % of the punch force, median; 1e5: the punch force within 1.2 % at the
+#   end, 10 % mid-stroke; docs/forming.md, "A quasi-static drape").
 #
 # What the answer owes to the penalty, the mass scaling and the predictor:
 # `hemisphere_drape_studies.py`.

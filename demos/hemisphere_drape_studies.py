@@ -174,7 +174,10 @@ def main(out: Path, short: bool = False) -> dict:
 # %% [markdown]
 # ## Results
 #
-# `python3 demos/hemisphere_drape_studies.py`, aligned LTR, the full stroke. The contact penalty:
+# `python3 demos/hemisphere_drape_studies.py`, aligned LTR, the full stroke, measured on the
+# drape's earlier, frictionless scene (a holder ring at the fabric's face, the punch at 10 mm/s
+# from the start); on the quasi-static scene of today the mass-scaling comparison is in
+# docs/forming.md ("A quasi-static drape"), and these tables were not rerun. The contact penalty:
 #
 # | penalty | largest penetration | punch force | max fibre stress | its/attempt | failed attempts |
 # |---|---|---|---|---|---|
