@@ -10,7 +10,7 @@ import dolfinx.fem.petsc  # noqa: F401  (binds fem.petsc explicitly, required fr
 import numpy as np
 import ufl
 from dolfinx import cpp as _cpp
-from dolfinx import fem, geometry, io, la
+from dolfinx import fem, geometry, io, jit, la
 from dolfinx import mesh as dmesh
 from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
 from petsc4py import PETSc
@@ -98,59 +98,188 @@ class FormSum(list):
     """A form (or a block array of forms) given as a sum of parts compiled one by one: every
     part becomes its own kernels, and parts of the same structure (the plies of a laminate: the
     same integrand of other coefficients of the same elements, Constants for what differs)
-    share one compiled kernel through FFCx's signature cache. One kernel of the whole sum
-    would repeat the integrand per part: the Jacobian of a two-ply laminate took 8 times the
-    compile time of one ply (79 s against 10 s, measured cold)."""
+    share one compiled kernel: an `Instance` of one `Template` (below), or else through FFCx's
+    signature cache. One kernel of the whole sum would repeat the integrand per part: the
+    Jacobian of a two-ply laminate took 8 times the compile time of one ply (79 s against
+    10 s, measured cold)."""
+
+
+_FORM_CLASS = type("Form", (fem.FormMetaClass, _cpp.fem.Form_float64), {})
+_INTEGRAL_TYPES = {"cell": _cpp.fem.IntegralType.cell,
+                   "exterior_facet": _cpp.fem.IntegralType.exterior_facet,
+                   "interior_facet": _cpp.fem.IntegralType.interior_facet,
+                   "vertex": _cpp.fem.IntegralType.vertex}
+
+
+class _Compiled:
+    """One UFL form's compiled kernels (0.5.2: what fem.form does, kept apart from the dolfinx
+    Form it makes, so that further Forms of the same kernels take other coefficients): the
+    ufcx form, its argument spaces, its coefficients in the kernel's order (ufcx's
+    original_coefficient_position into the form's coefficients) and its constants in the
+    form's order (UFL's and the kernel's)."""
+
+    def __init__(self, expr: ufl.Form, jit_options: dict | None):
+        (domain, subdomains), = expr.subdomain_data().items()   # one mesh (as fem.form)
+        self.mesh = domain.ufl_cargo()
+        self.ufcx, self.module, self.code = jit.ffcx_jit(
+            self.mesh.comm, expr, form_compiler_params={"scalar_type": "double"},
+            jit_params=jit_options or {})
+        self.spaces = [a.ufl_function_space() for a in expr.arguments()]
+        original = expr.coefficients()
+        self.coefficients = [original[self.ufcx.original_coefficient_position[i]]
+                             for i in range(self.ufcx.num_coefficients)]
+        self.constants = list(expr.constants())
+        self.subdomains = {t: subdomains.get(name) for name, t in _INTEGRAL_TYPES.items()}
+
+    def instance(self, substitute: dict | None = None):
+        """A dolfinx Form of these kernels; `substitute`: {id(x): y} for the spaces,
+        Functions and Constants of the compiled form to be replaced (by ones of the same
+        element or shape)."""
+        s = substitute or {}
+
+        def get(x):
+            return s.get(id(x), x)._cpp_object
+        return _FORM_CLASS(self.ufcx, [get(V) for V in self.spaces],
+                           [get(c) for c in self.coefficients], [get(c) for c in self.constants],
+                           self.subdomains, self.mesh, self.module.ffi, self.code)
+
+
+class Template:
+    """A UFL form compiled once (one kernel per quadrature rule: split_by_quadrature), whose
+    `Instance`s are dolfinx Forms of the same kernels with other coefficients: the plies of a
+    laminate without UFL's processing, FFCx's signature or a JIT lookup per ply."""
+
+    def __init__(self, expr: ufl.Form):
+        self.expr = expr
+        self._rules: dict[tuple, list[_Compiled]] = {}
+        self.compilations = 0           # the UFL forms compiled (looked up): one per rule
+
+    def rules(self, jit_options: dict | None = None) -> list[_Compiled]:
+        key = tuple(sorted((jit_options or {}).items()))
+        if key not in self._rules:
+            self._rules[key] = [_Compiled(sub, jit_options)
+                                for sub in split_by_quadrature(self.expr)]
+            self.compilations += len(self._rules[key])
+        return self._rules[key]
+
+    def arguments(self) -> list:
+        """The test and trial functions, by number."""
+        return sorted(self.expr.arguments(), key=lambda a: a.number())
+
+
+class Instance:
+    """The template's form with other coefficients: `substitute` {id(x): y} maps the spaces,
+    Functions and Constants of the template's form that differ (a ply's for another ply's;
+    the others are shared). Same element and shape for every pair: the kernel is the same."""
+
+    def __init__(self, template: Template, substitute: dict):
+        self.template, self.substitute = template, substitute
+
+    def forms(self, jit_options: dict | None = None) -> list:
+        return [rule.instance(self.substitute) for rule in self.template.rules(jit_options)]
+
+    def argument_spaces(self) -> list:
+        return [self.substitute.get(id(V), V) for V in
+                (a.ufl_function_space() for a in self.template.arguments())]
+
+
+#: the compiled UFL forms (FFCx JIT calls, cached or not) since the process began: a count the
+#: laminate's ply-count test reads
+COMPILATIONS = {"forms": 0}
 
 
 def forms_by_rule(expr, jit_options: dict | None = None) -> list:
     """Compiled forms, one per quadrature rule, whose sum is `expr` (see split_by_quadrature);
-    a FormSum: those of every part."""
+    a FormSum: those of every part; an Instance: its template's."""
     if isinstance(expr, FormSum):
         return [f for part in expr for f in forms_by_rule(part, jit_options)]
-    return [form(part, jit_options) for part in split_by_quadrature(expr)]
+    if isinstance(expr, Instance):
+        before = expr.template.compilations
+        forms = expr.forms(jit_options)
+        COMPILATIONS["forms"] += expr.template.compilations - before
+        return forms
+    parts = split_by_quadrature(expr)
+    COMPILATIONS["forms"] += len(parts)
+    return [form(part, jit_options) for part in parts]
 
 
-def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> list[list[list]]:
-    """A block array of bilinear forms (or a FormSum of block arrays) as a list of block arrays
-    of compiled forms whose sum is the Jacobian: every block's integrals compiled one form per
-    quadrature rule (split_by_quadrature), the m-th compiled form of every block in array m
-    (None where a block has fewer). Forms compiled apart may share an array, whatever their
-    rules: the FFCx trap concerns rules inside one kernel."""
+class BlockSum(FormSum):
+    """A FormSum of sparse block arrays: every part a dict {(i, j): bilinear form} of an n × n
+    array (a laminate's parts reach few of its blocks: full arrays cost n² per part)."""
+
+    def __init__(self, parts: list[dict], n: int):
+        super().__init__(parts)
+        self.n = n
+
+
+def _entries(part) -> list[tuple[int, int, object]]:
+    """(i, j, block) of a block array's non-empty blocks (a list of rows or a dict)."""
+    if isinstance(part, dict):
+        return [(i, j, block) for (i, j), block in part.items() if block is not None]
+    return [(i, j, block) for i, row in enumerate(part) for j, block in enumerate(row)
+            if block is not None]
+
+
+def block_forms_by_rule(blocks, jit_options: dict | None = None) -> BlockArrays:
+    """A block array of bilinear forms (or a FormSum of block arrays, a BlockSum) as a list of
+    block arrays of compiled forms whose sum is the Jacobian: every block's integrals compiled
+    one form per quadrature rule (split_by_quadrature), the m-th compiled form of every block
+    in array m (None where a block has fewer). Forms compiled apart may share an array,
+    whatever their rules: the FFCx trap concerns rules inside one kernel. A block may be an
+    Instance."""
     parts = list(blocks) if isinstance(blocks, FormSum) else [blocks]
-    n = len(parts[0])
+    n = blocks.n if isinstance(blocks, BlockSum) else len(parts[0])
     compiled: dict[tuple, list] = {}
-    tests, trials = {}, {}                  # the arguments of every block row and column
+    tests, trials = {}, {}                  # the spaces of every block row and column
     for part in parts:
-        for i, row in enumerate(part):
-            for j, block in enumerate(row):
-                if block is None:
-                    continue
+        for i, j, block in _entries(part):
+            if isinstance(block, Instance):
+                tests[i], trials[j] = block.argument_spaces()
+            else:
                 test, trial = sorted(ufl.algorithms.extract_arguments(block),
                                      key=lambda a: a.number())
-                tests[i], trials[j] = test, trial
-                compiled.setdefault((i, j), []).extend(
-                    form(sub, jit_options) for sub in split_by_quadrature(block))
+                tests[i], trials[j] = test.ufl_function_space(), trial.ufl_function_space()
+            compiled.setdefault((i, j), []).extend(forms_by_rule(block, jit_options))
     arrays = [[[None] * n for _ in range(n)]
               for _ in range(max(len(f) for f in compiled.values()))]
+    rows = [set() for _ in arrays]          # the rows and columns every array reaches
+    cols = [set() for _ in arrays]
     for (i, j), forms in compiled.items():
         for m, f in enumerate(forms):
             arrays[m][i][j] = f
+            rows[m].add(i)
+            cols[m].add(j)
     zeros: dict[int, object] = {}
-    for array in arrays:
+    templates: dict[tuple, Template] = {}     # one zero kernel per element pair and mesh
+    for array, reached_rows, reached_cols in zip(arrays, rows, cols, strict=True):
         # dolfinx's block assembly needs every row and column of a block array reached: an
         # array that misses one (a contact rule on the displacement only, a ply's part) gets a
         # zero diagonal block there, with a Constant 0 that UFL cannot simplify away
         for i in range(n):
-            if array[i][i] is None and (all(a is None for a in array[i])
-                                        or all(row[i] is None for row in array)):
+            if array[i][i] is None and (i not in reached_rows or i not in reached_cols):
                 if i not in zeros:
-                    mesh = tests[i].ufl_function_space().mesh
-                    zero = fem.Constant(mesh, ScalarType(0.0))
-                    dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": 0})
-                    zeros[i] = form(zero * ufl.inner(trials[i], tests[i]) * dx, jit_options)
+                    test, trial = tests[i], trials[i]
+                    key = (id(test.mesh), test.ufl_element(), trial.ufl_element())
+                    if key not in templates:
+                        zero = fem.Constant(test.mesh, ScalarType(0.0))
+                        dx = ufl.dx(domain=test.mesh, metadata={"quadrature_degree": 0})
+                        templates[key] = Template(zero * ufl.inner(
+                            ufl.TrialFunction(trial), ufl.TestFunction(test)) * dx)
+                    template = templates[key]
+                    V, W = (a.ufl_function_space() for a in template.arguments())
+                    zeros[i], = forms_by_rule(Instance(template, {id(V): test, id(W): trial}),
+                                              jit_options)
                 array[i][i] = zeros[i]
-    return arrays
+    return BlockArrays(arrays, {id(z) for z in zeros.values()})
+
+
+class BlockArrays(list):
+    """block_forms_by_rule's block arrays; `zeros`: the ids of the zero blocks among them (for
+    the sparsity only: a one-pass assembly skips them)."""
+
+    def __init__(self, arrays: list, zeros: set[int]):
+        super().__init__(arrays)
+        self.zeros = zeros
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:
@@ -239,6 +368,33 @@ def assemble_matrix_into(A: PETSc.Mat, a, bcs: list) -> None:
 def assemble_matrix_block_into(A: PETSc.Mat, a: list, bcs: list) -> None:
     """The block version of assemble_matrix_into (with the same flush)."""
     fem.petsc.assemble_matrix_block(A, a, bcs=bcs)
+    A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+
+
+def block_index_sets(spaces: list) -> list[PETSc.IS]:
+    """The local index sets of a block matrix's blocks (rows = columns: square blocks)."""
+    return _cpp.la.petsc.create_index_sets(block_maps(spaces))
+
+
+def assemble_matrix_blocks_into(A: PETSc.Mat, entries: list[tuple[int, int, object]],
+                                bcs: list, spaces: list, index_sets: list[PETSc.IS]) -> None:
+    """Σ of the matrices of `entries` (i, j, compiled bilinear form) added into the block
+    matrix A in one pass, then one flush and the diagonal of constrained rows set to 1 in every
+    diagonal block: what assemble_matrix_block_into does for every block array whose blocks
+    `entries` lists (0.5.2's _assemble_matrix_block_mat: assemble_matrix per block with the
+    same Dirichlet conditions, insert_diagonal per diagonal block), without a flush, an
+    extraction of the array's spaces and a diagonal per array. `spaces`, `index_sets`: the
+    blocks' (block_index_sets)."""
+    for i, j, a in entries:
+        sub = A.getLocalSubMatrix(index_sets[i], index_sets[j])
+        _cpp.fem.petsc.assemble_matrix(sub, a, _cpp.fem.pack_constants(a),
+                                       _cpp.fem.pack_coefficients(a), bcs, True)
+        A.restoreLocalSubMatrix(index_sets[i], index_sets[j], sub)
+    A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+    for V, index_set in zip(spaces, index_sets, strict=True):
+        sub = A.getLocalSubMatrix(index_set, index_set)
+        _cpp.fem.petsc.insert_diagonal(sub, V._cpp_object, bcs, 1.0)
+        A.restoreLocalSubMatrix(index_set, index_set, sub)
     A.assemble(PETSc.Mat.AssemblyType.FLUSH)
 
 

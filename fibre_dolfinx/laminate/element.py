@@ -56,6 +56,7 @@ from .remap import Remapper
 
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
+FUSED_PLIES = True            # plies built alike share compiled forms (module doc)
 
 
 # -- the laminate -----------------------------------------------------------------------------
@@ -102,6 +103,43 @@ class Ply:
                 law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}_ply{index}")
                 for _, law in self.stiff if law.kind == "fibre"}
 
+    def coefficients(self) -> list:
+        """Every Function and Constant this ply holds (its own and its laws'), in the order of
+        a walk of its attributes: two plies built alike (structure) list theirs alike."""
+        found, seen = [], set()
+
+        def walk(x) -> None:
+            if id(x) in seen:
+                return
+            seen.add(id(x))
+            if isinstance(x, (fem.Function, fem.Constant)):
+                found.append(x)
+            elif isinstance(x, dict):
+                for key, value in x.items():
+                    walk(key)
+                    walk(value)
+            elif isinstance(x, (list, tuple)):
+                for value in x:
+                    walk(value)
+            elif type(x).__module__.startswith("fibre_dolfinx") and hasattr(x, "__dict__"):
+                for value in vars(x).values():
+                    walk(value)
+        walk(self)
+        return found
+
+    def structure(self) -> tuple:
+        """What the forms of a ply take as literals: two plies of equal structure have the same
+        integrands of their own coefficients (the angle is a Constant, the thickness a DG0
+        field, so neither counts)."""
+        def literal(law) -> str:
+            params = dict(law.params)
+            if isinstance(getattr(law, "a0", None), fem.Constant):
+                params.pop("angle", None)
+                params.pop("direction", None)
+            return repr((type(law).__name__, law.family, params))
+        return (self.G is None, tuple((nu, literal(law)) for nu, law in self.laws),
+                tuple(law.family for law in self.assumed_strain))
+
     def sync(self, u: fem.Function) -> None:
         """displacement = u + s (local arrays: owned and ghost entries are current)."""
         self.displacement.x.array[:] = u.x.array + self.slip.x.array
@@ -147,14 +185,35 @@ class Laminate(Sheet):
         self.bcs, self._ramped = self._supports()
         self.load_factor = self.committed_factor = 0.0
         self.tractions = [self._traction(k) for k in range(1, len(self.plies))]
+        # the parts of plies built alike as instances of the first's compiled forms (module
+        # doc: compile cost); False: every ply's forms of their own (the reference path)
+        self.fused = FUSED_PLIES
+        self._parts = None
+        self._template_depends: dict[int, list] = {}
         # condensed CMF (element.assumed_strain): every ply's ε̄ = the cell average of its
         # fibre strain at every iterate, the constraint's own measure (_constraint)
         self._averages = []
         if self.assumed and measures.condensed(scene):
             dx = technology.measure(msh, "bulk", technology.quadrature)
-            self._averages = [CellAverage(e, law.kinematics(ply.kin).strain, ply.kin.dV(), dx)
-                              for ply, law, e in self.assumed]
+            self._averages = self._cell_averages(dx)
             self.condensed = [self.block(e) for _, _, e in self.assumed]
+
+    def _cell_averages(self, dx: ufl.Measure) -> list[CellAverage]:
+        """Every ply's and family's condensed ε̄ (CellAverage): those of a ply built alike to an
+        earlier one (ply k > 1 like ply 2, module doc) as that one's compiled forms."""
+        averages, first = [], {}
+        for ply, law, e in self.assumed:
+            key = (ply.index > 1, law.family)
+            like = None
+            if self.fused and key in first:
+                template_ply, template = first[key]
+                substitute = _substitution((template_ply,), (ply,))
+                like = None if substitute is None else (template, substitute)
+            average = (CellAverage(e, None, None, dx, like=like) if like is not None else
+                       CellAverage(e, law.kinematics(ply.kin).strain, ply.kin.dV(), dx))
+            first.setdefault(key, (ply, average))
+            averages.append(average)
+        return averages
 
     def thickness_field(self, index: int, spec: dict) -> fem.Function:
         """Ply `index`'s thickness per cell: h where spec["where"] holds at the cell's midpoint
@@ -270,52 +329,97 @@ class Laminate(Sheet):
         strain = law.kinematics(ply.kin).strain
         return ufl.TestFunction(e.function_space) * (strain - e) * ply.kin.dV() * dx
 
-    def residual_parts(self) -> list[list[tuple[ufl.Form, list]]]:
+    def residual_parts(self) -> list[list[tuple]]:
         """Per block of Newton's vector, the parts of its residual with their dependencies:
         (form, [(coefficient, unknown)]): the form's derivative by `coefficient` in the
         direction of `unknown`'s trial function is its Jacobian block in that unknown's
-        column (a ply's displacement u + s stands for u and for s alike)."""
-        u = self.u
-        w = ufl.TestFunction(u.function_space)
-        blocks: list[list] = [[] for _ in range(1 + len(self.unknowns))]
+        column (a ply's displacement u + s stands for u and for s alike). A part of a ply,
+        interface or stacked pair built alike to an earlier one (module doc: compile cost) is
+        that one's `_compat.Instance` with this one's coefficients; the parts of every block
+        in the order of the plies, then the interfaces, then the stacked pairs."""
+        if self._parts is None:
+            blocks: list[list] = [[] for _ in range(1 + len(self.unknowns))]
+            for row, form, depends in self._all_parts():
+                blocks[self.block(row)].append((form, depends))
+            self._parts = blocks
+        return self._parts
+
+    def _units(self) -> list[tuple]:
+        """(kind, plies, builder) of every ply, interface and stacked pair: the builder's parts
+        of two units of one kind are alike when their plies are (Ply.structure)."""
+        units = [(("ply", ply.index > 1), (ply,), self._ply_parts) for ply in self.plies]
+        for k, tau in enumerate(self.tractions, start=1):
+            if tau is not None:
+                upper, lower = self.plies[k - 1], self.plies[k]
+                units.append((("interface", upper.index > 1), (upper, lower),
+                              lambda a, b, tau=tau: self._interface_parts(a, b, tau)))
+        if self.spec["stacked"]:
+            units += [(("stacked", upper.index > 1), (upper, lower), self._stacked_parts)
+                      for upper, lower in zip(self.plies[:-1], self.plies[1:], strict=True)]
+        return units
+
+    def _all_parts(self) -> list[tuple]:
+        """[(row unknown, form or Instance, depends)] of every unit (residual_parts)."""
+        parts, templates = [], {}
+        for kind, plies, build in self._units():
+            template = templates.get(kind) if self.fused else None
+            substitute = template and _substitution(template[0], plies)
+            if not self.fused:
+                parts += build(*plies)
+            elif substitute is None:          # the first of its kind (or not alike): compiled
+                built = [(row, _compat.Template(form), depends)
+                         for row, form, depends in build(*plies)]
+                self._template_depends.update((id(t), depends) for _, t, depends in built)
+                templates.setdefault(kind, (plies, built))
+                parts += [(row, _compat.Instance(t, {}), depends) for row, t, depends in built]
+            else:
+                def get(x, s=substitute):
+                    return s.get(id(x), x)
+                parts += [(get(row), _compat.Instance(t, substitute),
+                           [(get(c), get(unknown)) for c, unknown in depends])
+                          for row, t, depends in template[1]]
+        return parts
+
+    def _ply_parts(self, ply: Ply) -> list[tuple]:
+        """The material work of a ply on the displacement and on its slip (eq. 4.2), and its
+        CMF constraints."""
+        u, d = self.u, ply.displacement
+        depends = [(d, u)] + ([(d, ply.slip)] if ply.index > 1 else []) + [
+            (e, e) for e in ply.assumed_strain.values()]
+        parts = [(u, self._material_work(ply, ufl.TestFunction(u.function_space)), depends)]
+        if ply.index > 1:
+            v = ufl.TestFunction(ply.slip.function_space)
+            parts.append((ply.slip, self._material_work(ply, v), depends))
+        for law, e in ply.assumed_strain.items():
+            depends = [(d, u), (e, e)] + ([(d, ply.slip)] if ply.index > 1 else [])
+            parts.append((e, self._constraint(ply, law, e), depends))
+        return parts
+
+    def _interface_parts(self, upper: Ply, lower: Ply, tau) -> list[tuple]:
+        """The film's traction on ply k + 1 and its reaction on ply k (eq. 4.6)."""
         area = 1.0 / self.top_kin.thickness_ratio           # dA/dA0 of the top ply
         dA = self.interface_measure()
-        for ply in self.plies:
-            d = ply.displacement
-            depends = [(d, u)] + ([(d, ply.slip)] if ply.index > 1 else []) + [
-                (e, e) for e in ply.assumed_strain.values()]
-            blocks[0].append((self._material_work(ply, w), depends))
-            if ply.index > 1:
-                v = ufl.TestFunction(ply.slip.function_space)
-                blocks[self.block(ply.slip)].append((self._material_work(ply, v), depends))
-        for k, tau in enumerate(self.tractions, start=1):
-            if tau is None:
-                continue
-            upper, lower = self.plies[k - 1], self.plies[k]
-            depends = [(u, u), (lower.slip, lower.slip)] + (
-                [(upper.slip, upper.slip)] if upper.index > 1 else [])
-            # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
-            v = ufl.TestFunction(lower.slip.function_space)
-            blocks[self.block(lower.slip)].append((-ufl.dot(tau, v) * area * dA, depends))
-            if upper.index > 1:
-                v = ufl.TestFunction(upper.slip.function_space)
-                blocks[self.block(upper.slip)].append((ufl.dot(tau, v) * area * dA, depends))
-        for ply, law, e in self.assumed:
-            d = ply.displacement
-            depends = [(d, u), (e, e)] + ([(d, ply.slip)] if ply.index > 1 else [])
-            blocks[self.block(e)].append((self._constraint(ply, law, e), depends))
-        if self.spec["stacked"]:       # normal contact of neighbouring stacked plies
-            n, kappa = self.top_kin.n, self.contact_penalty()
-            for upper, lower in zip(self.plies[:-1], self.plies[1:], strict=True):
-                gap = ufl.dot(lower.slip - upper.slip, n)
-                depends = [(u, u), (lower.slip, lower.slip)] + (
-                    [(upper.slip, upper.slip)] if upper.index > 1 else [])
-                for ply, sign in ((lower, 1.0), (upper, -1.0)):
-                    if ply.index > 1:
-                        v = ufl.TestFunction(ply.slip.function_space)
-                        blocks[self.block(ply.slip)].append(
-                            (sign * kappa * gap * ufl.dot(v, n) * area * dA, depends))
-        return blocks
+        depends = [(self.u, self.u), (lower.slip, lower.slip)] + (
+            [(upper.slip, upper.slip)] if upper.index > 1 else [])
+        # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
+        v = ufl.TestFunction(lower.slip.function_space)
+        parts = [(lower.slip, -ufl.dot(tau, v) * area * dA, depends)]
+        if upper.index > 1:
+            v = ufl.TestFunction(upper.slip.function_space)
+            parts.append((upper.slip, ufl.dot(tau, v) * area * dA, depends))
+        return parts
+
+    def _stacked_parts(self, upper: Ply, lower: Ply) -> list[tuple]:
+        """The normal penalty contact of neighbouring stacked plies."""
+        area = 1.0 / self.top_kin.thickness_ratio
+        dA = self.interface_measure()
+        n, kappa = self.top_kin.n, self.contact_penalty()
+        gap = ufl.dot(lower.slip - upper.slip, n)
+        depends = [(self.u, self.u), (lower.slip, lower.slip)] + (
+            [(upper.slip, upper.slip)] if upper.index > 1 else [])
+        return [(ply.slip, sign * kappa * gap * ufl.dot(ufl.TestFunction(ply.slip.function_space),
+                                                         n) * area * dA, depends)
+                for ply, sign in ((lower, 1.0), (upper, -1.0)) if ply.index > 1]
 
     def contact_penalty(self) -> float:
         """κ [N/mm³] of stacked plies: the factor times E h / h_e² of the stiffest ply."""
@@ -336,7 +440,7 @@ class Laminate(Sheet):
         return out
 
     def jacobian(self, residuals: list, extra: ufl.Form | None, external: ufl.Form | None,
-                 parts_tangent: ufl.Form | None) -> _compat.FormSum:
+                 parts_tangent: ufl.Form | None) -> _compat.BlockSum:
         """ufl.derivative of every residual part by every unknown it depends on, one block
         array per part (module doc: compile cost); block 0's other terms (`extra`, less
         `external` with the load stiffness) are forms in u only. The thesis' tangent is
@@ -345,18 +449,28 @@ class Laminate(Sheet):
             extra = -external if extra is None else extra - external
         n = 1 + len(self.unknowns)
         arrays = []
+        derivatives: dict[tuple, _compat.Template] = {}      # of a template, by (d, unknown)
         for i, block in enumerate(self.residual_parts()):
             for form, depends in block:
-                array = [[None] * n for _ in range(n)]
-                for coefficient, unknown in depends:
-                    array[i][self.block(unknown)] = ufl.derivative(
+                if not isinstance(form, _compat.Instance):
+                    arrays.append({(i, self.block(unknown)): ufl.derivative(
                         form, coefficient, ufl.TrialFunction(unknown.function_space))
+                        for coefficient, unknown in depends})
+                    continue
+                template, array = form.template, {}
+                for (_, unknown), (c0, unknown0) in zip(
+                        depends, self._template_depends[id(template)], strict=True):
+                    key = (id(template), id(c0), id(unknown0))
+                    if key not in derivatives:
+                        derivatives[key] = _compat.Template(ufl.derivative(
+                            template.expr, c0, ufl.TrialFunction(unknown0.function_space)))
+                    array[i, self.block(unknown)] = _compat.Instance(derivatives[key],
+                                                                     form.substitute)
                 arrays.append(array)
         if extra is not None:
-            array = [[None] * n for _ in range(n)]
-            array[0][0] = ufl.derivative(extra, self.u, ufl.TrialFunction(self.u.function_space))
-            arrays.append(array)
-        return _compat.FormSum(arrays)
+            arrays.append({(0, 0): ufl.derivative(extra, self.u,
+                                                  ufl.TrialFunction(self.u.function_space))})
+        return _compat.BlockSum(arrays, n)
 
     # -- state over the load path -----------------------------------------------------------
     def before_assembly(self) -> None:
@@ -464,3 +578,31 @@ class Laminate(Sheet):
             out[f"interface_traction_magnitude_ply{k}"] = (
                 ufl.sqrt(ufl.dot(tau, tau) + RATE_FLOOR ** 2), INTERFACE_DEGREE)
         return out
+
+
+def _substitution(template: tuple[Ply, ...], plies: tuple[Ply, ...]) -> dict | None:
+    """{id(x): y} from the template's plies' Functions, Constants and spaces to those of
+    `plies`, ply by ply (Ply.coefficients); None when a pair is not alike (another structure,
+    another element or shape)."""
+    substitute: dict[int, object] = {}
+    for a, b in zip(template, plies, strict=True):
+        if a is b:
+            continue
+        if a.structure() != b.structure():
+            return None
+        ours, theirs = a.coefficients(), b.coefficients()
+        if len(ours) != len(theirs):
+            return None
+        for x, y in zip(ours, theirs, strict=True):
+            if x is y:
+                continue
+            if type(x) is not type(y):
+                return None
+            if isinstance(x, fem.Function):
+                if x.ufl_element() != y.ufl_element():
+                    return None
+                substitute[id(x.function_space)] = y.function_space
+            elif x.value.shape != y.value.shape:
+                return None
+            substitute[id(x)] = y
+    return substitute

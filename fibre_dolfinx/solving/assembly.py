@@ -41,6 +41,13 @@ class Assembly:
         self.local_sizes = [(im.size_local + im.num_ghosts) * bs for im, bs in self.maps]
         self.bcs = bcs
         self.bcs_by_block = [[bc for bc in bcs if _compat.bc_in_space(bc, V)] for V in spaces]
+        # the Jacobian's blocks of every rule, assembled in one pass (matrix), but the zero
+        # blocks that only complete the rules' arrays for dolfinx's block assembly
+        self.spaces = spaces
+        self.index_sets = _compat.block_index_sets(spaces)
+        self.J_entries = [(i, j, a) for rule in self.J for i, row in enumerate(rule)
+                          for j, a in enumerate(row)
+                          if a is not None and id(a) not in self.J.zeros]
 
     # -- unknowns --------------------------------------------------------------------------------
     def write(self, arrays: list[np.ndarray]) -> None:
@@ -89,8 +96,9 @@ class Assembly:
         return _compat.create_matrix_block(_compat.block_pattern(self.J))
 
     def matrix(self, A: PETSc.Mat, bcs: list) -> None:
-        """A ← the Jacobian (rows and columns of `bcs` replaced by the identity)."""
+        """A ← the Jacobian (rows and columns of `bcs` replaced by the identity): every rule's
+        blocks in one pass (_compat.assemble_matrix_blocks_into)."""
         A.zeroEntries()
-        for rule in self.J:
-            _compat.assemble_matrix_block_into(A, rule, bcs)
+        _compat.assemble_matrix_blocks_into(A, self.J_entries, bcs, self.spaces,
+                                            self.index_sets)
         A.assemble()

@@ -12,19 +12,30 @@ from ..core import _compat
 
 class CellAverage:
     """ε̄ ← ∫_e v w dx / ∫_e w dx in every cell (owned and ghost), for a scalar DG0 target;
-    compiled at the first call."""
+    compiled at the first call. `like`: (another CellAverage, {id(x): y}) whose compiled forms
+    this one's are, with the spaces, Functions and Constants of `substitute` replaced (a
+    laminate's plies built alike: _compat.Instance); `value`, `weight` and `dx` are then its
+    forms' only in name."""
 
     def __init__(self, target: fem.Function, value, weight, dx: ufl.Measure,
-                 jit_options: dict | None = None):
+                 jit_options: dict | None = None, like: tuple | None = None):
         self.target, self.jit_options = target, jit_options
-        q = ufl.TestFunction(target.function_space)
-        self._forms = (q * value * weight * dx, q * weight * dx)
+        if like is None:
+            q = ufl.TestFunction(target.function_space)
+            self.templates = (_compat.Template(q * value * weight * dx),
+                              _compat.Template(q * weight * dx))
+            self._instances = [_compat.Instance(t, {}) for t in self.templates]
+        else:
+            other, substitute = like
+            self.templates = other.templates
+            self._instances = [_compat.Instance(t, substitute) for t in self.templates]
         self._compiled = None
         self._sums = [fem.Function(target.function_space) for _ in range(2)]
 
     def __call__(self) -> None:
         if self._compiled is None:
-            self._compiled = [_compat.form(f, self.jit_options) for f in self._forms]
+            self._compiled = [form for instance in self._instances
+                              for form in _compat.forms_by_rule(instance, self.jit_options)]
         for total, form in zip(self._sums, self._compiled, strict=True):
             total.x.array[:] = 0.0
             _compat.assemble_vector_array(total.x.array, form)
