@@ -251,7 +251,9 @@ def block_forms_by_rule(blocks, jit_options: dict | None = None) -> BlockArrays:
             cols[m].add(j)
     zeros: dict[int, object] = {}
     templates: dict[tuple, Template] = {}     # one zero kernel per element pair and mesh
-    for array, reached_rows, reached_cols in zip(arrays, rows, cols, strict=True):
+    filled = []                               # (array, row, row) of the zero blocks
+    for m, (array, reached_rows, reached_cols) in enumerate(zip(arrays, rows, cols,
+                                                                strict=True)):
         # dolfinx's block assembly needs every row and column of a block array reached: an
         # array that misses one (a contact rule on the displacement only, a ply's part) gets a
         # zero diagonal block there, with a Constant 0 that UFL cannot simplify away
@@ -270,21 +272,32 @@ def block_forms_by_rule(blocks, jit_options: dict | None = None) -> BlockArrays:
                     zeros[i], = forms_by_rule(Instance(template, {id(V): test, id(W): trial}),
                                               jit_options)
                 array[i][i] = zeros[i]
-    return BlockArrays(arrays, {id(z) for z in zeros.values()})
+                filled.append((m, i, i))
+    entries = sorted([(m, i, j) for (i, j), forms in compiled.items()
+                      for m in range(len(forms))] + filled)
+    return BlockArrays(arrays, [(i, j, arrays[m][i][j]) for m, i, j in entries],
+                       {id(z) for z in zeros.values()})
 
 
 class BlockArrays(list):
-    """block_forms_by_rule's block arrays; `zeros`: the ids of the zero blocks among them (for
-    the sparsity only: a one-pass assembly skips them)."""
+    """block_forms_by_rule's block arrays; `entries`: their blocks (i, j, form), array by array
+    and row-major (the order of a block assembly of every array); `zeros`: the ids of the zero
+    blocks among them (for the sparsity only: a one-pass assembly skips them)."""
 
-    def __init__(self, arrays: list, zeros: set[int]):
+    def __init__(self, arrays: list, entries: list[tuple], zeros: set[int]):
         super().__init__(arrays)
-        self.zeros = zeros
+        self.entries, self.zeros = entries, zeros
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:
     """For the sparsity of a block matrix: per block the first rule's form that has one."""
     rows, cols = len(parts[0]), len(parts[0][0])
+    if isinstance(parts, BlockArrays):
+        pattern = [[None] * cols for _ in range(rows)]
+        for i, j, a in parts.entries:
+            if pattern[i][j] is None:
+                pattern[i][j] = a
+        return pattern
     return [[next((p[i][j] for p in parts if p[i][j] is not None), None) for j in range(cols)]
             for i in range(rows)]
 

@@ -20,11 +20,19 @@ friction); tests/test_laminate.py checks all blocks by central differences.
 
 Compile cost. Every ply's displacement u + s_k is a Function of its own (kept equal to it
 before every assembly), its fibre directions are Constants and its thickness a DG0 Function
-(a coefficient, like the Constants, not a literal: partial plies, below), and the residual
-and Jacobian are a `_compat.FormSum` of one part per ply and interface: the four Jacobian
-blocks of every ply (u-u, u-s, s-u, s-s) are one kernel, and every ply reuses it. Measured
-cold: two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two
-plies and 187 s for four.
+(a coefficient, like the Constants, not a literal: partial plies, below): the four Jacobian
+blocks of every ply (u-u, u-s, s-u, s-s) are one kernel, and plies of one structure
+(Ply.structure: the same laws and fractions) have the same integrands of their own
+coefficients. The residual and Jacobian are a `_compat.FormSum` of one part per ply and
+interface, and only the first unit of every kind (ply 1, ply 2, the interface from ply 1, the
+first interface between plies k > 1, their stacked pairs and condensations) is built and
+compiled: every later ply's or interface's part is a `_compat.Instance` of that one's compiled
+form, a dolfinx Form of the same ufcx kernels with its own coefficients (Ply.coefficients, in
+the same order), with no UFL processing, FFCx signature or JIT lookup of its own. The set-up
+compiles as many forms for 32 plies as for 4 (tests/test_laminate_plies.py; before: a ply's
+share of UFL and FFCx work each, 25.8 s for 16 plies, docs/performance.md). Measured cold:
+two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two plies and
+187 s for four. `FUSED_PLIES = False`: every ply's forms of their own (the reference path).
 
 Stacked plies (``stacked = true``): the reference the element is measured against. Every ply
 k ≥ 2 is a membrane of its own (3D slip, the top ply's element), held to its neighbours by a
@@ -105,7 +113,10 @@ class Ply:
 
     def coefficients(self) -> list:
         """Every Function and Constant this ply holds (its own and its laws'), in the order of
-        a walk of its attributes: two plies built alike (structure) list theirs alike."""
+        a walk of its attributes: two plies built alike (structure) list theirs alike. Walked
+        once, when the laminate's forms are built (its laws bound)."""
+        if getattr(self, "_coefficients", None) is not None:
+            return self._coefficients
         found, seen = [], set()
 
         def walk(x) -> None:
@@ -125,6 +136,7 @@ class Ply:
                 for value in vars(x).values():
                     walk(value)
         walk(self)
+        self._coefficients = found
         return found
 
     def structure(self) -> tuple:

@@ -45,9 +45,7 @@ class Assembly:
         # blocks that only complete the rules' arrays for dolfinx's block assembly
         self.spaces = spaces
         self.index_sets = _compat.block_index_sets(spaces)
-        self.J_entries = [(i, j, a) for rule in self.J for i, row in enumerate(rule)
-                          for j, a in enumerate(row)
-                          if a is not None and id(a) not in self.J.zeros]
+        self.J_entries = [(i, j, a) for i, j, a in self.J.entries if id(a) not in self.J.zeros]
 
     # -- unknowns --------------------------------------------------------------------------------
     def write(self, arrays: list[np.ndarray]) -> None:
