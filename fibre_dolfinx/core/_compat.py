@@ -35,6 +35,19 @@ def tensor_space(msh: dmesh.Mesh, family: str, degree: int, shape: tuple) -> fem
     return fem.TensorFunctionSpace(msh, (family, degree), shape=shape)
 
 
+def space_like(V: fem.FunctionSpace) -> fem.FunctionSpace:
+    """A space of V's element and dofmap that is a space of its own: its own block in Newton's
+    vector, Dirichlet conditions of its own (0.5.2's C++ FunctionSpace::contains compares the
+    spaces' root ids, new with every C++ FunctionSpace), without a JIT lookup and a dofmap of
+    its own (create_dofmap: most of a space's cost; 0.5.2: fem.FunctionSpace from a C++
+    FunctionSpace(mesh, element, dofmap), as fem.FunctionSpace makes it)."""
+    cpp = _cpp.fem.FunctionSpace(V._cpp_object.mesh, V._cpp_object.element,
+                                 V._cpp_object.dofmap)
+    space = fem.FunctionSpace(V.mesh, V.ufl_element(), cpp)
+    space._like = V                 # (keeps V's compiled element alive with the copy)
+    return space
+
+
 def quadrature_space(msh: dmesh.Mesh, degree: int, shape: tuple = ()) -> fem.FunctionSpace:
     """Quadrature space of the default scheme (0.7+: basix.ufl.quadrature_element)."""
     cell = msh.ufl_cell()
@@ -161,6 +174,12 @@ class Template:
                                 for sub in split_by_quadrature(self.expr)]
             self.compilations += len(self._rules[key])
         return self._rules[key]
+
+    def coefficients(self) -> list:
+        """The form's coefficients (one traversal, kept)."""
+        if not hasattr(self, "_coefficients"):
+            self._coefficients = list(self.expr.coefficients())
+        return self._coefficients
 
     def arguments(self) -> list:
         """The test and trial functions, by number."""

@@ -106,7 +106,7 @@ class Ply:
         self.stiff = [(nu, law) for nu, law in self.laws if nu > 0.0]
         self.assumed_strain = {}
         if laminate.technology.assumed_fibre_strain:
-            W = _compat.scalar_space(msh, "DG", 0)
+            W = _compat.space_like(laminate.DG0)        # a space (blocks) of its own
             self.assumed_strain = {
                 law: fem.Function(W, name=f"assumed_fibre_strain_{law.family}_ply{index}")
                 for _, law in self.stiff if law.kind == "fibre"}
@@ -179,7 +179,9 @@ class Laminate(Sheet):
         self.top_kin = kinematics(u, "membrane", 1.0, mesh=msh)   # the interfaces' normal, area
         self.dt = fem.Constant(msh, _compat.ScalarType(1.0))
         self.pressure = fem.Constant(msh, _compat.ScalarType(self.spec["pressure"]))
-        self.spaces = [_compat.vector_space(msh, "Lagrange", 2, 3) for _ in scene["ply"]]
+        # every ply's space of its own (its own blocks and supports), of one element and dofmap
+        first = _compat.vector_space(msh, "Lagrange", 2, 3)
+        self.spaces = [first] + [_compat.space_like(first) for _ in scene["ply"][1:]]
         self.DG0 = _compat.scalar_space(msh, "DG", 0)       # the plies' thickness (module doc)
         self.remapper = Remapper(self) if self.spec["remap"] else None
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
@@ -385,6 +387,9 @@ class Laminate(Sheet):
                 templates.setdefault(kind, (plies, built))
                 parts += [(row, _compat.Instance(t, {}), depends) for row, t, depends in built]
             else:
+                for _, t, _ in template[1]:
+                    _check_substitution(t, template[0], substitute)
+
                 def get(x, s=substitute):
                     return s.get(id(x), x)
                 parts += [(get(row), _compat.Instance(t, substitute),
@@ -618,3 +623,14 @@ def _substitution(template: tuple[Ply, ...], plies: tuple[Ply, ...]) -> dict | N
                 return None
             substitute[id(x)] = y
     return substitute
+
+
+def _check_substitution(template: _compat.Template, plies: tuple[Ply, ...],
+                        substitute: dict) -> None:
+    """Every Function of the template's plies in its form (named ..._ply<k>) has a substitute:
+    a ply's Function that Ply.coefficients does not reach would be shared silently."""
+    own = {f"ply{ply.index}" for ply in plies}
+    for c in template.coefficients():
+        if (isinstance(c, fem.Function) and c.name.rsplit("_", 1)[-1] in own
+                and id(c) not in substitute):
+            raise RuntimeError(f"{c.name} of a laminate's template form has no substitute")
