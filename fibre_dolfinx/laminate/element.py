@@ -29,8 +29,9 @@ first interface between plies k > 1, their stacked pairs and condensations) is b
 compiled: every later ply's or interface's part is a `_compat.Instance` of that one's compiled
 form, a dolfinx Form of the same ufcx kernels with its own coefficients (Ply.coefficients, in
 the same order), with no UFL processing, FFCx signature or JIT lookup of its own. The set-up
-compiles as many forms for 32 plies as for 4 (tests/test_laminate_plies.py; before: a ply's
-share of UFL and FFCx work each, 25.8 s for 16 plies, docs/performance.md). Measured cold:
+compiles as many forms for 32 plies as for 4 (tests/test_laminate_plies.py; the 40-cell dome's
+set-up with 16 plies 1.3 s against 8.3 s with a ply's share of UFL and FFCx work each,
+docs/performance.md). Measured cold:
 two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two plies and
 187 s for four. `FUSED_PLIES = False`: every ply's forms of their own (the reference path).
 
