@@ -54,9 +54,7 @@ class MechanicsProblem:
         self.quadrature = measures.degree
         self.V = _compat.vector_space(msh, "Lagrange", self.technology.degree, scene["dim"])
         self.u = fem.Function(self.V, name="displacement")
-        # a laminate's sheet is all its plies (its mass, the tools' offset of its faces); the
-        # sum correctly rounded (fsum): a literal of the inertia's and contact's kernels, so
-        # that n plies of h/n (n a power of two) compile the kernels of one ply of h
+        # a laminate: all plies (mass, tool offsets); fsum: n plies of h/n compile h's kernels
         thickness = (math.fsum(ply["thickness"] for ply in scene["ply"]) if scene.get("ply")
                      else kin_spec["thickness"])
         self.kin: Kinematics = kinematics(self.u, self.kind, thickness,
