@@ -4,9 +4,8 @@ A problem is its sheet (``forms/sheet.py``: one sheet of fractions; ``laminate/e
 the multi-layer element) and its parts (``parts/base.py``: supports, point loads, pressures,
 the bordered scalar, inertia, the tools' contact, the kinematic drape baseline, the space's
 frames), each created only when the scene asks for it. Block 0's residual is the sheet's
-internal virtual work with the parts' terms, less the external work (subtracted by the solver);
-the Jacobian is the sheet's with the parts' terms (the sheets' module docs give the forms).
-Over the load path the problem loops over its parts verb by verb, in the order of ``parts``.
+internal work with the parts' terms less the external work (the solver's), the Jacobian
+likewise (the sheets' docs give the forms); it loops over its parts verb by verb, in order.
 """
 
 from __future__ import annotations
