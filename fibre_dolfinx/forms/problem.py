@@ -3,9 +3,8 @@
 A problem is its sheet (``forms/sheet.py``: one sheet of fractions; ``laminate/element.py``:
 the multi-layer element) and its parts (``parts/base.py``: supports, point loads, pressures,
 the bordered scalar, inertia, the tools' contact, the kinematic drape baseline, the space's
-frames), each created only when the scene asks for it. Block 0's residual is the sheet's
-internal work with the parts' terms less the external work (the solver's), the Jacobian
-likewise (the sheets' docs give the forms); it loops over its parts verb by verb, in order.
+frames), as the scene asks. Block 0's residual: the sheet's internal work with the parts'
+terms less the external work, the Jacobian likewise; it loops over its parts verb by verb.
 """
 
 from __future__ import annotations
