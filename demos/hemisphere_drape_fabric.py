@@ -165,30 +165,31 @@ def main(out: Path, short: bool = False) -> dict:
 # %% [markdown]
 # ## Results
 #
-# `python3 demos/hemisphere_drape_fabric.py` (1 rank, a machine shared with other jobs at load
-# 8–9.5 on 2 cores; figures `shear_maps.png`, `locking_exceedance.png`, `punch_force.png`):
+# `python3 demos/hemisphere_drape_fabric.py` (1 rank, on the quasi-static drape's tools: holder
+# pressure 0.02 MPa, Coulomb μ = 0.2, the ramped punch; a machine shared with other jobs at a
+# load of 4–8 on 2 cores; figures `shear_maps.png`, `locking_exceedance.png`,
+# `punch_force.png`):
 #
-# | variant | punch force, 100 mm | shear min | beyond 45° | increments | its | wall, two runs |
-# |---|---|---|---|---|---|---|
-# | calibrated fabric | 9.68 N | −47.3° | 1.0 %, ≤ 2.29° | 64 (67 tried) | 535 | 27.5 s, 39.8 s |
-# | linear bulk | 16.2 N | −47.6° | 1.0 %, ≤ 2.59° | 64 (67 tried) | 538 | 21.5 s, 38.7 s |
+# | variant | punch force, 40/60/80/100 mm [N] | shear min | > 45° | inertia | incr. | its | wall |
+# |---|---|---|---|---|---|---|---|
+# | calibrated fabric | 126.6 / 252.3 / 459.8 / 576.1 | −43.8° | none | 0.39 % | 147 | 1379 | 84 s |
+# | linear bulk | 127.3 / 254.5 / 465.6 / 581.4 | −43.7° | none | 0.39 % | 146 | 1381 | 69 s |
 #
-# * The shear maps agree in pattern (the bias zones around the die shoulder shear to −47°);
-#   the linear bulk's flange mid-edges turn positive (+5°) where the calibrated fabric stays
-#   near 0: the isotropic bulk couples the yarns' compression into shear, the shear law
-#   responds to the yarn angle only.
-# * Where the shear exceeds the locking angle (45°): four cells on the bias just outside the
-#   die shoulder, in the flange (1 % of the cells, by up to 2.29° with the calibrated fabric,
-#   2.59° with the bulk): where this fabric's data predict wrinkles.
-# * The punch force is lower with the calibrated fabric from 40 mm on (9.7 N against 16.2 N at
-#   the end): the benchmark fabric is softer in shear than the thesis' bulk (F_sh 0.018 against
-#   0.032 N/mm at 40°; the bulk's in pure shear is ν μ h sin γ = 0.05 sin γ N/mm) and the
-#   isotropic bulk also resists the yarns' compression; early on both are dominated by the
-#   fabric's inertia (mass scaling 1e4, hemisphere_drape.py).
+# (inertia: the d'Alembert force's median share of the punch force; incr.: converged
+# increments, of 160 and 159 attempts.)
+#
+# * The shear maps agree (the bias zones around the die shoulder shear to −44°) and no cell
+#   reaches the fabric's locking angle: with the holder's pressure and friction the flange
+#   draws in less than on the earlier frictionless drape, where four flange cells passed 45°
+#   by up to 2.3°.
+# * The punch force is the tools' friction's: 0.9 % lower with the calibrated fabric at the
+#   end. The fabric's shear work is small beside it (F_sh 0.018 N/mm at 40° against the linear
+#   bulk's ν μ h sin γ = 0.032 N/mm); on the frictionless drape, where nothing else resisted,
+#   the calibrated fabric took 9.7 N against the bulk's 16.2 N (whole blank).
 # * Cost: the same increments and iterations (the adaptive stepping sees the same contact
-#   history); the time per attempt 1.28 x and 1.03 x the linear bulk's in two runs (410 against
-#   320 ms, 593 against 578 ms): the law's acos, conditionals and two fibre splits per
-#   quadrature point cost less than the machine's load varies.
+#   history); the time per attempt 1.22 × the linear bulk's (527 against 431 ms, one run under
+#   load; on the frictionless drape 1.28 × and 1.03 × in two runs): the law's acos,
+#   conditionals and two fibre splits per quadrature point.
 
 # %%
 if __name__ == "__main__":
