@@ -44,9 +44,11 @@ def test_table_c1(tangent, shared_tmp):
             assert abs(n - n_thesis) < 0.006, (n, n_thesis)
     # machine precision within 9 iterations (thesis: "reached within four" quadratic ones):
     # a few ulps of the O(1) unknowns (2.2e-16 each); the LU's BLAS sets the last digits
-    # (measured 6e-16 with reference BLAS, 1.4e-15 with OpenBLAS)
+    # (measured 6e-16 with reference BLAS, 1.4e-15 with OpenBLAS): bounded by 1e-14, 45 ulps,
+    # which no BLAS's last bits reach, while the iterate before machine precision is ~1e-8 away
+    # (table C.1's quadratic tail), so the bound still tells machine precision from one short
     eps_d = [r["eps_d"] for r in summary["steps"][0]["iterations"] if r["iteration"] > 0]
-    assert min(eps_d[:9]) < 3e-15
+    assert min(eps_d[:9]) < 1e-14
 
 
 # C.26 as printed: upper-left 2x2 block (node 1) of the tangent at the converged state

@@ -34,6 +34,7 @@ from fibre_dolfinx.parts.supports import PictureFrame
 from fibre_dolfinx.physics import shear_tests
 from fibre_dolfinx.physics.materials.shear_curves import TableCurve, shear_curve
 from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.solving.convergence import ROUNDOFF
 from fibre_dolfinx.studies.analysis import tangent_agreement
 
 POLYNOMIAL = {"c1": 0.05, "c3": -0.02, "c5": 0.05}          # N/mm, γ in radians
@@ -282,7 +283,10 @@ def test_bias_extension_zone_c_and_newton(shared_tmp):
     assert np.abs(np.array(reduced) - expected).max() < 1e-12
     for step in steps:
         rows = newton_rows(step)
-        assert rows[-1][0] < 1e-14 and len(rows) <= 8
+        # machine precision: below ROUNDOFF = 1e-13, where the solver itself calls increments
+        # round-off (it may stop there when ε_d stagnates: measured 6e-17 to 1e-15, another
+        # BLAS's last bits move that floor, never by a factor 100); quadratic from 1e-2 on
+        assert rows[-1][0] < ROUNDOFF and len(rows) <= 8
         for (eps, _), (following, _) in zip(rows[:-1], rows[1:], strict=True):
             if eps < 1e-2:          # + the round-off floor of ε_d (measured 6e-17 to 1e-15)
                 assert following <= 1e3 * eps ** 2 + 1e-14, rows

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import signal
 from pathlib import Path
 
@@ -197,19 +198,45 @@ def _records(summary: dict) -> list[dict]:
             for r in finite(summary["steps"])]
 
 
-# residual norms to this fraction of the step's first one: the laminate's glass fibres (72.4 GPa)
-# make its element forces some 1e3 times the out-of-balance force they sum to, so another
-# partition's order of the sums moves the residual by ~1e-10 of it (1.4e-10 measured)
-RESIDUAL = {"laminate_remap": 1e-9, "laminate_turning": 1e-9}
+# What round-off can do to two runs' Newton records (restart vs uninterrupted, 1 vs 2 ranks,
+# another BLAS), and so the bounds below:
+# - each step starts from states that agree to round-off: bitwise on one rank with the same
+#   operations; otherwise the sums run in another order (another partition of the mesh, a
+#   threaded BLAS's reductions). Iteration 0's residual is assembled from that state: it
+#   agrees to a few ulps of the element forces, which for the laminate's glass fibres
+#   (72.4 GPa) are ~1e3 times the out-of-balance force they sum to: ~1e-12 of the step's
+#   largest residual (1.4e-10 measured on 2 ranks). Bound: RESIDUAL_0 of that largest one;
+#   the restored state of a restart is checked there, before Newton has touched it.
+# - every later iterate carries the difference on. The quadratic phase contracts it, but a
+#   line-searched pre-asymptotic phase (laminate_remap's 25-iteration steps, residuals going
+#   up and down by 30x from one iteration to the next) multiplies it each iteration by up to
+#   that ratio: 1.5e-8 of the step's largest residual was measured on an AMD EPYC with
+#   OpenBLAS under load (3e-13 here). Bound: AMPLIFIED (60 x the worst measured) for the
+#   residuals and ε of iterations >= 1. A wrong state, law or load moves them by O(1), and the
+#   real checks stay exact: the same steps, load factors, reasons and iteration counts.
+# - ε_u and ε_d are normalised; below ~1e-12 they are round-off themselves (ROUNDOFF = 1e-13
+#   is where the solver's stop calls increments round-off): an absolute floor of 1e-12.
+RESIDUAL_0 = {"laminate_remap": 1e-9, "laminate_turning": 1e-9}
+AMPLIFIED = 1e-6
+EPS_FLOOR = 1e-12
+
+
+def _power_bound(n: float, previous: float | None) -> float:
+    """What relative perturbations AMPLIFIED of ε_i and ε_(i-1) do to n = ln ε_i / ln ε_(i-1):
+    δn ≈ (δε_i/ε_i + |n| δε_(i-1)/ε_(i-1)) / |ln ε_(i-1)|."""
+    if previous is None or previous <= 0.0 or previous == 1.0:
+        return math.inf
+    return AMPLIFIED * (1.0 + abs(n)) / abs(math.log(previous)) + 1e-12
 
 
 def same_to_roundoff(a, b, path: str = "") -> None:
     """Two summaries' step records: the same steps, load factors, reasons and iteration
-    counts exactly; numbers to round-off. On 2 ranks the two builds may partition the mesh
-    differently, so sums run in another order: probes (forces ~1e3 N, Newton converged to
-    ε_u ~1e-13) agree to 1e-9 relative; ε_u, ε_d are normalised, their round-off is ~1e-13;
-    the powers n = log ε_i/log ε_(i-1) of round-off-level ε are noise and are compared only
-    while ε > 1e-8; residual norms to 1e-12 of the step's first one."""
+    counts exactly; numbers to what round-off can do (the comment above): residual norms at
+    iteration 0 to RESIDUAL_0 (1e-12 by default) of the step's largest, later ones to
+    AMPLIFIED of it; ε_u, ε_d to EPS_FLOOR + AMPLIFIED relative (1e-9 at iteration 0); the
+    powers n = log ε_i/log ε_(i-1) to what those perturbations give, while ε > 1e-8 (below,
+    they are powers of round-off); the converged probes (forces ~1e3 N, Newton converged to
+    ε_u ~1e-13, a converged state does not remember the path's round-off) to 1e-9 relative."""
     assert len(a) == len(b), path
     for i, (x, y) in enumerate(zip(a, b, strict=True)):
         assert x.keys() == y.keys(), (path, i)
@@ -217,18 +244,25 @@ def same_to_roundoff(a, b, path: str = "") -> None:
             assert x[key] == y[key], (path, i, key)
         assert len(x["iterations"]) == len(y["iterations"]), (path, i)
         scale = max(abs(r["residual_norm"] or 0.0) for r in x["iterations"]) or 1.0
+        previous = None
         for p, q in zip(x["iterations"], y["iterations"], strict=True):
+            first = p["iteration"] == 0
             for key in ("eps_u", "eps_d"):
                 if p[key] is None or q[key] is None:
                     assert p[key] == q[key]       # ε_d at iteration 0, ε_u = inf there
                 else:
-                    assert abs(p[key] - q[key]) <= 1e-12 + 1e-9 * abs(p[key]), (i, key)
-            for key in ("power_u", "power_d"):
+                    relative = 1e-9 if first else AMPLIFIED
+                    assert abs(p[key] - q[key]) <= EPS_FLOOR + relative * abs(p[key]), \
+                        (path, i, p["iteration"], key, p[key], q[key])
+            for key, eps in (("power_u", "eps_u"), ("power_d", "eps_d")):
                 big = all(v is not None and v > 1e-8 for v in (p["eps_u"], p["eps_d"]))
                 if big and p[key] is not None:
-                    assert abs(p[key] - q[key]) <= 1e-6 * abs(p[key]), (i, key)
-            assert abs(p["residual_norm"] - q["residual_norm"]) <= RESIDUAL.get(
-                path, 1e-12) * scale
+                    bound = _power_bound(p[key], (previous or {}).get(eps))
+                    assert abs(p[key] - q[key]) <= bound, (path, i, key, p[key], q[key])
+            bound = (RESIDUAL_0.get(path, 1e-12) if first else AMPLIFIED) * scale
+            assert abs(p["residual_norm"] - q["residual_norm"]) <= bound, \
+                (path, i, p["iteration"], p["residual_norm"], q["residual_norm"], scale)
+            previous = p
         for name, value in x["probes"].items():
             assert abs(value - y["probes"][name]) <= 1e-9 * max(1.0, abs(value)), (i, name)
 

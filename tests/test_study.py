@@ -62,8 +62,11 @@ def test_a_study_runs_resumes_and_keeps_failures(shared_tmp):
     assert again.returncode == 0, again.stderr[-2000:]
     resumed = table(out)
     assert resumed["count_2"]["resumed"] and not resumed["count_4"]["resumed"]
+    # the recomputed case is the same computation in another process: bitwise with the same
+    # BLAS and threads, else its last bits; Newton converged to ε_u ≤ 1e-9 leaves the force
+    # to ~1e-9 relative, a wrong case or scene moves it by O(1)
     assert resumed["count_4"]["clamp_force_N"] == pytest.approx(rows["count_4"]["clamp_force_N"],
-                                                               rel=1e-12)
+                                                               rel=1e-9)
 
 
 def test_a_bad_case_is_named_before_anything_runs(shared_tmp):
