@@ -15,8 +15,10 @@ forever.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -25,7 +27,14 @@ import numpy as np
 from mpi4py import MPI
 
 from .core.collective import warn
-from .core.errors import Interrupted, SceneError, StepFailure
+from .core.errors import (
+    Interrupted,
+    OutputError,
+    SceneError,
+    SetUpInterrupted,
+    StepFailure,
+)
+from .core.interrupt import StopRequests
 from .core.paths import check_outputs
 from .fit import run_fit
 from .outputs import checkpoint
@@ -195,6 +204,27 @@ def _on_rank_0(work, comm) -> int:
     return 0
 
 
+EXIT_AT_ONCE = False      # a set-up stop: the process may skip its teardown (__main__.py)
+
+
+def _set_up_stopped(exc: SetUpInterrupted, comm) -> int:
+    """A signal during set-up: one line (rank 0) and 128 + the signal, at once."""
+    if comm.rank == 0:
+        print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
+    # the interpreter's last garbage collection walks the forms' expression graphs: 1-2 s for
+    # 50 plies, and tearing them down more: time a stop has not got (nothing needs freeing,
+    # nothing is open for writing); `python3 -m fibre_dolfinx` then exits at once
+    gc.freeze()
+    global EXIT_AT_ONCE
+    EXIT_AT_ONCE = True
+    if comm.size > 1:
+        # each rank stopped where it was: another may wait in a collective for this one, and
+        # MPI_Finalize would wait for it in turn; mpirun ends the job
+        sys.stdout.flush()
+        os._exit(exc.exit_status)
+    return exc.exit_status
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "export":
@@ -222,37 +252,49 @@ def main(argv: list[str] | None = None) -> int:
         logging.disable(logging.INFO)
 
     comm = MPI.COMM_WORLD
+    stop = StopRequests(comm)
     try:
         if args.command == "fit":
             run_fit(Path(args.fit), Path(args.out) if args.out else None, comm,
                     say=lambda text: print(text, flush=True) if comm.rank == 0 else None)
             return 0
-        scene = load_scene(args.scene, args.set)
-        if args.command == "check":
-            simulation = Simulation(scene, comm, from_rest=True)   # mesh, tags: no JIT yet
+        with stop.handling():
+            with stop.setting_up("setting up the mesh, the plies and the tools"):
+                scene = load_scene(args.scene, args.set)
+                if args.command == "check":
+                    simulation = Simulation(scene, comm, from_rest=True)   # no JIT yet
+                else:
+                    out, saved = _outputs(args, scene, comm)   # paths, checkpoint: no JIT
+                    simulation = Simulation(scene, comm,
+                                            petsc_options=_petsc_options(args.petsc),
+                                            from_rest=saved is None)
             for text in simulation.warnings:
                 warn(comm, text)
-            if comm.rank == 0:
-                for tool in simulation.problem.contacts.tools:
-                    if tool.cad is not None:
-                        print(f"tool {tool.name}: {tool.cad.line()}")
-                print(f"scene OK: {scene['title']}")
-            return 0
-        out, saved = _outputs(args, scene, comm)   # paths and checkpoint: before any JIT
-        simulation = Simulation(scene, comm, petsc_options=_petsc_options(args.petsc),
-                                from_rest=saved is None)
-        for text in simulation.warnings:
-            warn(comm, text)
-        simulation.run(out, args.json, verbose=args.verbose, restart=saved)
+            if args.command == "check":
+                if comm.rank == 0:
+                    for tool in simulation.problem.contacts.tools:
+                        if tool.cad is not None:
+                            print(f"tool {tool.name}: {tool.cad.line()}")
+                    print(f"scene OK: {scene['title']}")
+                return 0
+            simulation.run(out, args.json, verbose=args.verbose, restart=saved, stop=stop)
         return 0
     except SceneError as exc:
         if comm.rank == 0:
             print(f"fibre-dolfinx: scene error: {exc}", file=sys.stderr, flush=True)
         return exc.exit_status
+    except OutputError as exc:
+        if comm.rank == 0:
+            print(f"fibre-dolfinx: output error: {exc}; the converged steps written before "
+                  "and the last checkpoint are kept (continue with --restart once there is "
+                  "space)", file=sys.stderr, flush=True)
+        return exc.exit_status
     except StepFailure as exc:
         if comm.rank == 0:
             print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
         return exc.exit_status
+    except SetUpInterrupted as exc:
+        return _set_up_stopped(exc, comm)
     except Interrupted as exc:
         if comm.rank == 0:
             scene_arg = args.scene or "(default scene)"
@@ -260,6 +302,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{scene_arg} --restart {out}", file=sys.stderr, flush=True)
         return exc.exit_status
     except Exception:
+        if stop.set_up_stop is not None:      # dolfinx's parallel JIT re-raised it as its own
+            return _set_up_stopped(stop.set_up_stop, comm)
         if comm.size == 1:
             raise
         traceback.print_exc()

@@ -14,6 +14,7 @@ from mpi4py import MPI
 from . import __version__
 from .core import _compat
 from .core.collective import warn
+from .core.writes import agreed
 from .outputs.plots import plot_convergence, plot_field_map, plot_probes
 from .outputs.records import StepJournal, write_json
 
@@ -163,11 +164,14 @@ class RunReport:
 
     def _plots(self, writer) -> dict:
         files, summary, title = {}, self.summary, self.summary["title"]
-        if self.comm.rank == 0:
-            path = self.out_dir / "convergence.png"
-            plot_convergence(summary["steps"], path, title)
-            files["convergence_plot"] = str(path)
-            if any(s["probes"] for s in summary["steps"] if s["converged"]):
+        with agreed(self.comm, self.out_dir / "convergence.png"):
+            if self.comm.rank == 0:
+                path = self.out_dir / "convergence.png"
+                plot_convergence(summary["steps"], path, title)
+                files["convergence_plot"] = str(path)
+        with agreed(self.comm, self.out_dir / "probes.png"):
+            if self.comm.rank == 0 and any(s["probes"] for s in summary["steps"]
+                                           if s["converged"]):
                 path = self.out_dir / "probes.png"
                 plot_probes(summary["steps"], path, title)
                 files["probe_plot"] = str(path)

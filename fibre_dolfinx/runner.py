@@ -8,11 +8,12 @@ uninterrupted run would have taken."""
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from mpi4py import MPI
 
-from .core.errors import Interrupted, SceneError, StepFailure
+from .core.errors import Interrupted, OutputError, SceneError, StepFailure
 from .core.interrupt import StopRequests
 from .core.paths import check_outputs
 from .forms.problem import MechanicsProblem
@@ -22,6 +23,7 @@ from .mesh.scene_checks import check_scene_on_mesh, check_start
 from .outputs import checkpoint as checkpoints
 from .outputs.fields import FieldOutput
 from .outputs.probes import Probes
+from .outputs.records import write_json
 from .reporting import RunReport
 from .solving.petsc_options import base_options, check_options
 from .solving.solver import SNESSolver, SolverSettings
@@ -90,11 +92,19 @@ class Simulation:
         if restart is None and not self.start_checked:
             check_start(self.scene, self.mesh_data)
         with self.stop.handling():
-            return self._run(Path(out_dir), json_path, verbose,
-                             {**self.petsc_options, **(petsc_options or {})}, quiet, restart)
+            set_up = contextlib.ExitStack()
+            set_up.enter_context(self.stop.setting_up("compiling the forms"))
+            try:
+                return self._run(Path(out_dir), json_path, verbose,
+                                 {**self.petsc_options, **(petsc_options or {})}, quiet,
+                                 restart, set_up)
+            finally:
+                set_up.close()
 
     def _run(self, out_dir: Path, json_path: Path | None, verbose: bool, petsc_options: dict,
-             quiet: bool, restart: checkpoints.Saved | None) -> dict:
+             quiet: bool, restart: checkpoints.Saved | None,
+             set_up: contextlib.ExitStack) -> dict:
+        """`set_up`: closed when the load path starts (a signal before raises at once)."""
         comm, problem, probes, scene, stop = (self.comm, self.problem, self.probes, self.scene,
                                               self.stop)
         json_path = Path(json_path) if json_path is not None else out_dir / "summary.json"
@@ -155,6 +165,7 @@ class Simulation:
         # before re-raising; any other exception propagates at once, so that `python3 -m
         # mpi4py` aborts all ranks instead of hanging in a collective clean-up that the failed
         # rank never reaches.
+        set_up.close()          # from here a signal is recorded and looked at collectively
         try:
             run_load_path(problem, solver, scene["steps"], on_step,
                           probes.at_step if probes else None, path)
@@ -162,6 +173,14 @@ class Simulation:
         except StepFailure as exc:
             summary["status"], summary["message"] = "failed", str(exc)
             self._finalise(writer, initial)
+            raise
+        except OutputError as exc:
+            # a full disk: the steps written before and the last checkpoint are kept; the
+            # summary says so where it can still be written (the failed step's files are gone)
+            summary["status"], summary["message"] = "failed", f"output error: {exc}"
+            with contextlib.suppress(OutputError):
+                write_json(json_path, summary, comm)
+            solver.close()
             raise
         except Interrupted as exc:
             problem.restore()                     # the last converged state, for the record
@@ -171,7 +190,13 @@ class Simulation:
                 self._checkpoint(converged["n"], initial)
             self._finalise(writer, initial)
             raise
-        self._finalise(writer, initial)
+        try:
+            self._finalise(writer, initial)
+        except OutputError as exc:
+            summary["status"], summary["message"] = "failed", f"output error: {exc}"
+            with contextlib.suppress(OutputError):
+                write_json(json_path, summary, comm)
+            raise
         report.say(f"done in {summary['timing']['total_s']:.1f} s; outputs in {out_dir}")
         return summary
 

@@ -25,10 +25,12 @@ from test_restart import _records, same_to_roundoff
 from util import COMM, REPO, clean_env
 
 from fibre_dolfinx.cli import main
+from fibre_dolfinx.core.errors import SetUpInterrupted
+from fibre_dolfinx.core.interrupt import StopRequests
 from fibre_dolfinx.outputs.checkpoint import FILE
 from fibre_dolfinx.outputs.step_files import read_steps
 from fibre_dolfinx.runner import Simulation
-from fibre_dolfinx.scene import load_scene
+from fibre_dolfinx.scene import DEFAULT_SCENE, load_scene
 
 STEPS = 40
 ARGS = ["--set", "output.plots=false"]
@@ -293,3 +295,113 @@ def test_sigkill_of_the_whole_job(shared_tmp, scene_file, reference):
     summary = strict_json(out / "summary.json")
     assert summary["status"] == "completed" and len(summary["restarts"]) == 1
     same_to_roundoff(_records(reference), _records(summary), "cli restart")
+
+
+# -- signals during set-up ------------------------------------------------------------------------
+def _many_plies_scene(folder: Path) -> Path:
+    """The built-in dome with 50 plies of 0.019 mm: minutes of set-up with a cold JIT cache
+    (the laminate's 50 blocks, their forms), the case where a signal once went unheard."""
+    text = DEFAULT_SCENE.read_text()
+    plies = ", ".join(f"{{ angle = {0.0 if k % 2 == 0 else 90.0} }}" for k in range(50))
+    start = text.index("ply = [")
+    text = text[:start] + f"ply = [{plies}]" + text[text.index("\n", start):]
+    path = folder / "plies50.toml"
+    path.write_text(text.replace("thickness = 0.2375 ", "thickness = 0.019 "))
+    return path
+
+
+def _poisoned(cache: Path) -> list[str]:
+    """FFCx's C files without their `.c.cached` mark (a compile that will time out later)."""
+    names = {p.name for p in cache.rglob("*")}
+    return [n for n in names if n.endswith(".c") and n + ".cached" not in names]
+
+
+@pytest.mark.parametrize("ranks,phase,after", [(1, "plies", 0.5), (1, "forms", 2.0),
+                                               (2, "plies", 1.0)])
+def test_sigterm_during_set_up(shared_tmp, ranks, phase, after):
+    """SIGTERM to every rank while a 50-ply scene is set up (a cold JIT cache of its own):
+    soon after its first element is compiled (the plies' spaces) or after its run has begun
+    compiling the forms: every rank exits with
+    143 within 3 s (measured 0.2-0.9 s on one rank under load, where the old handler let it
+    run on for minutes), one line on stderr that names the phase, no traceback, no step
+    written, and FFCx's cache not poisoned (an interrupted compile leaves `.c.failed`)."""
+    result = None
+    if COMM.rank == 0:
+        scene = _many_plies_scene(shared_tmp)
+        cache, out = shared_tmp / "cache", shared_tmp / "out"
+        command = [sys.executable, "-m", "fibre_dolfinx", "run", str(scene), "--out", str(out)]
+        if ranks > 1:
+            command = ["mpirun", "--oversubscribe", "--tag-output", "-n", str(ranks), "sh",
+                       "-c", f'{" ".join(command)}; echo "exit-status $?"']
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=clean_env(XDG_CACHE_HOME=str(cache)),
+                                cwd=REPO, start_new_session=True)
+        # the first element compiled (set-up has begun) or the journal opened (the run()
+        # that compiles the forms has begun)
+        marker = cache / "fenics" if phase == "plies" else out / "steps.jsonl"
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline and not marker.exists():
+            time.sleep(0.02)
+        time.sleep(after)
+        pids = _python_of(proc.pid)
+        t0 = time.monotonic()
+        for pid in pids:
+            os.kill(pid, signal.SIGTERM)
+        try:
+            while any(Path(f"/proc/{pid}").exists() and b"zombie" not in
+                      Path(f"/proc/{pid}/status").read_bytes().lower() for pid in pids):
+                if time.monotonic() - t0 > 30:
+                    break
+                time.sleep(0.02)
+        except OSError:
+            pass
+        seconds = time.monotonic() - t0
+        try:
+            stdout, stderr = proc.communicate(timeout=60)
+        finally:
+            for pid in _python_of(proc.pid) + pids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        statuses = [int(line.split()[-1]) for line in stdout.splitlines()
+                    if "exit-status" in line] if ranks > 1 else [proc.returncode]
+        lines = [line.partition("<stderr>:")[2] if ranks > 1 else line
+                 for line in stderr.splitlines()]
+        lines = [line for line in lines if line.strip()]
+        result = {"seconds": seconds, "statuses": statuses, "lines": lines,
+                  "pids": len(pids), "steps": (out / "displacement.xdmf").exists(),
+                  "poisoned": _poisoned(cache)}
+    result = COMM.bcast(result, root=0)
+    assert result["pids"] == ranks, result
+    assert result["seconds"] < 3.0, result
+    assert result["statuses"] == [143] * ranks, result
+    assert len(result["lines"]) == 1, result
+    line = result["lines"][0]
+    assert line.startswith("fibre-dolfinx: interrupted by SIGTERM while "), line
+    assert ("setting up the mesh" if phase == "plies" else "compiling the forms") in line, line
+    assert not result["steps"] and result["poisoned"] == [], result
+
+
+def test_a_signal_in_set_up_raises_at_once_and_a_second_is_the_default():
+    """In process, on every rank: inside setting_up() a SIGTERM raises SetUpInterrupted at the
+    next instruction, naming the phase; after a first signal the handlers are the default
+    ones (a second SIGINT or SIGTERM ends the process at once, even inside C); outside set-up
+    a signal is only recorded and the previous handlers come back afterwards."""
+    before = signal.getsignal(signal.SIGTERM)
+    stop = StopRequests(COMM)
+    with stop.handling():
+        with pytest.raises(SetUpInterrupted) as caught, stop.setting_up("testing"):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):            # the handler runs between these instructions
+                time.sleep(0.001)
+        assert caught.value.exit_status == 143 and "while testing" in str(caught.value)
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_DFL
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    assert signal.getsignal(signal.SIGTERM) == before
+    recorded = StopRequests(COMM)
+    with recorded.handling():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert recorded.received == signal.SIGTERM
+        assert recorded.pending() == signal.SIGTERM          # collective: every rank did
+        with pytest.raises(SetUpInterrupted), recorded.setting_up("late"):
+            pass                                            # recorded before set-up began

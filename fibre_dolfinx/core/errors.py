@@ -54,3 +54,31 @@ class Interrupted(RuntimeError):
     def __reduce__(self):
         return (type(self), (self.signal_number, self.signal_name, self.load_factor,
                              self.steps))
+
+
+class SetUpInterrupted(Interrupted):
+    """A signal stopped the run while it was being set up (building the mesh or the
+    laminate, compiling the forms): nothing was solved, no step or checkpoint written."""
+
+    def __init__(self, signal_number: int, signal_name: str, phase: str):
+        self.phase = phase
+        super().__init__(signal_number, signal_name, 0.0, 0)
+        RuntimeError.__init__(self, f"interrupted by {signal_name} while {phase}: nothing "
+                              "was solved or written")
+
+    def __reduce__(self):
+        return (type(self), (self.signal_number, self.signal_name, self.phase))
+
+
+class OutputError(RuntimeError):
+    """An output file could not be written (a full disk: "no space left on device"); exit
+    status 4. The steps written before are kept, and so is the last checkpoint."""
+
+    exit_status = 4
+
+    def __init__(self, path: str, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.reason))

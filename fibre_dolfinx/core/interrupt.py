@@ -13,17 +13,47 @@ SIGTERM about 1 s later, and mpirun sends SIGKILL 1 s after that (MCA parameter
 ``odls_base_sigkill_timeout``, default 1 s): enough to close the step being written and to
 mark the summary as interrupted on small and medium meshes. What cannot be handled (SIGKILL,
 a crash) is covered by the outputs themselves (one file per step, atomic renames).
+
+Set-up (building the mesh and the laminate, compiling the forms, the first probes) writes no
+step and may take minutes (a laminate of 50 plies, a cold JIT cache): there is no safe point to
+wait for, so inside ``setting_up()`` the handler raises ``SetUpInterrupted`` at once, at the
+next Python instruction. It is an ``Exception``, so that FFCx's JIT, interrupted while it
+compiles, renames its half-written C file (``.c.failed``) instead of leaving it to poison the
+cache. The first assembly is inside the first Newton solve and is covered by the look after
+it. Once a stop is recorded the signals get their default action back: a second SIGINT or
+SIGTERM ends the process at once, even inside a long C call (the shell shows 130 or 143).
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 from collections.abc import Iterator
+from pathlib import Path
 
 from mpi4py import MPI
 
+from .errors import SetUpInterrupted
+
 HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+def _end_children(signal_number: int) -> None:
+    """Pass a set-up's stop on to this process's own children (the C compiler of a JIT), by
+    their ids: it would compile on, and complain about the C file FFCx takes away."""
+    try:
+        tasks = list(Path("/proc/self/task").iterdir())
+    except OSError:
+        return
+    for task in tasks:
+        try:
+            children = [int(c) for c in (task / "children").read_text().split()]
+        except (OSError, ValueError):
+            continue
+        for pid in children:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal_number)
 
 
 class StopRequests:
@@ -33,14 +63,27 @@ class StopRequests:
         self.comm = comm
         self.received = 0             # the signal number (0: none)
         self.agreed = 0               # the signal all ranks agreed on at the last look
+        self.set_up: str = ""         # what is being set up (a stop raises at once), or ""
+        self.installed = False        # whether our handlers are the process's
+        # the set-up stop raised, also when a library turned it into its own error (dolfinx's
+        # parallel JIT raises "Failed just-in-time compilation" on every rank instead)
+        self.set_up_stop: SetUpInterrupted | None = None
 
     def request(self, signal_number: int = signal.SIGTERM) -> None:
-        """Record a stop request (what the handler does; tests call it directly)."""
+        """Record a stop request (what the handler does; tests call it directly); during
+        set-up raise SetUpInterrupted instead."""
         if signal_number == signal.SIGINT and self.received == signal.SIGINT:
             raise KeyboardInterrupt          # the second Ctrl-C: stop now, whatever it costs
         self.received = self.received or signal_number
+        if self.set_up:
+            _end_children(signal_number)
+            self.set_up_stop = SetUpInterrupted(signal_number,
+                                                signal.Signals(signal_number).name, self.set_up)
+            raise self.set_up_stop
 
     def _handler(self, signal_number: int, frame) -> None:
+        for sig in HANDLED:           # a second signal: the default action, even inside C
+            signal.signal(sig, signal.SIG_DFL)
         self.request(signal_number)
 
     def pending(self) -> int:
@@ -54,18 +97,37 @@ class StopRequests:
         return signal.Signals(self.agreed).name if self.agreed else ""
 
     @contextlib.contextmanager
+    def setting_up(self, what: str) -> Iterator[StopRequests]:
+        """While `what` is set up (nothing written that a stop must wait for), a signal raises
+        SetUpInterrupted at once; a signal recorded just before raises it on entry."""
+        before, self.set_up = self.set_up, what
+        try:
+            if self.received and not before:
+                self.set_up_stop = SetUpInterrupted(self.received,
+                                                    signal.Signals(self.received).name, what)
+                raise self.set_up_stop
+            yield self
+        finally:
+            self.set_up = before
+
+    @contextlib.contextmanager
     def handling(self) -> Iterator[StopRequests]:
         """Install the handlers for the duration of a run (main thread only; elsewhere, e.g.
         a run started from a worker thread, the run cannot be stopped by signals) and put the
         previous ones back afterwards."""
+        if self.installed:               # nested (the command line's, then the run's)
+            yield self
+            return
         previous = {}
         try:
             for sig in HANDLED:
                 previous[sig] = signal.signal(sig, self._handler)
         except ValueError:               # not the main thread
             pass
+        self.installed = bool(previous)
         try:
             yield self
         finally:
+            self.installed = False
             for sig, handler in previous.items():
                 signal.signal(sig, handler)

@@ -47,6 +47,7 @@ from ..core import _compat
 from ..core.collective import agree
 from ..core.errors import SceneError
 from ..core.spec import Key, Spec, integer
+from ..core.writes import agreed
 
 FILE = "checkpoint.npz"
 VERSION = 1
@@ -157,15 +158,20 @@ class Checkpoints:
                 arrays[f"values/{name}"] = np.concatenate(gathered)[order]
                 scalars[f"space_of/{name}"] = space
         size = 0
-        if comm.rank == 0:
-            document = {"version": VERSION, "meta": meta, "scalars": scalars}
-            arrays["meta"] = np.frombuffer(json.dumps(document).encode(), dtype=np.uint8)
-            tmp = self.path.with_name(self.path.name + ".tmp")
-            buffer = io.BytesIO()
-            np.savez(buffer, **arrays)
-            tmp.write_bytes(buffer.getvalue())
-            os.replace(tmp, self.path)                    # atomic: old or new, never half
-            size = len(buffer.getvalue())
+        with agreed(comm, self.path):                     # a full disk: the old one stays
+            if comm.rank == 0:
+                document = {"version": VERSION, "meta": meta, "scalars": scalars}
+                arrays["meta"] = np.frombuffer(json.dumps(document).encode(), dtype=np.uint8)
+                tmp = self.path.with_name(self.path.name + ".tmp")
+                buffer = io.BytesIO()
+                np.savez(buffer, **arrays)
+                try:
+                    tmp.write_bytes(buffer.getvalue())
+                    os.replace(tmp, self.path)            # atomic: old or new, never half
+                except OSError:
+                    tmp.unlink(missing_ok=True)
+                    raise
+                size = len(buffer.getvalue())
         self.bytes = comm.bcast(size, root=0)
         self.written += 1
         self.step = step

@@ -13,22 +13,24 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
+from ..core.writes import agreed
+
 
 def write_json(path: Path, data: dict, comm: MPI.Comm) -> None:
     """Rank 0 writes strict JSON atomically (tmp file + rename): a reader never sees half a
     file, and non-finite numbers are null (ε_u of iteration 0 is infinite; JSON has no
     Infinity or NaN, and strict readers such as JavaScript's JSON.parse reject them)."""
-    if comm.rank == 0:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        text = json.dumps(finite(data), indent=1, default=_json_default, allow_nan=False)
-        try:
-            tmp.write_text(text)
-            os.replace(tmp, path)
-        except OSError:
-            tmp.unlink(missing_ok=True)         # no stray .tmp next to a path that failed
-            raise
-    comm.barrier()
+    with agreed(comm, path):                    # a full disk: OutputError on every rank
+        if comm.rank == 0:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(path.suffix + ".tmp")
+            text = json.dumps(finite(data), indent=1, default=_json_default, allow_nan=False)
+            try:
+                tmp.write_text(text)
+                os.replace(tmp, path)
+            except OSError:
+                tmp.unlink(missing_ok=True)         # no stray .tmp next to a path that failed
+                raise
 
 
 def write_csv(path: Path, rows: list[dict], comm: MPI.Comm | None = None,
@@ -74,15 +76,17 @@ class StepJournal:
     def __init__(self, path: Path, comm: MPI.Comm, interval: float = 5.0):
         self.path, self.comm, self.interval = path, comm, interval
         self.last = -float("inf")
-        if comm.rank == 0:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text("")
+        with agreed(comm, path):
+            if comm.rank == 0:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text("")
 
     def append(self, record: dict) -> None:
-        if self.comm.rank == 0:
-            with open(self.path, "a") as f:
-                f.write(json.dumps(finite(record), default=_json_default,
-                                   allow_nan=False) + "\n")     # strict, as summary.json
+        with agreed(self.comm, self.path):
+            if self.comm.rank == 0:
+                with open(self.path, "a") as f:
+                    f.write(json.dumps(finite(record), default=_json_default,
+                                       allow_nan=False) + "\n")     # strict, as summary.json
 
     def due(self) -> bool:
         """Whether the summary should be rewritten now (the same answer on every rank)."""

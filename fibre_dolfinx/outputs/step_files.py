@@ -26,6 +26,8 @@ displacement), the price of step files that stand alone.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import shutil
 import xml.etree.ElementTree as ET
@@ -35,14 +37,21 @@ import numpy as np
 from mpi4py import MPI
 
 from ..core import _compat
+from ..core.errors import OutputError
+from ..core.writes import NO_SPACE, agreed, hdf5_quiet
 
+MARGIN = 64 * 1024            # bytes: a step's index and HDF5's metadata, beyond its values
 TIME_TOL = 1e-12              # steps at load factors this close are the same step
 
 
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 class StepSeries:
@@ -58,6 +67,7 @@ class StepSeries:
         self.pending_time: float | None = None
         self.entries: list[ET.Element] = []        # rank 0: the index's grids / datasets
         self.count = 0                             # steps written
+        self.step_bytes = 0                        # the size of the last step's files
         self.started = False
 
     # -- the XDMFFile/VTKFile verbs ----------------------------------------------------------------
@@ -112,19 +122,61 @@ class StepSeries:
         t, functions = self.pending_time, list(self.pending.values())
         self.pending, self.pending_time = {}, None
         name = f"step_{self.count + 1:06d}"
-        if self.kind == "xdmf":
-            step = _compat.xdmf_file(self.comm, str(self.dir / f"{name}.xdmf"))
-            step.write_mesh(self.mesh)
-            for f in functions:
-                step.write_function(f, t)
-        else:
-            step = _compat.vtk_file(self.comm, str(self.dir / f"{name}.pvd"))
-            step.write_function(functions, t)
-        step.close()                       # collective: the step's data is on disk now
+        data = self.dir / (f"{name}.h5" if self.kind == "xdmf" else f"{name}.pvd")
+        step = None
+        need = self._bytes_needed(functions)
+        with agreed(self.comm, data):
+            # parallel HDF5 sees a full disk on some ranks only and the others wait for them
+            # inside the write: the free space is checked before, by every rank together
+            if self.comm.rank == 0:
+                free = shutil.disk_usage(self.dir).free
+                if free < need:
+                    raise OSError(errno.ENOSPC, f"{NO_SPACE} ({free / 1e3:.0f} kB free, a "
+                                  f"step takes ~{need / 1e3:.0f} kB)")
+        try:
+            with agreed(self.comm, data), hdf5_quiet():
+                try:
+                    if self.kind == "xdmf":
+                        step = _compat.xdmf_file(self.comm, str(self.dir / f"{name}.xdmf"))
+                        step.write_mesh(self.mesh)
+                        for f in functions:
+                            step.write_function(f, t)
+                    else:
+                        step = _compat.vtk_file(self.comm, str(self.dir / f"{name}.pvd"))
+                        step.write_function(functions, t)
+                    step.close()           # collective: the step's data is on disk now
+                except RuntimeError:
+                    if step is not None:   # HDF5's handles released, quietly, once
+                        with contextlib.suppress(RuntimeError):
+                            step.close()
+                    raise
+        except OutputError:                # the step is listed nowhere: its files go
+            if self.comm.rank == 0:
+                for file in self.dir.glob(f"{name}*"):
+                    file.unlink(missing_ok=True)
+            raise
         self.count += 1
-        if self.comm.rank == 0:
-            self.entries.append(self._entry(name, t))
-            self._write_index()
+        with agreed(self.comm, self.path):
+            if self.comm.rank == 0:
+                self.step_bytes = sum(f.stat().st_size for f in self.dir.glob(f"{name}*"))
+                self.entries.append(self._entry(name, t))
+                self._write_index()
+
+    def _bytes_needed(self, functions: list) -> int:
+        """What the next step file takes on disk: the last one's size, or before the first,
+        the functions' and the mesh's values as 8-byte numbers; plus the index and a margin."""
+        if self.step_bytes:
+            return int(1.1 * self.step_bytes) + MARGIN
+        values = 0
+        for f in functions:
+            V = f.function_space
+            values += V.dofmap.index_map.size_global * V.dofmap.index_map_bs
+        if self.mesh is not None:
+            topology = self.mesh.topology
+            cells = topology.index_map(topology.dim).size_global
+            values += 3 * self.mesh.geometry.index_map().size_global
+            values += cells * self.mesh.ufl_cell().num_vertices()
+        return 8 * values + MARGIN
 
     def _entry(self, name: str, t: float) -> ET.Element:
         """The index's element for one step, from the step's own index file."""
