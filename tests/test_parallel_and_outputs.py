@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from util import COMM, REPO, clean_env, cli, run_raw
+import pytest
+from util import COMM, REPO, clean_env, cli, cli_per_rank, run_raw
 
 from fibre_dolfinx.outputs.step_files import read_steps
 from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
@@ -272,3 +273,52 @@ def test_an_exception_in_a_fixture_on_one_rank_aborts_all(shared_tmp):
     assert "deliberate failure in a fixture on rank 1" in stderr
     assert "(fixture set-up)" in stderr
     assert listed == "test_fixture.py::test_serial_only\n"
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_full_disk_is_one_line_exit_4_and_the_run_restarts(shared_tmp, ranks):
+    """`--out` on a 200 kB tmpfs (mounted here as root; skipped where mounting is refused):
+    the bias extension's 6 steps need ~0.5 MB. Every rank exits with 4, rank 0 prints one line
+    naming the step file and "no space left", every step the indexes list is readable, the
+    summary says failed; with the file system grown (a remount) `--restart` completes all 6
+    steps into the same directory, the indexes listing each once."""
+    folder = shared_tmp / "small"
+    mounted = None
+    if COMM.rank == 0:
+        folder.mkdir()
+        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs",
+                                  str(folder)], capture_output=True).returncode == 0
+    if not COMM.bcast(mounted, root=0):
+        pytest.skip("mounting a tmpfs is not permitted here")
+    try:
+        out = folder / "out"
+        args = ["run", str(BIAS_EXTENSION_SCENE), "--out", str(out), "--set", "steps.count=6",
+                "--set", "output.plots=false"]
+        statuses, errors, _ = cli_per_rank(args, ranks=ranks)
+        assert statuses == {r: 4 for r in range(ranks)}, (statuses, errors)
+        lines = [line for rank_lines in errors.values() for line in rank_lines]
+        assert len(lines) == 1 and errors[0] == lines, errors
+        assert re.match(r"fibre-dolfinx: output error: \S+step_\d{6}\.h5: no space left on "
+                        r"device", lines[0]), lines
+        written = None
+        if COMM.rank == 0:
+            summary = json.loads((out / "summary.json").read_text())
+            written = {"status": summary["status"], "message": summary["message"],
+                       "steps": [len(read_steps(out / f"{name}.xdmf"))
+                                 for name in ("displacement", "fields")]}
+            subprocess.run(["mount", "-o", "remount,size=4m", str(folder)], check=True)
+        written = COMM.bcast(written, root=0)
+        assert written["status"] == "failed" and "no space left" in written["message"]
+        assert 1 <= min(written["steps"]) < 6, written
+        again = cli(["run", str(BIAS_EXTENSION_SCENE), "--restart", str(out), "--set",
+                     "steps.count=6", "--set", "output.plots=false"], ranks=ranks)
+        assert again.returncode == 0, again.stderr[-2000:]
+        if COMM.rank == 0:
+            assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+            for name in ("displacement", "fields"):
+                times = [s["time"] for s in read_steps(out / f"{name}.xdmf")]
+                assert np.allclose(times, np.arange(1, 7) / 6, rtol=0, atol=1e-12), times
+    finally:
+        COMM.barrier()
+        if COMM.rank == 0:
+            subprocess.run(["umount", str(folder)], check=False)
