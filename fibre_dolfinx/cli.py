@@ -94,6 +94,10 @@ def _parser() -> argparse.ArgumentParser:
     study = sub.add_parser("study", help="run (or resume) a parameter study of a scene")
     study.add_argument("study", help="study TOML file (see fibre_dolfinx.study)")
     study.add_argument("--out", default=None, help="output directory (default results/<study>)")
+    study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a scene value in every case, e.g. --set steps.count=4")
+    study.add_argument("--case", action="append", default=[], metavar="NAME",
+                       help="run only this case (repeatable; the names of the study's table)")
     fit = sub.add_parser("fit", help="fit scene parameters to a measured curve by FE inversion")
     fit.add_argument("fit", help="fit TOML file (see fibre_dolfinx.fit)")
     fit.add_argument("--out", default=None, help="output directory (default results/<fit>)")
@@ -240,9 +244,10 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         try:
-            run_study(Path(args.study), Path(args.out) if args.out else None)
+            run_study(Path(args.study), Path(args.out) if args.out else None,
+                      overrides=args.set, cases=args.case)
         except SceneError as exc:
-            print(f"fibre-dolfinx: study error: {exc}", file=sys.stderr, flush=True)
+            print(f"fibre-dolfinx: scene error: {exc}", file=sys.stderr, flush=True)
             return exc.exit_status
         return 0
 

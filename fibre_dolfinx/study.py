@@ -44,7 +44,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mpi4py import MPI
+
 from .core.errors import SceneError
+from .core.paths import check_outputs
 from .core.spec import (
     REQUIRED,
     Key,
@@ -212,12 +215,39 @@ def _varied(study: dict) -> list[str]:
     return list(dict.fromkeys(k for values in study["cases"].values() for k in values))
 
 
-def run_study(path: Path, out: Path | None = None, say=print) -> list[dict]:
-    """Run (or resume) a study; returns its table, also written to study.csv/json."""
+def select(study: dict, overrides: list[str] | tuple[str, ...] = (),
+           names: list[str] | tuple[str, ...] = ()) -> dict:
+    """The command line's `--set` items (after the study's own `set`, for every case; a path
+    the study varies is refused: pick its cases with `--case`) and `--case` filter (the
+    cases named, in the study's order; an unknown name is refused, naming the cases)."""
+    varied = set(_varied(study))
+    for item in overrides:
+        key, equals, _ = item.partition("=")
+        if not equals or not key.strip():
+            raise SceneError("--set", item, "expected KEY=VALUE")
+        if key.strip() in varied:
+            raise SceneError("--set", item, "the study varies this path; choose its cases "
+                             "with --case NAME")
+    study = {**study, "set": list(study["set"]) + list(overrides)}
+    for name in names:
+        if name not in study["cases"]:
+            raise SceneError("--case", name, "no such case; the study's cases: "
+                             + ", ".join(study["cases"]))
+    if names:
+        study["cases"] = {k: v for k, v in study["cases"].items() if k in set(names)}
+    return study
+
+
+def run_study(path: Path, out: Path | None = None, say=print,
+              overrides: list[str] | tuple[str, ...] = (),
+              cases: list[str] | tuple[str, ...] = ()) -> list[dict]:
+    """Run (or resume) a study (its cases `cases` only, when given; with the `overrides` of
+    `--set` for every case); returns its table, also written to study.csv/json."""
     path = Path(path).resolve()
-    study = read_study(path)
+    study = select(read_study(path), overrides, cases)
     validate_cases(study)
     out = Path(out) if out is not None else Path("results") / path.stem
+    check_outputs(out, None, MPI.COMM_SELF)      # a file, an unwritable place: exit 2
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for k, (name, values) in enumerate(study["cases"].items(), start=1):

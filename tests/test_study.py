@@ -76,3 +76,51 @@ def test_a_bad_case_is_named_before_anything_runs(shared_tmp):
     COMM.barrier()
     with pytest.raises(SceneError, match="case count_-4: steps.count"):
         validate_cases(read_study(study))
+
+
+def test_study_command_line_errors_are_scene_errors(shared_tmp):
+    """`study --out FILE`, an unknown `--case`, a `--set` of a varied path or without `=`: exit
+    2 and the one line `fibre-dolfinx: scene error: FIELD = VALUE: why` of `run`, before any
+    case runs (the study's bad values are that line too)."""
+    study, a_file = shared_tmp / "study.toml", shared_tmp / "a_file"
+    if COMM.rank == 0:
+        study.write_text(STUDY)
+        a_file.write_text("")
+    COMM.barrier()
+    cases = [(["--out", str(a_file)], "--out = "),
+             (["--case", "nope"], "--case = 'nope': no such case; the study's cases: "),
+             (["--set", "steps.count=3"], "--set = 'steps.count=3': the study varies"),
+             (["--set", "steps.count"], "--set = 'steps.count': expected KEY=VALUE")]
+    for extra, start in cases:
+        result = cli(["study", str(study), "--out", str(shared_tmp / "out"), *extra])
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2 and len(lines) == 1, (extra, result.stderr[-2000:])
+        assert lines[0].startswith("fibre-dolfinx: scene error: " + start), lines
+    assert not (shared_tmp / "out" / "count_2").exists()
+    bad = cli(["study", str(study), "--out", str(shared_tmp / "out"), "--set",
+               "solver.eps_u=-1"])
+    assert bad.returncode == 2 and bad.stderr.startswith(
+        "fibre-dolfinx: scene error: case count_2: solver.eps_u = -1"), bad.stderr
+
+
+def test_study_set_and_case_filter(shared_tmp, monkeypatch):
+    """`--case` runs the named cases only and `--set` reaches every one of them (after the
+    study's own set): in process, with the case runner replaced by a recorder."""
+    import fibre_dolfinx.study as study_module
+    path = shared_tmp / "study.toml"
+    if COMM.rank == 0:
+        path.write_text(STUDY)
+    COMM.barrier()
+    ran = []
+
+    def record(study, name, values, folder):
+        ran.append((name, study_module.case_overrides(study, values)))
+        return {"status": "failed", "reason": "not run", "wall_s": 0.0, "summary": None}
+    monkeypatch.setattr(study_module, "run_case", record)
+    monkeypatch.setattr(study_module, "plot_study", lambda *args: None)
+    out = shared_tmp / f"filtered{COMM.rank}"
+    rows = study_module.run_study(path, out, say=lambda text: None,
+                                  overrides=["solver.eps_d=1e-7"], cases=["count_4"])
+    assert [r["case"] for r in rows] == ["count_4"]
+    assert ran == [("count_4", ["output.fields=false", "output.plots=false",
+                                "solver.eps_d=1e-7", "steps.count=4"])]
