@@ -20,7 +20,7 @@ import pytest
 from util import COMM, cli_per_rank, demo_raw
 
 from fibre_dolfinx.cli import main
-from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
+from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, DEFAULT_SCENE, read_toml
 
 C3 = "appendix_c3_one_element.toml"
 
@@ -243,6 +243,59 @@ CASES = {
                                                       "{folder}/other"],
                               "--out", "a restart writes on into its own directory"),
 }
+# accepted silently or found late (after the JIT) before: a membrane over a roller with its
+# kinematic net (tests/test_kinematic_baseline.py's scene), the dome's laminate, the bias
+# extension's fabric
+ROLLER = {
+    "mesh": {"geometry": "rectangle", "gdim": 3,
+             "params": {"width": 40.0, "height": 40.0, "nx": 4, "ny": 4, "pattern": "right"}},
+    "kinematics": {"kind": "membrane", "thickness": 1.0},
+    "material": [{"law": "elastic_isotropic", "volume_fraction": 0.5, "modulus": 1.0},
+                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
+                  "angle": 45.0},
+                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
+                  "angle": -45.0}],
+    "bc": [{"where": "x > -1", "fix": ["x", "y", "z"]}],
+    "tool": [{"name": "roller", "shape": "cylinder", "params": {"radius": 30.0},
+              "axis": [0.0, 1.0, 0.0], "position": [20.0, 20.0, -30.5]}],
+    "kinematic_drape": {"tool": "roller"},
+}
+
+
+def _roller(mutate) -> dict:
+    raw = copy.deepcopy(ROLLER)
+    mutate(raw)
+    return raw
+
+
+def _profile(points) -> dict:
+    raw = read_toml(BIAS_EXTENSION_SCENE)
+    raw["probe"] = [{"name": "line", "type": "profile", "field": "shear_angle",
+                     "points": points}]
+    return raw
+
+
+def _dome_ply_where(text: str) -> dict:
+    raw = read_toml(DEFAULT_SCENE)
+    raw["ply"][1]["where"] = text
+    return raw
+
+
+CASES.update({
+    "profile_one_point": (_profile([[10.0, 50.0]]), [], "probe[0].points",
+                          "two or more distinct points"),
+    "profile_two_equal_points": (_profile([[10.0, 50.0], [10.0, 50.0]]), [], "probe[0].points",
+                                 "two or more distinct points"),
+    "kinematic_at_far_outside": (_roller(_set("kinematic_drape", "at", [5000.0, 20.0])), [],
+                                 "kinematic_drape.at", "outside the blank"),
+    "kinematic_parallel_directions": (_roller(_set("kinematic_drape", "directions",
+                                                   [0.0, 0.0])), [],
+                                      "kinematic_drape.directions", "parallel"),
+    "force_ramp_without_force": (_roller(lambda raw: raw["tool"][0].update(
+        force_ramp=[[0.0, 0.0], [1.0, 1.0]])), [], "tool[0].force_ramp", "give force"),
+    "ply_where_selects_no_cell": (_dome_ply_where("x > 1e6"), [], "ply[1].where",
+                                  "selects no cell"),
+})
 RUN_ONLY = ("petsc_unknown_type", "petsc_missing_package", "out_", "json_", "restart_")
 
 

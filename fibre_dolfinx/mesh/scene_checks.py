@@ -187,6 +187,45 @@ def _vertex_to_node(msh) -> np.ndarray:
 def check_scene_on_mesh(scene: dict, mesh_data: MeshData, degree: int = 1) -> None:
     """What any use of the scene needs (degree: of the displacement's elements)."""
     check_points(scene, mesh_data, degree)
+    check_partial_plies(scene, mesh_data)
+    check_kinematic_start(scene, mesh_data)
+
+
+def check_partial_plies(scene: dict, mesh_data: MeshData) -> None:
+    """A ply's `where` selects at least one cell (by its midpoint, as the ply's thickness
+    field does), before its spaces exist."""
+    msh = mesh_data.mesh
+    owned = msh.topology.index_map(msh.topology.dim).size_local
+    for i, ply in enumerate(scene.get("ply") or []):
+        if ply.get("where") is None:
+            continue
+        path = f"ply[{i}].where"
+        predicate = CoordinatePredicate(ply["where"], path)
+        midpoints = _compat.cell_midpoints(msh)[:owned]
+        found = agree(msh.comm, lambda p=predicate, m=midpoints: int(np.count_nonzero(
+            p(m.T))))
+        if msh.comm.allreduce(found) == 0:
+            raise SceneError(path, ply["where"], f"selects no cell (midpoints) of the mesh: "
+                             f"ply {i + 1} would not exist")
+
+
+def check_kinematic_start(scene: dict, mesh_data: MeshData) -> None:
+    """kinematic_drape.at, the net's start in the blank, lies within the blank's extent (plus
+    an element): a point beyond drapes a net that covers no cell."""
+    spec = scene.get("kinematic_drape")
+    if not spec or spec.get("at") is None:
+        return
+    msh = mesh_data.mesh
+    x = msh.geometry.x[:, :2]
+    big = np.full(2, np.inf)
+    lo, hi = np.empty(2), np.empty(2)
+    msh.comm.Allreduce(x.min(axis=0) if len(x) else big, lo, op=MPI.MIN)
+    msh.comm.Allreduce(x.max(axis=0) if len(x) else -big, hi, op=MPI.MAX)
+    size = mesh_data.element_size()
+    at = np.asarray(spec["at"], dtype=float)
+    if np.any(at < lo - size) or np.any(at > hi + size):
+        raise SceneError("kinematic_drape.at", spec["at"], "outside the blank (x from "
+                         f"{lo[0]:.6g} to {hi[0]:.6g}, y from {lo[1]:.6g} to {hi[1]:.6g} mm)")
 
 
 def check_start(scene: dict, mesh_data: MeshData) -> None:

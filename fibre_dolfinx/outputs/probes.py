@@ -157,6 +157,12 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
             raise SceneError(path, table, "a reaction probe needs exactly one of tag, where")
     else:
         need("field", *(["points"] if kind == "profile" else []))
+        if kind == "profile":
+            points = np.asarray(probe["points"], dtype=float)
+            length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+            if len(points) < 2 or not length > 0.0:
+                raise SceneError(f"{path}.points", probe["points"], "a profile is a polyline "
+                                 "of two or more distinct points [mm]")
         known = scalar_field_names(scene)
         if probe["field"] not in known:
             raise SceneError(f"{path}.field", probe["field"],

@@ -13,6 +13,7 @@ ParaView (``kinematic_drape.vtu``: its quadrilaterals with their shear angle).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import meshio
@@ -52,6 +53,10 @@ def validate_kinematic(spec: dict | None, scene: dict) -> None:
             raise SceneError("kinematic_drape.directions", None, "required: the scene has no "
                              "two fibre fractions given by angle")
         spec["directions"] = angles[:2]
+    a, b = (math.radians(float(v)) for v in spec["directions"])
+    if abs(math.sin(a - b)) < 1e-6:                  # as drape() would find, after the JIT
+        raise SceneError("kinematic_drape.directions", spec["directions"],
+                         "the two fibre directions are parallel: a net needs two")
 
 
 class KinematicBaseline(Part):

@@ -133,6 +133,9 @@ def validate_tool(path: str, table: dict, base_dir: Path) -> dict:
     tool["params"] = validate_table(f"{path}.params", tool["params"], SHAPES[tool["shape"]])
     if tool["stroke"] is not None and tool["velocity"] is not None:
         raise SceneError(f"{path}.velocity", table["velocity"], "give stroke or velocity")
+    if tool["force_ramp"] is not None and tool["force"] is None:
+        raise SceneError(f"{path}.force_ramp", table["force_ramp"], "ramps the tool's force: "
+                         "give force (force control) too, or leave it out")
     if tool["shape"] == "mesh":
         file = Path(tool["params"]["file"])
         candidates = [file, base_dir / file]
