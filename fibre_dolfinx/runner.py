@@ -24,6 +24,7 @@ from .outputs import checkpoint as checkpoints
 from .outputs.fields import FieldOutput
 from .outputs.probes import Probes
 from .outputs.records import write_json
+from .parts.tools import check_initial_gaps
 from .reporting import RunReport
 from .solving.petsc_options import base_options, check_options
 from .solving.solver import SNESSolver, SolverSettings
@@ -67,6 +68,7 @@ class Simulation:
                             resolve(scene["element"]["type"], self.mesh_data.cell_type).degree)
         if from_rest:
             check_start(scene, self.mesh_data)
+            check_initial_gaps(scene, self.mesh_data)
             self.start_checked = True
         self.warnings: list[str] = list(self.mesh_data.warnings)
         self.problem = MechanicsProblem(scene, self.mesh_data)
@@ -91,6 +93,7 @@ class Simulation:
             checkpoints.check_scene(restart, self.scene)
         if restart is None and not self.start_checked:
             check_start(self.scene, self.mesh_data)
+            check_initial_gaps(self.scene, self.mesh_data)
         with self.stop.handling():
             set_up = contextlib.ExitStack()
             set_up.enter_context(self.stop.setting_up("compiling the forms"))

@@ -293,6 +293,11 @@ CASES.update({
                                       "kinematic_drape.directions", "parallel"),
     "force_ramp_without_force": (_roller(lambda raw: raw["tool"][0].update(
         force_ramp=[[0.0, 0.0], [1.0, 1.0]])), [], "tool[0].force_ramp", "give force"),
+    # the roller's top 20 mm above the sheet (the drape's punch at z = -30 once compiled, cut
+    # back seven times and ended in exit 3 without naming the tool)
+    "tool_through_the_sheet": (_roller(_set("tool", 0, "position", [20.0, 20.0, -10.0])), [],
+                               "tool[0].position", "tool roller starts through the sheet: "
+                               "node"),
     "ply_where_selects_no_cell": (_dome_ply_where("x > 1e6"), [], "ply[1].where",
                                   "selects no cell"),
 })

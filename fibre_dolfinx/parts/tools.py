@@ -263,3 +263,33 @@ class Tool:
         if t1 <= t0:
             return np.zeros(3)
         return (self.motion.translation(t1) - self.motion.translation(t0)) / (t1 - t0)
+
+
+def check_initial_gaps(scene: dict, mesh_data) -> None:
+    """A load path from rest: no tool starts through the sheet. A mid-surface node inside a
+    tool's body by more than the sheet's thickness (the laminate's for plies; one element for
+    solids and plane models) is a placement error (a sign, a unit, a stroke measured from the
+    other side) that Newton would meet as a huge contact force and cut back on to the end:
+    exit 2 naming the tool, the node and the depth. Tools restricted to tagged facets are
+    left to their own contact (the untagged sheet may lie inside them)."""
+    msh = mesh_data.mesh
+    x = msh.geometry.x
+    kind = scene["kinematics"]["kind"]
+    if kind in ("membrane", "shell"):
+        plies = scene.get("ply") or [{}]
+        thickness = sum(p.get("thickness") or scene["kinematics"]["thickness"] for p in plies)
+    else:
+        thickness = mesh_data.element_size()
+    for i, spec in enumerate(scene["tool"]):
+        if spec.get("tag") is not None:
+            continue
+        tool = Tool(f"tool[{i}]", spec)
+        gap = tool.surface(0.0).closest(x).gap if len(x) else np.zeros(0)
+        k = int(np.argmin(gap)) if len(gap) else -1
+        local = (float(gap[k]), x[k].round(6).tolist()) if k >= 0 else (np.inf, None)
+        deepest = min(msh.comm.allgather(local), key=lambda item: item[0])
+        if deepest[0] < -thickness:
+            raise SceneError(f"tool[{i}].position", spec["position"], f"tool {spec['name']} "
+                             f"starts through the sheet: node {deepest[1]} lies "
+                             f"{-deepest[0]:.4g} mm inside it, more than the thickness "
+                             f"{thickness:.4g} mm (place it at or beyond the sheet's face)")
