@@ -52,7 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scene (default: the built-in dome forming)")
     check = sub.add_parser("check", help="validate a scene, mesh and tags without solving")
     for p in (run, check):
-        p.add_argument("scene", nargs="?", default=None, help="scene TOML file")
+        p.add_argument("scene", nargs="?", default=None, help="scene TOML file (default: the "
+                       "built-in dome forming, fibre_dolfinx/scenes/dome_forming.toml)")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scene value, e.g. --set steps.count=4")
     run.add_argument("--out", default=None, help="output directory (default results/<scene>)")

@@ -14,6 +14,7 @@ naming the field. ``fibre-dolfinx schema`` prints the format with its defaults.
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from pathlib import Path
 
@@ -102,13 +103,18 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
         except tomllib.TOMLDecodeError:
             value = text
         node = raw
-        parts = key.split(".")
-        for part in parts[:-1]:
+        # `ply[1].angle` (as the errors name fields) is `ply.1.angle`: arrays count from 0
+        parts = re.sub(r"\[(\d+)\]", r".\1", key).split(".")
+        for depth, part in enumerate(parts[:-1]):
             if isinstance(node, list):
-                try:
-                    node = node[int(part)]
-                except (ValueError, IndexError):
-                    raise SceneError("--set", item, f"no array entry '{part}'") from None
+                if not part.isdigit() or int(part) >= len(node):
+                    array = ".".join(parts[:depth]) or "?"
+                    raise SceneError("--set", item, f"no entry {part} of {array} (it has "
+                                     f"{len(node)}: {array}.0 to {array}.{len(node) - 1}); "
+                                     "arrays count from 0 here and in the errors' "
+                                     f"{array}[0], while [[bc]] ply, probes' ply, the plies' "
+                                     "field names and export --plies count plies from 1")
+                node = node[int(part)]
             else:
                 node = node.setdefault(part, {})
             if not isinstance(node, (dict, list)):

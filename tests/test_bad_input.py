@@ -298,6 +298,11 @@ CASES.update({
     "tool_through_the_sheet": (_roller(_set("tool", 0, "position", [20.0, 20.0, -10.0])), [],
                                "tool[0].position", "tool roller starts through the sheet: "
                                "node"),
+    "set_ply_counted_from_1": (read_toml(DEFAULT_SCENE), ["--set", "ply.4.angle=5"], "--set",
+                               "no entry 4 of ply (it has 4: ply.0 to ply.3); arrays count "
+                               "from 0"),
+    "set_negative_index": (read_toml(DEFAULT_SCENE), ["--set", "tool.-1.position=[0, 0, 1]"],
+                           "--set", "no entry -1 of tool"),
     "ply_where_selects_no_cell": (_dome_ply_where("x > 1e6"), [], "ply[1].where",
                                   "selects no cell"),
 })
@@ -427,3 +432,14 @@ def test_default_scene_is_still_fine(capsys):
     statuses, lines, _ = call_main(["check"], capsys)
     assert statuses == {r: 0 for r in range(COMM.size)} and lines == []
     assert read_toml(BIAS_EXTENSION_SCENE)["title"]
+
+
+def test_set_paths_count_from_0_in_either_spelling():
+    """`--set ply[3].angle=5` (as the errors name the field) is `--set ply.3.angle=5`: the
+    fourth [[ply]]."""
+    from fibre_dolfinx.scene import apply_overrides
+    raw = read_toml(DEFAULT_SCENE)
+    dotted, bracketed = (apply_overrides(raw, [item]) for item in ("ply.3.angle=5",
+                                                                   "ply[3].angle=5"))
+    assert dotted == bracketed and dotted["ply"][3]["angle"] == 5
+    assert [p["angle"] for p in dotted["ply"][:3]] == [p["angle"] for p in raw["ply"][:3]]

@@ -322,3 +322,9 @@ def test_a_full_disk_is_one_line_exit_4_and_the_run_restarts(shared_tmp, ranks):
         COMM.barrier()
         if COMM.rank == 0:
             subprocess.run(["umount", str(folder)], check=False)
+
+
+def test_read_steps_of_a_missing_index_raises(shared_tmp):
+    """A misspelt index (or a run without fields) is an error, not an empty list of steps."""
+    with pytest.raises(FileNotFoundError, match="no such step index"):
+        read_steps(shared_tmp / "displacment.xdmf")

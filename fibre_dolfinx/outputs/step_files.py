@@ -244,11 +244,15 @@ def _entry_step(entry: ET.Element, kind: str) -> str:
 def read_steps(path: Path) -> list[dict]:
     """A series read back through its index (rank 0, h5py): per listed step its time and, for
     XDMF, geometry, topology and {attribute name: values}; for VTK the piece file. Every file
-    the index names is opened, so this fails if any listed step is unreadable."""
+    the index names is opened, so this fails if any listed step is unreadable, and a missing
+    index is FileNotFoundError."""
     import h5py
 
     path = Path(path)
     kind = "vtk" if path.suffix == ".pvd" else "xdmf"
+    if not path.is_file():      # a typo or a run that wrote no fields: not "no steps"
+        raise FileNotFoundError(f"{path}: no such step index (a run writes NAME.xdmf or "
+                                "NAME.pvd into its --out with output.fields = true)")
     out = []
     for entry in _read_entries(path, kind):
         if kind == "vtk":
