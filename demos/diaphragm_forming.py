@@ -47,7 +47,7 @@ from fibre_dolfinx.core.curves import amplitude
 from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.scene import read_toml
 from fibre_dolfinx.studies import dome
-from fibre_dolfinx.studies.demo import say
+from fibre_dolfinx.studies.demo import quiet_jit, say
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "diaphragm_forming.toml"
@@ -213,4 +213,5 @@ if __name__ == "__main__":
     parser.add_argument("--layups", default=None, help="e.g. AD (default: AD, short: A)")
     parser.add_argument("--cells", type=int, default=None, help="cells on the blank's area")
     args = parser.parse_args()
+    quiet_jit()
     main(args.out, args.short, args.layups, args.cells)

@@ -40,7 +40,7 @@ from fibre_dolfinx.outputs.plots import pyplot
 from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.scene import read_toml
 from fibre_dolfinx.studies import dome
-from fibre_dolfinx.studies.demo import say
+from fibre_dolfinx.studies.demo import quiet_jit, say
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "dome_forming.toml"
@@ -321,4 +321,5 @@ if __name__ == "__main__":
     parser.add_argument("--elements", type=int, default=None, help="cells of the quarter")
     parser.add_argument("--element", default=None, help="element type (default ML_QTR_CMF)")
     args = parser.parse_args()
+    quiet_jit()
     main(args.out, args.short, args.layups, args.elements, args.element)

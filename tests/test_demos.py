@@ -3,6 +3,7 @@ table or a figure, the numbers it returns are checked here (the physics behind t
 in the topic tests). Convention: demos/NAME.py has main(out, short) -> dict."""
 
 import math
+from pathlib import Path
 
 import pytest
 from reference import rubber_ball
@@ -287,3 +288,31 @@ def test_demo_short(name, shared_tmp):
     assert all(files.values()), (name, files)
     assert name in CHECKS, f"demos/{name}.py has no check of its promised numbers"
     CHECKS[name](results)
+
+
+def test_a_demo_keeps_the_compile_chatter_off_stderr(monkeypatch, capsys):
+    """The demos' command line switches INFO logging off (FFCx's lines and setuptools' gcc
+    command lines: 40 lines on stderr for appendix_c_one_element.py --short with a cold JIT
+    cache before, none after); warnings still print."""
+    import logging
+    import sys
+
+    from fibre_dolfinx.studies.demo import command_line
+    monkeypatch.setattr(sys, "argv", ["demo", "--out", "unused", "--short"])
+
+    def main(out, short):
+        logging.getLogger("root").info("x86_64-linux-gnu-gcc -c libffcx_forms_0.c")
+        logging.getLogger("ffcx").warning("a warning")
+        return {"short": short}
+    root, handler = logging.getLogger(), logging.StreamHandler(sys.stderr)
+    level = root.level
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)                  # as setuptools leaves it after a compile
+    try:
+        assert command_line(main, "test", Path("unused")) == {"short": True}
+    finally:
+        logging.disable(logging.NOTSET)
+        root.removeHandler(handler)
+        root.setLevel(level)
+    err = capsys.readouterr().err
+    assert "gcc" not in err and "a warning" in err

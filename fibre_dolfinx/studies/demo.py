@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import logging
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,6 +18,13 @@ from mpi4py import MPI
 
 from ..runner import Simulation
 from ..scene import load_scene
+
+
+def quiet_jit() -> None:
+    """No compile chatter on stderr: FFCx's INFO lines and the C compiler's command lines
+    (setuptools' build reports through INFO logging once it has set logging up), as the
+    command line keeps them out unless --verbose. Warnings and errors still print."""
+    logging.disable(logging.INFO)
 
 
 def say(text: str = "") -> None:
@@ -35,6 +43,7 @@ def command_line(main: Callable[[Path, bool], dict], description: str,
     parser.add_argument("--short", action="store_true",
                         help="the reduced run of the test suite (see the demo's main)")
     args = parser.parse_args()
+    quiet_jit()
     return main(Path(args.out), args.short)
 
 
