@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import platform
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from mpi4py import MPI
@@ -16,6 +17,7 @@ from .core import _compat
 from .core.collective import warn
 from .core.writes import agreed
 from .outputs.plots import plot_convergence, plot_field_map, plot_probes
+from .outputs.probes import probe_unit
 from .outputs.records import StepJournal, write_json
 
 # the map plotted on the deformed blank: the first of these fields a run writes
@@ -27,6 +29,22 @@ MAPS = (("shear_angle", "shear angle [deg]"),
 
 def _fmt(value) -> str:
     return "-" if value is None else f"{value:.2e}"
+
+
+def probe_axis(scene: dict, problem) -> tuple[str, Callable[[float], float]]:
+    """What probes.png plots against: the stroke [mm] of the first tool moved by a stroke or
+    velocity curve (not by force), else the time [s] where time matters (inertia, a rate-
+    dependent law), else the load factor [-]. Time = load factor x steps.duration."""
+    duration = scene["steps"]["duration"]
+    for tool in problem.contacts.tools:
+        spec = tool.spec
+        if spec.get("force") is None and (spec.get("stroke") or spec.get("velocity")):
+            return (f"stroke of {tool.name} [mm]",
+                    lambda lam, m=tool.motion: m.displacement(lam * duration))
+    rates = any("viscous" in f["law"] for f in scene["material"])
+    if scene.get("dynamics") is not None or rates:
+        return "time [s]", lambda lam: lam * duration
+    return "load factor [-]", float
 
 
 class RunReport:
@@ -173,7 +191,9 @@ class RunReport:
             if self.comm.rank == 0 and any(s["probes"] for s in summary["steps"]
                                            if s["converged"]):
                 path = self.out_dir / "probes.png"
-                plot_probes(summary["steps"], path, title)
+                units = {spec["name"]: probe_unit(spec) for spec in self.scene["probe"]}
+                plot_probes(summary["steps"], path, title, probe_axis(self.scene,
+                                                                      self.problem), units)
                 files["probe_plot"] = str(path)
         if writer is not None and self.problem.kind != "solid":
             for name, label in MAPS:

@@ -110,3 +110,39 @@ def test_json_is_strict_and_atomic(shared_tmp):
     with pytest.raises(OSError):
         write_json(folder / "taken", data, MPI.COMM_SELF)
     assert sorted(p.name for p in folder.iterdir()) == ["s.json", "taken"]
+
+
+def test_probes_are_plotted_against_the_stroke_or_the_time_with_units(shared_tmp):
+    """probes.png's abscissa: the stroke of the tool moved by a curve, here [[0, 0], [1, 0.3]]
+    mm over [0, 1] s, so λ = 0.5 is 0.15 mm (the curve's closed form); without a moving
+    tool, with inertia, the time λ·duration [s]; else the load factor. Each probe kind knows
+    its unit (a reaction in N, a displacement in mm, a shear-angle field in deg)."""
+    from types import SimpleNamespace
+
+    from test_restart import _contact_scene, _scene
+
+    from fibre_dolfinx.outputs.plots import plot_probes
+    from fibre_dolfinx.outputs.probes import probe_unit
+    from fibre_dolfinx.parts.tools import Tool
+    from fibre_dolfinx.reporting import probe_axis
+
+    scene = _scene(_contact_scene())
+    problem = SimpleNamespace(contacts=SimpleNamespace(
+        tools=[Tool(f"tool[{i}]", t) for i, t in enumerate(scene["tool"])]))
+    label, of = probe_axis(scene, problem)
+    assert label == "stroke of plate [mm]" and abs(of(0.5) - 0.15) < 1e-15
+    still = SimpleNamespace(contacts=SimpleNamespace(tools=[]))
+    assert probe_axis(scene, still)[0] == "load factor [-]"
+    timed = {**scene, "dynamics": {"density": 1.0},
+             "steps": {**scene["steps"], "duration": 2.0}}
+    label, of = probe_axis(timed, still)
+    assert label == "time [s]" and of(0.25) == 0.5
+    assert probe_unit({"type": "reaction"}) == "N"
+    assert probe_unit({"type": "displacement"}) == "mm"
+    assert probe_unit({"type": "field_max", "field": "shear_angle_ply2"}) == "deg"
+    assert probe_unit({"type": "field_min", "field": "fibre_strain_1"}) == "-"
+    steps = [{"converged": True, "load_factor": lam, "probes": {"press": 10.0 * lam}}
+             for lam in (0.5, 1.0)]
+    path = shared_tmp / f"probes{COMM.rank}.png"
+    plot_probes(steps, path, "t", (label, of), {"press": "N"})
+    assert path.stat().st_size > 1000

@@ -70,7 +70,7 @@ class SetUpInterrupted(Interrupted):
         return (type(self), (self.signal_number, self.signal_name, self.phase))
 
 
-class OutputError(RuntimeError):
+class OutputError(OSError):
     """An output file could not be written (a full disk: "no space left on device"); exit
     status 4. The steps written before are kept, and so is the last checkpoint."""
 

@@ -4,6 +4,7 @@ load path, field maps on the deformed blank seen from above, top views of severa
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -85,21 +86,28 @@ def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def plot_probes(steps: list[dict], path: Path, title: str) -> None:
-    """Every probe against the load factor (force–displacement and the like)."""
+def plot_probes(steps: list[dict], path: Path, title: str,
+                axis: tuple[str, Callable[[float], float]] | None = None,
+                units: dict[str, str] | None = None) -> None:
+    """Every probe against `axis` = (label with unit, load factor → value), e.g. the
+    controlling tool's stroke [mm] or the time [s]; default the load factor [-]. `units`:
+    each probe's unit, in its axis label."""
     plt = pyplot()
     converged = [s for s in steps if s["converged"]]
     names = list(converged[0]["probes"]) if converged else []
     if not names:
         return
+    label, of = axis if axis is not None else ("load factor [-]", float)
+    units = units or {}
     cols = min(3, len(names))
     rows = -(-len(names) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
-    lam = [0.0] + [s["load_factor"] for s in converged]
+    x = [of(lam) for lam in [0.0] + [s["load_factor"] for s in converged]]
     for ax, name in zip(axes.ravel(), names, strict=False):
         start = converged[0].get("initial_probes", {}).get(name, 0.0)
-        ax.plot(lam, [start] + [s["probes"][name] for s in converged], "o-")
-        ax.set_xlabel("load factor")
+        ax.plot(x, [start] + [s["probes"][name] for s in converged], "o-")
+        ax.set_xlabel(label)
+        ax.set_ylabel(f"{name} [{units[name]}]" if units.get(name) else name, fontsize=8)
         ax.set_title(name, fontsize=9)
         ax.grid(True, alpha=0.3)
     for ax in axes.ravel()[len(names):]:

@@ -90,6 +90,29 @@ PROBE_SPEC: Spec = {
 PROBE_SPEC.update(FORMED_KEYS)         # formed_point, section (outputs/formed_probes.py)
 
 
+UNITS = {"displacement": "mm", "reaction": "N", "frame_force": "N", "pressure": "MPa",
+         "volume": "mm³", "tool_force": "N", "penetration": "mm", "inertia_force": "N",
+         "damping_force": "N", "kinetic_energy": "mJ", "frame_shear_force": "N/mm",
+         "bias_shear_angle": "deg", "bias_shear_force": "N/mm", "inertia_share": "-",
+         "contour": "mm"}
+# a field probe's unit by the field's name (per-ply and per-family names share the stem)
+FIELD_UNITS = (("kinematic_shear_angle", "deg"), ("shear_angle", "deg"),
+               ("fibre_angle", "deg"), ("fibre_stress", "MPa"), ("principal_stress", "MPa"),
+               ("thickness", "mm"), ("fibre_strain", "-"), ("fibre_stretch", "-"),
+               ("principal_stretch", "-"), ("locking_ratio", "-"))
+
+
+def probe_unit(spec: dict) -> str:
+    """The unit of a validated probe's value ("" where it has none to tell)."""
+    kind = spec["type"]
+    if kind == "tool_force" and spec.get("component") == "stroke":
+        return "N"                                # the force along the stroke
+    if kind.startswith("field_"):
+        field = spec.get("field") or ""
+        return next((unit for stem, unit in FIELD_UNITS if field.startswith(stem)), "")
+    return UNITS.get(kind, "")
+
+
 def scalar_field_names(scene: dict) -> list[str]:
     """Scalar output fields the scene's fractions provide (valid for field_max/field_min)."""
     if scene.get("ply"):                       # a multi-layer element: per-ply fields
