@@ -7,10 +7,10 @@ before any JIT), 3 the load path could not be completed (outputs of the last con
 are kept), 4 an output could not be written (a full disk: the steps written before and the last
 checkpoint are kept), 128 + n stopped by signal n (130 SIGINT, 143 SIGTERM: outputs,
 checkpoint and summary of the last converged step are kept; ``run SCENE --restart OUT``
-continues; during set-up it stops at once, nothing written), 1 an unexpected error. In parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) all but the
-last are reached by every rank together and each rank exits cleanly with that status; an
-unexpected exception on one rank aborts the whole MPI job instead, so that no rank waits
-forever.
+continues; during set-up it stops at once, nothing written), 1 an unexpected error. In
+parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) all but the last are reached
+by every rank together and each rank exits cleanly with that status; an unexpected exception
+on one rank aborts the whole MPI job instead, so that no rank waits forever.
 """
 
 from __future__ import annotations
