@@ -405,3 +405,17 @@ def test_a_signal_in_set_up_raises_at_once_and_a_second_is_the_default():
         assert recorded.pending() == signal.SIGTERM          # collective: every rank did
         with pytest.raises(SetUpInterrupted), recorded.setting_up("late"):
             pass                                            # recorded before set-up began
+
+
+def test_gmsh_leaves_the_run_s_sigint_handler_alone():
+    """gmsh 4.8 sets SIGINT to its default action on import and restores the handler of that
+    moment at every finalize(): the run's handler (installed before the mesh is built) must
+    survive a gmsh session (once it did not: Ctrl-C after the mesh ended the run as if it had
+    not started, its summary left "running")."""
+    import gmsh
+
+    stop = StopRequests(COMM)
+    with stop.handling():
+        gmsh.initialize()
+        gmsh.finalize()
+        assert signal.getsignal(signal.SIGINT) == stop._handler
