@@ -207,36 +207,40 @@ def _records(summary: dict) -> list[dict]:
 #   (72.4 GPa) are ~1e3 times the out-of-balance force they sum to: ~1e-12 of the step's
 #   largest residual (1.4e-10 measured on 2 ranks). Bound: RESIDUAL_0 of that largest one;
 #   the restored state of a restart is checked there, before Newton has touched it.
-# - every later iterate carries the difference on. The quadratic phase contracts it, but a
-#   line-searched pre-asymptotic phase (laminate_remap's 25-iteration steps, residuals going
-#   up and down by 30x from one iteration to the next) multiplies it each iteration by up to
-#   that ratio: 1.5e-8 of the step's largest residual was measured on an AMD EPYC with
-#   OpenBLAS under load (3e-13 here). Bound: AMPLIFIED (60 x the worst measured) for the
-#   residuals and ε of iterations >= 1. A wrong state, law or load moves them by O(1), and the
-#   real checks stay exact: the same steps, load factors, reasons and iteration counts.
+# - the iterations after carry the difference on. A line-searched Newton far from the
+#   solution (laminate_remap: the film's friction, 10-25 iterations a step, residuals going
+#   up and down by 30x) amplifies it by ~100 per iteration: 1.5e-8 of the step's largest
+#   residual on an AMD EPYC with OpenBLAS, 2.3e-6 (0.02 of 8812, iteration 4) on 2 ranks here
+#   under load. There round-off sets no useful bound (in principle it can grow to O(1)):
+#   these values are held to AMPLIFIED = 1e-2 of the step's largest (400 x the worst
+#   measured), a check against gross differences only; the real checks stay exact (the same
+#   steps, load factors, reasons and iteration counts) or tight where round-off is bounded:
+#   iteration 0, and the last, converged iteration (Newton's quadratic phase contracts the
+#   difference again), to RESIDUAL_0 of the scale.
 # - ε_u and ε_d are normalised; below ~1e-12 they are round-off themselves (ROUNDOFF = 1e-13
 #   is where the solver's stop calls increments round-off): an absolute floor of 1e-12.
 RESIDUAL_0 = {"laminate_remap": 1e-9, "laminate_turning": 1e-9}
-AMPLIFIED = 1e-6
+AMPLIFIED = 1e-2
 EPS_FLOOR = 1e-12
 
 
-def _power_bound(n: float, previous: float | None) -> float:
-    """What relative perturbations AMPLIFIED of ε_i and ε_(i-1) do to n = ln ε_i / ln ε_(i-1):
+def _power_bound(n: float, previous: float | None, relative: float) -> float:
+    """What relative perturbations `relative` of ε_i and ε_(i-1) do to n = ln ε_i / ln ε_(i-1):
     δn ≈ (δε_i/ε_i + |n| δε_(i-1)/ε_(i-1)) / |ln ε_(i-1)|."""
     if previous is None or previous <= 0.0 or previous == 1.0:
         return math.inf
-    return AMPLIFIED * (1.0 + abs(n)) / abs(math.log(previous)) + 1e-12
+    return relative * (1.0 + abs(n)) / abs(math.log(previous)) + 1e-12
 
 
 def same_to_roundoff(a, b, path: str = "") -> None:
     """Two summaries' step records: the same steps, load factors, reasons and iteration
     counts exactly; numbers to what round-off can do (the comment above): residual norms at
-    iteration 0 to RESIDUAL_0 (1e-12 by default) of the step's largest, later ones to
-    AMPLIFIED of it; ε_u, ε_d to EPS_FLOOR + AMPLIFIED relative (1e-9 at iteration 0); the
-    powers n = log ε_i/log ε_(i-1) to what those perturbations give, while ε > 1e-8 (below,
-    they are powers of round-off); the converged probes (forces ~1e3 N, Newton converged to
-    ε_u ~1e-13, a converged state does not remember the path's round-off) to 1e-9 relative."""
+    iteration 0 and at the last, converged one to RESIDUAL_0 (1e-12 by default) of the step's
+    largest, those between to AMPLIFIED of it; ε_u, ε_d to EPS_FLOOR + 1e-9 relative there,
+    AMPLIFIED between; the powers n = log ε_i/log ε_(i-1) to what those perturbations give,
+    while ε > 1e-8 (below, they are powers of round-off); the converged probes (forces ~1e3 N,
+    Newton converged to ε_u ~1e-13, a converged state does not remember the path's
+    round-off) to 1e-9 relative."""
     assert len(a) == len(b), path
     for i, (x, y) in enumerate(zip(a, b, strict=True)):
         assert x.keys() == y.keys(), (path, i)
@@ -245,21 +249,22 @@ def same_to_roundoff(a, b, path: str = "") -> None:
         assert len(x["iterations"]) == len(y["iterations"]), (path, i)
         scale = max(abs(r["residual_norm"] or 0.0) for r in x["iterations"]) or 1.0
         previous = None
-        for p, q in zip(x["iterations"], y["iterations"], strict=True):
-            first = p["iteration"] == 0
+        last = len(x["iterations"]) - 1
+        for k, (p, q) in enumerate(zip(x["iterations"], y["iterations"], strict=True)):
+            bounded = k == 0 or (k == last and x["converged"])     # round-off bounds it
+            relative = 1e-9 if bounded else AMPLIFIED
             for key in ("eps_u", "eps_d"):
                 if p[key] is None or q[key] is None:
                     assert p[key] == q[key]       # ε_d at iteration 0, ε_u = inf there
                 else:
-                    relative = 1e-9 if first else AMPLIFIED
                     assert abs(p[key] - q[key]) <= EPS_FLOOR + relative * abs(p[key]), \
                         (path, i, p["iteration"], key, p[key], q[key])
             for key, eps in (("power_u", "eps_u"), ("power_d", "eps_d")):
                 big = all(v is not None and v > 1e-8 for v in (p["eps_u"], p["eps_d"]))
                 if big and p[key] is not None:
-                    bound = _power_bound(p[key], (previous or {}).get(eps))
+                    bound = _power_bound(p[key], (previous or {}).get(eps), relative)
                     assert abs(p[key] - q[key]) <= bound, (path, i, key, p[key], q[key])
-            bound = (RESIDUAL_0.get(path, 1e-12) if first else AMPLIFIED) * scale
+            bound = (RESIDUAL_0.get(path, 1e-12) if bounded else AMPLIFIED) * scale
             assert abs(p["residual_norm"] - q["residual_norm"]) <= bound, \
                 (path, i, p["iteration"], p["residual_norm"], q["residual_norm"], scale)
             previous = p
