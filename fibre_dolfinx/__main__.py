@@ -13,7 +13,7 @@ def _starting(signal_number: int, frame) -> None:
     """SIGINT or SIGTERM while Python imports the stack: nothing has started yet."""
     if os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMIX_RANK", "0")) == "0":
         print(f"fibre-dolfinx: interrupted by {signal.Signals(signal_number).name} while "
-              "starting: nothing was solved or written", file=sys.stderr, flush=True)
+              "starting: no step was solved or written", file=sys.stderr, flush=True)
     os._exit(128 + signal_number)
 
 

@@ -63,7 +63,7 @@ class SetUpInterrupted(Interrupted):
     def __init__(self, signal_number: int, signal_name: str, phase: str):
         self.phase = phase
         super().__init__(signal_number, signal_name, 0.0, 0)
-        RuntimeError.__init__(self, f"interrupted by {signal_name} while {phase}: nothing "
+        RuntimeError.__init__(self, f"interrupted by {signal_name} while {phase}: no step "
                               "was solved or written")
 
     def __reduce__(self):
