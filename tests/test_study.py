@@ -79,28 +79,33 @@ def test_a_bad_case_is_named_before_anything_runs(shared_tmp):
 
 
 def test_study_command_line_errors_are_scene_errors(shared_tmp):
-    """`study --out FILE`, an unknown `--case`, a `--set` of a varied path or without `=`: exit
-    2 and the one line `fibre-dolfinx: scene error: FIELD = VALUE: why` of `run`, before any
-    case runs (the study's bad values are that line too)."""
+    """`study --out FILE`, an unknown `--case`, a `--set` of a varied path or without `=`, a
+    bad value for every case: exit 2 and the one line `fibre-dolfinx: scene error: FIELD =
+    VALUE: why` of `run`, before any case runs (two through the command line, in child
+    processes; the rest in process, cheaper)."""
+    from fibre_dolfinx.study import select
     study, a_file = shared_tmp / "study.toml", shared_tmp / "a_file"
     if COMM.rank == 0:
         study.write_text(STUDY)
         a_file.write_text("")
     COMM.barrier()
     cases = [(["--out", str(a_file)], "--out = "),
-             (["--case", "nope"], "--case = 'nope': no such case; the study's cases: "),
-             (["--set", "steps.count=3"], "--set = 'steps.count=3': the study varies"),
-             (["--set", "steps.count"], "--set = 'steps.count': expected KEY=VALUE")]
+             (["--out", str(shared_tmp / "out"), "--set", "solver.eps_u=-1"],
+              "case count_2: solver.eps_u = -1")]
     for extra, start in cases:
-        result = cli(["study", str(study), "--out", str(shared_tmp / "out"), *extra])
+        result = cli(["study", str(study), *extra])
         lines = result.stderr.strip().splitlines()
         assert result.returncode == 2 and len(lines) == 1, (extra, result.stderr[-2000:])
         assert lines[0].startswith("fibre-dolfinx: scene error: " + start), lines
     assert not (shared_tmp / "out" / "count_2").exists()
-    bad = cli(["study", str(study), "--out", str(shared_tmp / "out"), "--set",
-               "solver.eps_u=-1"])
-    assert bad.returncode == 2 and bad.stderr.startswith(
-        "fibre-dolfinx: scene error: case count_2: solver.eps_u = -1"), bad.stderr
+    read = read_study(study)
+    for overrides, names, message in (
+            ([], ["nope"], "--case = 'nope': no such case; the study's cases: count_2, "),
+            (["steps.count=3"], [], "--set = 'steps.count=3': the study varies"),
+            (["steps.count"], [], "--set = 'steps.count': expected KEY=VALUE")):
+        with pytest.raises(SceneError) as caught:
+            select(read, overrides, names)
+        assert str(caught.value).startswith(message), caught.value
 
 
 def test_study_set_and_case_filter(shared_tmp, monkeypatch):
