@@ -4,19 +4,22 @@ Also ``python3 -m fibre_dolfinx``.
 
 Exit status: 0 done, 2 bad input (one line on rank 0 naming the field or file and its value,
 before any JIT), 3 the load path could not be completed (outputs of the last converged step
-are kept), 128 + n stopped by signal n (130 SIGINT, 143 SIGTERM: outputs, checkpoint and
-summary of the last converged step are kept; ``run SCENE --restart OUT`` continues), 1 an
-unexpected error. In parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) all but the
-last are reached by every rank together and each rank exits cleanly with that status; an
-unexpected exception on one rank aborts the whole MPI job instead, so that no rank waits
-forever.
+are kept), 4 an output could not be written (a full disk: the steps written before and the last
+checkpoint are kept), 128 + n stopped by signal n (130 SIGINT, 143 SIGTERM: outputs,
+checkpoint and summary of the last converged step are kept; ``run SCENE --restart OUT``
+continues; during set-up it stops at once, nothing written), 1 an unexpected error. In
+parallel (``mpirun -n 2 python3 -m fibre_dolfinx run ...``) all but the last are reached
+by every rank together and each rank exits cleanly with that status; an unexpected exception
+on one rank aborts the whole MPI job instead, so that no rank waits forever.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -25,7 +28,14 @@ import numpy as np
 from mpi4py import MPI
 
 from .core.collective import warn
-from .core.errors import Interrupted, SceneError, StepFailure
+from .core.errors import (
+    Interrupted,
+    OutputError,
+    SceneError,
+    SetUpInterrupted,
+    StepFailure,
+)
+from .core.interrupt import StopRequests
 from .core.paths import check_outputs
 from .fit import run_fit
 from .outputs import checkpoint
@@ -43,7 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scene (default: the built-in dome forming)")
     check = sub.add_parser("check", help="validate a scene, mesh and tags without solving")
     for p in (run, check):
-        p.add_argument("scene", nargs="?", default=None, help="scene TOML file")
+        p.add_argument("scene", nargs="?", default=None, help="scene TOML file (default: the "
+                       "built-in dome forming, fibre_dolfinx/scenes/dome_forming.toml)")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scene value, e.g. --set steps.count=4")
     run.add_argument("--out", default=None, help="output directory (default results/<scene>)")
@@ -85,6 +96,10 @@ def _parser() -> argparse.ArgumentParser:
     study = sub.add_parser("study", help="run (or resume) a parameter study of a scene")
     study.add_argument("study", help="study TOML file (see fibre_dolfinx.study)")
     study.add_argument("--out", default=None, help="output directory (default results/<study>)")
+    study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a scene value in every case, e.g. --set steps.count=4")
+    study.add_argument("--case", action="append", default=[], metavar="NAME",
+                       help="run only this case (repeatable; the names of the study's table)")
     fit = sub.add_parser("fit", help="fit scene parameters to a measured curve by FE inversion")
     fit.add_argument("fit", help="fit TOML file (see fibre_dolfinx.fit)")
     fit.add_argument("--out", default=None, help="output directory (default results/<fit>)")
@@ -195,6 +210,27 @@ def _on_rank_0(work, comm) -> int:
     return 0
 
 
+EXIT_AT_ONCE = False      # a set-up stop: the process may skip its teardown (__main__.py)
+
+
+def _set_up_stopped(exc: SetUpInterrupted, comm) -> int:
+    """A signal during set-up: one line (rank 0) and 128 + the signal, at once."""
+    if comm.rank == 0:
+        print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
+    # the interpreter's last garbage collection walks the forms' expression graphs: 1-2 s for
+    # 50 plies, and tearing them down more: time a stop has not got (nothing needs freeing,
+    # nothing is open for writing); `python3 -m fibre_dolfinx` then exits at once
+    gc.freeze()
+    global EXIT_AT_ONCE
+    EXIT_AT_ONCE = True
+    if comm.size > 1:
+        # each rank stopped where it was: another may wait in a collective for this one, and
+        # MPI_Finalize would wait for it in turn; mpirun ends the job
+        sys.stdout.flush()
+        os._exit(exc.exit_status)
+    return exc.exit_status
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "export":
@@ -210,9 +246,10 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         try:
-            run_study(Path(args.study), Path(args.out) if args.out else None)
+            run_study(Path(args.study), Path(args.out) if args.out else None,
+                      overrides=args.set, cases=args.case)
         except SceneError as exc:
-            print(f"fibre-dolfinx: study error: {exc}", file=sys.stderr, flush=True)
+            print(f"fibre-dolfinx: scene error: {exc}", file=sys.stderr, flush=True)
             return exc.exit_status
         return 0
 
@@ -222,37 +259,49 @@ def main(argv: list[str] | None = None) -> int:
         logging.disable(logging.INFO)
 
     comm = MPI.COMM_WORLD
+    stop = StopRequests(comm)
     try:
         if args.command == "fit":
             run_fit(Path(args.fit), Path(args.out) if args.out else None, comm,
                     say=lambda text: print(text, flush=True) if comm.rank == 0 else None)
             return 0
-        scene = load_scene(args.scene, args.set)
-        if args.command == "check":
-            simulation = Simulation(scene, comm, from_rest=True)   # mesh, tags: no JIT yet
+        with stop.handling():
+            with stop.setting_up("setting up the mesh, the plies and the tools"):
+                scene = load_scene(args.scene, args.set)
+                if args.command == "check":
+                    simulation = Simulation(scene, comm, from_rest=True)   # no JIT yet
+                else:
+                    out, saved = _outputs(args, scene, comm)   # paths, checkpoint: no JIT
+                    simulation = Simulation(scene, comm,
+                                            petsc_options=_petsc_options(args.petsc),
+                                            from_rest=saved is None)
             for text in simulation.warnings:
                 warn(comm, text)
-            if comm.rank == 0:
-                for tool in simulation.problem.contacts.tools:
-                    if tool.cad is not None:
-                        print(f"tool {tool.name}: {tool.cad.line()}")
-                print(f"scene OK: {scene['title']}")
-            return 0
-        out, saved = _outputs(args, scene, comm)   # paths and checkpoint: before any JIT
-        simulation = Simulation(scene, comm, petsc_options=_petsc_options(args.petsc),
-                                from_rest=saved is None)
-        for text in simulation.warnings:
-            warn(comm, text)
-        simulation.run(out, args.json, verbose=args.verbose, restart=saved)
+            if args.command == "check":
+                if comm.rank == 0:
+                    for tool in simulation.problem.contacts.tools:
+                        if tool.cad is not None:
+                            print(f"tool {tool.name}: {tool.cad.line()}")
+                    print(f"scene OK: {scene['title']}")
+                return 0
+            simulation.run(out, args.json, verbose=args.verbose, restart=saved, stop=stop)
         return 0
     except SceneError as exc:
         if comm.rank == 0:
             print(f"fibre-dolfinx: scene error: {exc}", file=sys.stderr, flush=True)
         return exc.exit_status
+    except OutputError as exc:
+        if comm.rank == 0:
+            print(f"fibre-dolfinx: output error: {exc}; the converged steps written before "
+                  "and the last checkpoint are kept (continue with --restart once there is "
+                  "space)", file=sys.stderr, flush=True)
+        return exc.exit_status
     except StepFailure as exc:
         if comm.rank == 0:
             print(f"fibre-dolfinx: {exc}", file=sys.stderr, flush=True)
         return exc.exit_status
+    except SetUpInterrupted as exc:
+        return _set_up_stopped(exc, comm)
     except Interrupted as exc:
         if comm.rank == 0:
             scene_arg = args.scene or "(default scene)"
@@ -260,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{scene_arg} --restart {out}", file=sys.stderr, flush=True)
         return exc.exit_status
     except Exception:
+        if stop.set_up_stop is not None:      # dolfinx's parallel JIT re-raised it as its own
+            return _set_up_stopped(stop.set_up_stop, comm)
         if comm.size == 1:
             raise
         traceback.print_exc()
