@@ -33,8 +33,9 @@ from .laminate import spec as laminate_spec
 from .mesh import build as mesh
 from .outputs import checkpoint, export, probes
 from .outputs import fields as output_fields
+from .parts import bending as bending_part
 from .parts import drape_baseline, dynamics, loads, supports, tools
-from .physics import friction, kinematics, materials
+from .physics import bending, friction, kinematics, materials
 from .solving import solver, stepping
 from .spaces import elements
 
@@ -63,6 +64,8 @@ SCENE_SPEC: Spec = {
     "kinematic_drape": Key(nested(drape_baseline.KINEMATIC_SPEC), None, "the pin-jointed net "
                            "of a tool's surface beside the FE (optional)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
+    "bending": Key(bending.validate_bending, None, "the plies' bending stiffness (optional): "
+                   "[bending] rigidity = D [N·mm] (docs/bending.md)"),
     "dynamics": Key(dynamics.validate_dynamics, None,
                     "inertia (optional): [dynamics] density = ..., scheme = ..."),
     "output": Key(nested(output_fields.OUTPUT_SPEC), defaults(output_fields.OUTPUT_SPEC)),
@@ -209,6 +212,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
 
     scene["element"]["technology"] = elements.element_technology(scene)
     _check_element_against_laws(scene)
+    bending_part.check_bending_element(scene)
     scene["bc"] = [supports.validate_bc(f"bc[{i}]", t, dim) for i, t in enumerate(scene["bc"])]
     laminate_spec.validate_laminate(scene)
     _check_predictor(scene)

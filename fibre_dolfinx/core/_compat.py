@@ -94,6 +94,31 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     return [ufl.Form(integrals) for integrals in groups.values()]
 
 
+def allow_manifold_hessians() -> None:
+    """FFCx 0.5.0 cannot compile a second derivative on a manifold (tdim 2, gdim 3):
+    ``ir/elementtables.py`` counts the REFERENCE derivatives with the geometric dimension, so
+    d²/dX1² is looked up as basix index (0, 2, 0) = 7 in a triangle table of 6 derivatives and
+    grad(grad(u)) fails with "IndexError: index 7 is out of bounds for axis 0 with size 6" (first
+    derivatives work by luck: their indices coincide). The fix cuts the counts to the
+    topological dimension; it is idempotent (0.6+: fixed upstream, drop this)."""
+    import ffcx.ir.elementtables as tables
+    if getattr(tables.get_modified_terminal_element, "_manifold_fixed", False):
+        return
+    original = tables.get_modified_terminal_element
+
+    def fixed(mt):
+        result = original(mt)
+        if result is not None:
+            tdim = mt.terminal.ufl_domain().topological_dimension()
+            if len(result.local_derivatives) > tdim:
+                assert not any(result.local_derivatives[tdim:])
+                result = result._replace(local_derivatives=tuple(result.local_derivatives[:tdim]))
+        return result
+
+    fixed._manifold_fixed = True
+    tables.get_modified_terminal_element = fixed
+
+
 class FormSum(list):
     """A form (or a block array of forms) given as a sum of parts compiled one by one: every
     part becomes its own kernels, and parts of the same structure (the plies of a laminate: the

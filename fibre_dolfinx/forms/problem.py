@@ -18,10 +18,12 @@ from ..core import _compat
 from ..laminate.element import Laminate
 from ..mesh.build import MeshData
 from ..parts.base import LoadStep, Part
+from ..parts.bending import Bending
 from ..parts.contact import ToolContacts
 from ..parts.drape_baseline import KinematicBaseline
 from ..parts.dynamics import Inertia
 from ..parts.loads import PointLoads, Pressures, VolumeControl
+from ..parts.sheet_loads import SheetLoads
 from ..parts.space_frames import SpaceFrames
 from ..parts.supports import Supports
 from ..physics.kinematics import Kinematics, kinematics
@@ -70,6 +72,11 @@ class MechanicsProblem:
         self.point_loads = PointLoads(scene["load"], self.V)
         self.nodal_loads = self.point_loads.subtract_from      # (the solver's NewtonProblem)
         self.pressures = Pressures(scene["load"], self.kin, mesh_data)
+        # the ply's bending stiffness (C0-IP), and the dead loads of bending tests
+        self.bending = (Bending(scene["bending"], self.u, mesh_data)
+                        if scene.get("bending") else None)
+        self.sheet_loads = SheetLoads(scene["load"], self.u, mesh_data,
+                                      self.bending.model if self.bending else None) or None
         # the consistent mass needs a rule exact for products of shape functions (2p)
         self.inertia = (Inertia(scene["dynamics"], self.V, self.u, self.kin,
                                 self.technology.measure(msh, "bulk", 2 * self.technology.degree))
@@ -90,7 +97,8 @@ class MechanicsProblem:
         # the order of the verbs: inertia's commit before the laws' (it assembles f_int at the
         # converged iterate), the frames' before the sheet's (a laminate re-maps in them)
         self.parts: list[Part] = [p for p in (
-            self.supports, self.point_loads, self.pressures, self.scalar, self.inertia,
+            self.supports, self.point_loads, self.pressures, self.sheet_loads, self.bending,
+            self.scalar, self.inertia,
             self.contacts, self.kinematic, frames, self.sheet) if p is not None]
         self._build_forms()
         self.load_factor = 0.0
@@ -100,7 +108,8 @@ class MechanicsProblem:
     def _build_forms(self) -> None:
         """Unknowns, residuals, external work and Jacobian blocks [u, sheet's unknowns...]."""
         w = ufl.TestFunction(self.V)
-        others = [p for p in self.parts if p is not self.sheet]
+        # bending is compiled apart (its own kernels, shared by every scene with bending)
+        others = [p for p in self.parts if p is not self.sheet and p is not self.bending]
         extra = _sum([p.residual(w) for p in others])
         self.unknowns = [self.u, *self.sheet.unknowns]
         self.condensed, self.condense = self.sheet.condensed, self.sheet.condense
@@ -115,6 +124,19 @@ class MechanicsProblem:
         self._stiff_load = external if self.scene["solver"]["load_stiffness"] else None
         self.jacobian = self.sheet.jacobian(self.residuals, extra, self._stiff_load,
                                             self._parts_tangent(w, self.scene["solver"]["tangent"]))
+        if self.bending is not None:
+            self._add_bending(w)
+
+    def _add_bending(self, w) -> None:
+        """The bending energy's residual and tangent as parts of their own (a FormSum: the
+        C0-IP Jacobian kernel is large, minutes to compile cold; apart from the membrane's it
+        is one kernel for every scene with bending, whatever its laws and loads)."""
+        dv = ufl.TrialFunction(self.V)
+        n = len(self.residuals)
+        self.residuals[0] = _compat.FormSum([self.residuals[0], self.bending.residual(w)])
+        block = [[None] * n for _ in range(n)]
+        block[0][0] = self.bending.tangent(w, dv)
+        self.jacobian = _compat.FormSum([self.jacobian, block])
 
     def _parts_tangent(self, w, tangent: str) -> ufl.Form | None:
         """The parts' share of a hand-derived tangent (None for "ufl"): −(the follower loads'
@@ -127,7 +149,7 @@ class MechanicsProblem:
             loads = _sum([p.external_tangent(w, dv) for p in self.parts])
             form = 0 if loads is None else -loads
         for part in self.parts:
-            if part is not self.sheet and part.residual(w) is not None:
+            if part not in (self.sheet, self.bending) and part.residual(w) is not None:
                 own = part.tangent(w, dv)
                 form += ufl.derivative(part.residual(w), self.u, dv) if own is None else own
         return form

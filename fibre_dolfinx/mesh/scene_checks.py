@@ -131,8 +131,9 @@ def nearest_node_of(mesh_data: MeshData, point: list[float]) -> np.ndarray:
 
 def check_flat_membrane(scene: dict, mesh_data: MeshData) -> None:
     """A membrane on a flat mesh needs every node held along the plane's normal (or inertia,
-    or tools); see the module doc."""
-    if scene["kinematics"]["kind"] != "membrane" or scene["dynamics"] or scene["tool"]:
+    or tools, or a bending stiffness); see the module doc."""
+    if (scene["kinematics"]["kind"] != "membrane" or scene["dynamics"] or scene["tool"]
+            or scene.get("bending")):
         return
     msh = mesh_data.mesh
     comm = msh.comm
@@ -187,6 +188,16 @@ def _vertex_to_node(msh) -> np.ndarray:
 def check_scene_on_mesh(scene: dict, mesh_data: MeshData, degree: int = 1) -> None:
     """What any use of the scene needs (degree: of the displacement's elements)."""
     check_points(scene, mesh_data, degree)
+    check_facet_tags(scene, mesh_data)
+
+
+def check_facet_tags(scene: dict, mesh_data: MeshData) -> None:
+    """The facet tags of [bending] clamps and edge moments exist (before any space exists)."""
+    for i, name in enumerate((scene.get("bending") or {}).get("clamped", [])):
+        mesh_data.facet_tag_number(f"bending.clamped[{i}]", name)
+    for i, load in enumerate(scene["load"]):
+        if load.get("type") == "edge_moment":
+            mesh_data.facet_tag_number(f"load[{i}].tag", load["tag"])
 
 
 def check_start(scene: dict, mesh_data: MeshData) -> None:

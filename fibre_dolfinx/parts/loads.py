@@ -29,6 +29,7 @@ from ..core.spec import (
 from ..mesh.build import MeshData
 from ..mesh.locations import nearest_node, node_marker
 from .base import LoadStep, Part
+from .sheet_loads import SHEET_LOAD_SPECS, check_sheet_load
 
 LOAD_SPECS: dict[str, Spec] = {
     "point_force": {
@@ -54,6 +55,7 @@ LOAD_SPECS: dict[str, Spec] = {
                     "piecewise linear (default: the load factor itself); e.g. pressurise "
                     "first, then move a support"),
     },
+    **SHEET_LOAD_SPECS,          # gravity, edge_moment (parts/sheet_loads.py)
 }
 
 
@@ -62,7 +64,9 @@ def validate_load(path: str, table: dict, kind: str, dim: int) -> dict:
     if kind_of_load not in LOAD_SPECS:
         raise SceneError(f"{path}.type", kind_of_load, f"must be one of {', '.join(LOAD_SPECS)}")
     load = validate_table(path, table, LOAD_SPECS[kind_of_load])
-    if kind_of_load == "point_force":
+    if kind_of_load in SHEET_LOAD_SPECS:
+        check_sheet_load(path, load, kind)
+    elif kind_of_load == "point_force":
         check_point(f"{path}.at", load["at"], dim)
         if len(load["force"]) > dim and any(load["force"][dim:]):
             raise SceneError(f"{path}.force", load["force"], f"needs {dim} components")

@@ -1,0 +1,101 @@
+"""`[bending]`: the ply's bending stiffness as a part of the problem (physics/bending.py: the
+C0-IP Kirchhoff–Love energy on the quadratic membrane displacement, its traps in
+docs/bending.md). Its residual is the energy's derivative, its tangent UFL's second
+derivative (also for the thesis' tangent path: the membrane law's tangent is the thesis', the
+bending term has no hand-derived one).
+
+Which elements carry it: the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF on membranes.
+The semi-quadratic and the multi-layer elements hold their mid-edge nodes on the chord out of
+the plane (no curvature inside a cell), linear triangles and quadrilaterals have none either.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+from ..core import _compat
+from ..core.errors import SceneError
+from ..mesh.build import MeshData
+from ..physics.bending import BendingEnergy
+from ..spaces.elements import TECHNOLOGIES
+from .base import Part
+
+
+def check_bending_element(scene: dict) -> None:
+    """Bending needs a membrane of a quadratic, unconstrained triangle (module doc): else a
+    SceneError naming the field, before any mesh or JIT."""
+    if scene.get("bending") is None:
+        moments = [i for i, load in enumerate(scene["load"])
+                   if isinstance(load, dict) and load.get("type") == "edge_moment"]
+        if moments:
+            raise SceneError(f"load[{moments[0]}].type", "edge_moment", "a membrane carries no "
+                             "moment: add [bending]")
+        return
+    kind = scene["kinematics"]["kind"]
+    if kind != "membrane":
+        raise SceneError("kinematics.kind", kind, "bending needs membrane kinematics")
+    name = scene["element"]["type"]
+    tech = TECHNOLOGIES.get(name)
+    if tech is None or tech.degree != 2 or tech.semi_quadratic or tech.multi_layer:
+        raise SceneError("element.type", name, "bending on this element not supported (only "
+                         "the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF carry it)")
+
+
+def check_ghosted_facets(msh: dmesh.Mesh) -> None:
+    """Every interior edge must see both its cells on the ranks that integrate it: a mesh
+    distributed with GhostMode.none silently drops the partition's edges from dS (the C0-IP
+    energy then misses their rotation jumps). gmshio's meshes ghost shared facets."""
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim - 1, tdim)
+    owned = msh.topology.index_map(tdim - 1).size_local
+    counts = np.diff(msh.topology.connectivity(tdim - 1, tdim).offsets)[:owned]
+    single = int(np.sum(counts == 1))
+    exterior = dmesh.exterior_facet_indices(msh.topology)
+    boundary = int(np.sum(exterior < owned))
+    if msh.comm.allreduce(single - boundary, op=MPI.SUM) != 0:
+        raise RuntimeError("bending needs a mesh with ghosted shared facets "
+                           "(GhostMode.shared_facet)")
+
+
+class Bending(Part):
+    """The bending energy Π_b of the scene's [bending] table on the displacement u."""
+
+    def __init__(self, spec: dict, u: fem.Function, mesh_data: MeshData):
+        msh = mesh_data.mesh
+        _compat.allow_manifold_hessians()          # before any form with grad(grad(u)) compiles
+        check_ghosted_facets(msh)
+        if msh.geometry.cmap.degree != 1:
+            raise SceneError("mesh", f"degree {msh.geometry.cmap.degree}", "bending needs a "
+                             "blank of flat (affine) triangles")
+        clamped = None
+        numbers = [mesh_data.facet_tag_number(f"bending.clamped[{i}]", t)
+                   for i, t in enumerate(spec["clamped"])]
+        if numbers:
+            ds = ufl.Measure("ds", domain=msh, subdomain_data=mesh_data.facet_tags,
+                             metadata={"quadrature_degree": 2})
+            clamped = sum((ds(k) for k in numbers[1:]), ds(numbers[0]))
+        self.u = u
+        self.model = BendingEnergy(u, msh, spec["rigidities"], spec["direction"],
+                                   spec["penalty"], clamped)
+        self.energy = self.model.energy()
+
+    def residual(self, w) -> ufl.Form:
+        """δΠ_b: the bending moments' internal virtual work."""
+        return ufl.derivative(self.energy, self.u, w)
+
+    def tangent(self, w, v) -> ufl.Form:
+        return ufl.derivative(self.residual(w), self.u, v)
+
+    def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
+        """The curvature change in the bending frame [1/mm] and the bending moment per unit
+        width along direction 1 [N·mm/mm]."""
+        kappa = self.model.curvature()
+        k11, k22, k12 = self.model.frame_curvatures(kappa)
+        moment = self.model.moment(kappa)
+        a1 = self.model.a1
+        return {"curvature_11": (k11, 2), "curvature_22": (k22, 2), "curvature_12": (k12, 2),
+                "bending_moment_11": (ufl.dot(a1, moment * a1), 2)}

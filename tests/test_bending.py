@@ -1,0 +1,222 @@
+"""Bending stiffness ([bending], C0-IP Kirchhoff–Love on QTR membranes) against closed forms and
+the numpy elastica of tests/reference/elastica.py.
+
+The strip: L x b in z = 0, clamped at x = 0 (position by [[bc]], slope by bending.clamped),
+a stiff membrane (E h = 1e4 N/mm against D = 1 N·mm: the mid-surface's stretch under these
+loads is below 1e-5, which is how far the membrane is from the inextensible elastica).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from reference import elastica
+from util import COMM, DEMOS
+
+from fibre_dolfinx.runner import Simulation
+from fibre_dolfinx.scene import load_scene
+
+D = 1.0          # bending rigidity per unit width [N·mm]
+
+
+def strip(length: float, width: float, nx: int, ny: int, pattern: str = "right",
+          loads: list | None = None, steps: int = 4, **bending) -> dict:
+    """The raw scene of a clamped strip with bending (module doc)."""
+    params = {"width": length, "height": width, "pattern": pattern}
+    params.update({"nx": nx, "ny": ny} if pattern != "unstructured" else
+                  {"size": length / nx})
+    return {
+        "mesh": {"geometry": "rectangle", "params": params, "gdim": 3},
+        "kinematics": {"kind": "membrane", "thickness": 0.1},
+        "element": {"type": "QTR"},
+        "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0e5,
+                      "poisson": 0.0}],
+        "bending": {"rigidity": D, "clamped": ["left"], **bending},
+        "bc": [{"tag": "left", "fix": ["x", "y", "z"]}],
+        "load": loads or [],
+        "steps": {"count": steps},
+        "output": {"fields": False, "plots": False},
+    }
+
+
+def solve(raw: dict, out) -> tuple[Simulation, dict]:
+    sim = Simulation(load_scene(DEMOS / "scene.toml", [], raw=raw), COMM)
+    return sim, sim.run(out, quiet=True)
+
+
+def deformed_nodes(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
+    """Reference and current positions of the owned displacement nodes."""
+    u = sim.problem.u
+    n = u.function_space.dofmap.index_map.size_local
+    X = u.function_space.tabulate_dof_coordinates()[:n]
+    return X, X + u.x.array.reshape(-1, 3)[:n]
+
+
+def tip_mean(sim: Simulation, length: float) -> np.ndarray:
+    """The mean displacement of the nodes at x = L (on all ranks)."""
+    X, x = deformed_nodes(sim)
+    at = np.isclose(X[:, 0], length)
+    total = COMM.allreduce((x - X)[at].sum(axis=0), op=MPI.SUM)
+    return total / COMM.allreduce(int(at.sum()), op=MPI.SUM)
+
+
+@pytest.mark.parametrize("pattern", ["right", "unstructured"])
+def test_pure_bending_is_a_circle_of_radius_d_over_m(shared_tmp, pattern):
+    """An end moment m per unit width bends the strip into a circle of radius R = D/m, its end
+    turned by φ = L/R (M = D/R): a quarter circle here, a large rotation. P2 cannot hold a circle
+    exactly, so the check is the discretisation error, measured: on the aligned 10 x 2 mesh the
+    nodes lie on the circle to 2e-6 R (4e-6 on the unstructured one) and the end's rotation is
+    φ to 1e-6. In the small-rotation limit (φ = 1e-3) the deflection is the parabola κ x²/2
+    that P2 holds exactly, with no jump of the slope: the patch test, passed to 1e-9 (round-off
+    of the cond ~ h⁻⁴ C0-IP system and the ε_u = 1e-9 stop), on both meshes."""
+    length, width = 10.0, 1.0
+    for phi, tol_r, tol_phi in ((1e-3, 1e-9, 1e-9), (math.pi / 2, 1e-5, 1e-5)):
+        raw = strip(length, width, 10, 2, pattern,
+                    [{"type": "edge_moment", "tag": "right", "moment": D * phi / length}])
+        sim, summary = solve(raw, shared_tmp / f"cyl_{pattern}_{phi:.3f}")
+        R = length / phi
+        X, x = deformed_nodes(sim)
+        r = np.hypot(x[:, 0], x[:, 2] - R)        # distance from the circle's centre (0, R)
+        error = COMM.allreduce(float(np.max(np.abs(r - R), initial=0.0)), op=MPI.MAX) / R
+        tip = tip_mean(sim, length) + [length, 0.0, 0.0]
+        # the end's position on the circle gives its rotation: the chord angle is φ/2
+        turned = 2.0 * math.atan2(tip[2], tip[0])
+        assert error < tol_r, (phi, error)
+        assert abs(turned - phi) < tol_phi * phi, (phi, turned)
+        if phi > 1.0:                  # Newton is quadratic at the end of every step
+            for step in summary["steps"]:
+                its = [it for it in step["iterations"] if it["power_u"] is not None]
+                assert its[-1]["eps_u"] < 1e-9 and len(step["iterations"]) <= 7
+                assert max(it["power_u"] for it in its[-2:]) > 1.8, step["iterations"]
+
+
+def test_cantilever_tip_load_against_the_elastica(shared_tmp):
+    """A dead tip load P = k EI/L² (k = 3: a tip deflection of 0.6 L) against the shooting
+    solution of the inextensible elastica (tests/reference/elastica.py, itself Mattiasson's
+    0.30172 L at k = 1): within 1 % on the finest of the demo's three meshes, 24 x 1 (the demo
+    bending_checks.py shows the series and its order)."""
+    length, width, k = 10.0, 1.0, 3.0
+    P = k * D * width / length ** 2
+    loads = [{"type": "point_force", "at": [length, y, 0.0], "force": [0.0, 0.0, -P * share]}
+             for y, share in ((0.0, 1 / 6), (width / 2, 2 / 3), (width, 1 / 6))]
+    sim, summary = solve(strip(length, width, 24, 1, loads=loads, steps=6),
+                         shared_tmp / "elastica")
+    ref = elastica.tip_load(k, length, D * width)
+    tip = tip_mean(sim, length)
+    assert abs(-tip[2] - (-ref["z"])) < 0.01 * -ref["z"], (tip, ref)
+    assert abs(-tip[0] - (length - ref["x"])) < 0.01 * (length - ref["x"]), (tip, ref)
+
+
+def test_peirce_cantilever_bending_length(shared_tmp):
+    """Peirce's cantilever (ASTM D1388): a strip of weight w per area overhanging by l = 2c,
+    c = (D/w)^(1/3), droops so that its chord makes θ ≈ 41.5° with the horizontal; Peirce's
+    c = l (cos(θ/2)/(8 tan θ))^(1/3) from the FE's θ is within 2 % of the true c (Peirce's
+    formula itself is 1.9 % off the exact elastica at this l, tests/reference/elastica.py),
+    and the FE's tip is within 0.5 % of the numpy elastica's."""
+    c, width = 10.0, 1.0
+    weight = D / c ** 3                          # w [N/mm²]
+    length = 2.0 * c
+    loads = [{"type": "gravity", "force_per_area": [0.0, 0.0, -weight]}]
+    sim, _ = solve(strip(length, width, 16, 1, loads=loads), shared_tmp / "peirce")
+    tip = tip_mean(sim, length) + [length, 0.0, 0.0]
+    chord = math.atan2(-tip[2], tip[0])
+    ref = elastica.self_weight(weight * width, length, D * width)
+    assert abs(math.degrees(chord) - 41.5) < 0.5, math.degrees(chord)
+    assert abs(elastica.peirce_bending_length(length, chord) - c) < 0.02 * c
+    assert abs(tip[2] - ref["z"]) < 0.005 * -ref["z"], (tip, ref)
+
+
+STRIP_TOML = """
+[mesh]
+geometry = "rectangle"
+params = { width = 10.0, height = 1.0, nx = 4, ny = 1 }
+gdim = 3
+[kinematics]
+kind = "membrane"
+[element]
+type = "QTR"
+[[material]]
+law = "elastic_isotropic"
+volume_fraction = 1.0
+modulus = 1.0e5
+poisson = 0.0
+[bending]
+rigidity = 1.0
+clamped = ["left"]
+[[bc]]
+tag = "left"
+fix = ["x", "y", "z"]
+[[load]]
+type = "gravity"
+force_per_area = [0.0, 0.0, -1e-3]
+"""
+
+# --set overrides of STRIP_TOML → (the field the one-line error names, text of the value)
+BAD = {
+    "negative_rigidity": (["bending.rigidity=-2.5"], "bending.rigidity", "-2.5"),
+    "negative_rigidity_2": (["bending.rigidity_2=-1.0"], "bending.rigidity_2", "-1.0"),
+    "rigidity_not_finite": (["bending.rigidity=nan"], "bending.rigidity", "nan"),
+    "zero_rigidity": (["bending.rigidity=0.0"], "bending.rigidity", "0.0"),
+    "small_penalty": (["bending.penalty=2.0"], "bending.penalty", "2.0"),
+    "linear_triangles": (["element.type=LTR"], "element.type", "'LTR'"),
+    "semi_quadratic": (["element.type=SQTR"], "element.type", "'SQTR'"),
+    "plane_stress": (["kinematics.kind=plane_stress", "mesh.gdim=2"], "kinematics.kind",
+                     "'plane_stress'"),
+    "clamped_tag_unknown": (['bending.clamped=["nowhere"]'], "bending.clamped[0]", "'nowhere'"),
+}
+
+
+@pytest.fixture
+def no_jit(monkeypatch):
+    """Counts dolfinx's JIT compilations in this process (none may happen)."""
+    import dolfinx.jit
+    calls = []
+    original = dolfinx.jit.ffcx_jit
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+    monkeypatch.setattr(dolfinx.jit, "ffcx_jit", counting)
+    return calls
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_bending_input_is_one_line_and_status_2(name, shared_tmp, capsys, no_jit):
+    """Exit 2 on every rank, one line naming field and value, before any JIT (1 and 2 ranks:
+    the same test under mpirun -n 2)."""
+    from fibre_dolfinx.cli import main
+    sets, field, text = BAD[name]
+    path = shared_tmp / "strip_bad.toml"
+    if COMM.rank == 0:
+        path.write_text(STRIP_TOML)
+    COMM.barrier()
+    argv = ["check", str(path)] + [x for s in sets for x in ("--set", s)]
+    status = main(argv)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln and not ln.startswith("INFO")]
+    statuses = COMM.allgather(status)
+    everyone = COMM.allgather(lines)
+    assert statuses == [2] * COMM.size, (statuses, everyone)
+    assert len(everyone[0]) == 1 and not any(everyone[1:]), everyone
+    assert everyone[0][0].startswith(f"fibre-dolfinx: scene error: {field} = "), everyone[0]
+    assert text in everyone[0][0], everyone[0]
+    assert no_jit == []
+
+
+def test_bending_on_the_multi_layer_element_is_refused():
+    """The multi-layer elements' top ply is linear out of its plane: no curvature inside a cell,
+    so bending is refused naming the element (the laminate's model is not implemented)."""
+    from fibre_dolfinx.core.errors import SceneError
+    from fibre_dolfinx.parts.bending import check_bending_element
+    for name in ("ML_QTR", "ML_SQTR", "QUAD"):
+        scene = {"bending": {"rigidity": 1.0}, "kinematics": {"kind": "membrane"},
+                 "element": {"type": name}, "load": []}
+        with pytest.raises(SceneError, match="bending on this element not supported") as err:
+            check_bending_element(scene)
+        assert err.value.field == "element.type" and err.value.value == name
+    scene = {"kinematics": {"kind": "membrane"}, "element": {"type": "QTR"},
+             "load": [{"type": "edge_moment"}]}
+    with pytest.raises(SceneError, match="add \\[bending\\]"):
+        check_bending_element(scene)
