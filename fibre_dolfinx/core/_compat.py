@@ -179,10 +179,17 @@ def block_forms_by_rule(blocks: list[list], jit_options: dict | None = None) -> 
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:
-    """For the sparsity of a block matrix: per block the first rule's form that has one."""
+    """For the sparsity of a block matrix: per block the first rule's form that has one, but a
+    form with interior-facet integrals first (the C0-IP bending's: its pattern couples the dofs
+    of neighbouring cells, a superset of a cell form's; taken from a cell form, the facet
+    entries fell outside the matrix's pattern and Newton diverged)."""
     rows, cols = len(parts[0]), len(parts[0][0])
-    return [[next((p[i][j] for p in parts if p[i][j] is not None), None) for j in range(cols)]
-            for i in range(rows)]
+
+    def pick(i: int, j: int):
+        forms = [p[i][j] for p in parts if p[i][j] is not None]
+        facet = [f for f in forms if _cpp.fem.IntegralType.interior_facet in f.integral_types]
+        return (facet or forms or [None])[0]
+    return [[pick(i, j) for j in range(cols)] for i in range(rows)]
 
 
 def expression(expr, points: np.ndarray, jit_options: dict | None = None) -> fem.Expression:

@@ -71,13 +71,18 @@ class Bending(Part):
         if msh.geometry.cmap.degree != 1:
             raise SceneError("mesh", f"degree {msh.geometry.cmap.degree}", "bending needs a "
                              "blank of flat (affine) triangles")
-        clamped = None
+        # the clamped edges as tag 1 of a tagging of their own, present (maybe empty) in every
+        # scene: the form, and so its large compiled kernel, is then the same for all scenes
         numbers = [mesh_data.facet_tag_number(f"bending.clamped[{i}]", t)
                    for i, t in enumerate(spec["clamped"])]
-        if numbers:
-            ds = ufl.Measure("ds", domain=msh, subdomain_data=mesh_data.facet_tags,
-                             metadata={"quadrature_degree": 2})
-            clamped = sum((ds(k) for k in numbers[1:]), ds(numbers[0]))
+        tags = mesh_data.facet_tags
+        facets = np.unique(np.concatenate(
+            [np.empty(0, dtype=np.int32)]
+            + [tags.indices[tags.values == k] for k in numbers])).astype(np.int32)
+        self.clamped_tags = _compat.meshtags(msh, msh.topology.dim - 1, facets,
+                                             np.ones(len(facets), dtype=np.int32))
+        clamped = ufl.Measure("ds", domain=msh, subdomain_data=self.clamped_tags,
+                              metadata={"quadrature_degree": 2})(1)
         self.u = u
         self.model = BendingEnergy(u, msh, spec["rigidities"], spec["direction"],
                                    spec["penalty"], clamped)

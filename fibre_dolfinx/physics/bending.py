@@ -13,9 +13,10 @@ surface against the reference one; on the blank's flat (affine) cells b0 = 0 and
 n the current unit normal, the energy per reference area
 W = ½ (D_1 κ_11² + D_2 κ_22² + 2 D_t κ_12²) in the frame (a_1, a_2 = N × a_1) of the scene's
 bending direction, its moment M = ∂W/∂κ, ν the reference conormal of an edge (FacetNormal on
-the manifold), θ the rotation jump across an edge in the current configuration,
-θ = ½ (n⁻·t⁺ + n⁺·t⁻) with t the current conormal, and θ0 the same jump of the reference (a
-curved blank of flat triangles carries its curvature there: the reference is stress free).
+the manifold), θ the rotation jump across an edge, θ = ½ (n⁻·x,ν⁺ + n⁺·x,ν⁻) with
+x,ν = F ν each side's slope along its outward conormal (the edge's share of the same
+pulled-back curvature x,νν·n), and θ0 the same jump of the reference (a curved blank of flat
+triangles carries its curvature there: the reference is stress free).
 Clamped edges hold the slope of the reference by Nitsche's method: θ_b = −n·ν.
 The consistency terms make the discrete energy consistent with the Kirchhoff plate
 (C0-IP, Engel et al. 2002; Brenner & Sung 2005); the penalty α must be at least about 4 for a
@@ -126,13 +127,15 @@ class BendingEnergy:
         self.nu = ufl.FacetNormal(mesh)           # reference conormal, in the cell's plane
         P0 = I3 - ufl.outer(N, N)
         self.F = P0 + ufl.grad(u)
-        nda = ufl.cofac(I3 + ufl.grad(u)) * N     # Nanson: n da/dA0
-        self.n = nda / ufl.sqrt(ufl.dot(nda, nda))
-        d = fem.Constant(mesh, np.array([float(c) for c in direction] + [0.0] * (3 - len(direction)),
-                                        dtype=_compat.ScalarType))
+        padded = [float(c) for c in direction] + [0.0] * (3 - len(direction))
+        d = fem.Constant(mesh, np.array(padded, dtype=_compat.ScalarType))
         a1 = P0 * d
         self.a1 = a1 / ufl.sqrt(ufl.dot(a1, a1))
         self.a2 = ufl.cross(N, self.a1)
+        # the current normal from the images of the frame, F a1 × F a2 (= cof(F̂) N, Nanson's
+        # n da/dA0, spelt with two products instead of a symbolic cofactor: a smaller kernel)
+        nda = ufl.cross(self.F * self.a1, self.F * self.a2)
+        self.n = nda / ufl.sqrt(ufl.dot(nda, nda))
         self.dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": degree})
         # two Gauss points per edge: exact for the penalty of P2's linear rotation jumps on a
         # flat reference, and a compact interior-facet kernel
@@ -169,17 +172,15 @@ class BendingEnergy:
         k11, k22, k12 = self.frame_curvatures(kappa)
         return 0.5 * (d1 * k11 ** 2 + d2 * k22 ** 2 + 2.0 * dt * k12 ** 2)
 
-    def _conormal(self, side: str) -> ufl.core.expr.Expr:
-        """The current unit conormal of an edge seen from one side: (F e) × n / |F e| with
-        e = N × ν the reference edge tangent (for u = 0 it is ν)."""
-        e = self.F(side) * ufl.cross(self.N(side), self.nu(side))
-        return ufl.cross(e, self.n(side)) / ufl.sqrt(ufl.dot(e, e))
-
     def rotation_jump(self) -> ufl.core.expr.Expr:
-        """θ − θ0 across an interior edge: the current rotation jump less the reference's."""
-        theta = (ufl.dot(self.n("-"), self._conormal("+"))
-                 + ufl.dot(self.n("+"), self._conormal("-"))) / 2
-        N, nu = self.N, self.nu
+        """θ − θ0 across an interior edge: θ = ½ (n⁻·x,ν⁺ + n⁺·x,ν⁻), the jump of the slope
+        x,ν = F ν (ν each side's outward reference conormal) seen along the other side's
+        normal, less the reference's θ0 = ½ (N⁻·ν⁺ + N⁺·ν⁻). It is the edge's share of the
+        pulled-back curvature the cells measure (κ_νν = x,νν·n: the delta of ∂_ν x,ν at a
+        kink), so cells and edges measure one curvature; for an unstretched surface
+        θ = sin of the kink's angle (|x,ν| = 1)."""
+        F, N, nu, n = self.F, self.N, self.nu, self.n
+        theta = (ufl.dot(n("-"), F("+") * nu("+")) + ufl.dot(n("+"), F("-") * nu("-"))) / 2
         theta0 = (ufl.dot(N("-"), nu("+")) + ufl.dot(N("+"), nu("-"))) / 2
         return theta - theta0
 
