@@ -2,8 +2,8 @@
 the numpy elastica of tests/reference/elastica.py.
 
 The strip: L x b in z = 0, clamped at x = 0 (position by [[bc]], slope by bending.clamped),
-a stiff membrane (E h = 1e4 N/mm against D = 1 N·mm: the mid-surface's stretch under these
-loads is below 1e-5, which is how far the membrane is from the inextensible elastica).
+a stiff membrane (E h = 1e3 N/mm against D = 1 N·mm: the mid-surface's stretch under these
+loads is below 3e-5, which is how far the membrane is from the inextensible elastica).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def strip(length: float, width: float, nx: int, ny: int, pattern: str = "right",
         "mesh": {"geometry": "rectangle", "params": params, "gdim": 3},
         "kinematics": {"kind": "membrane", "thickness": 0.1},
         "element": {"type": "QTR"},
-        "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0e5,
+        "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0e4,
                       "poisson": 0.0}],
         "bending": {"rigidity": D, "clamped": ["left"], **bending},
         "bc": [{"tag": "left", "fix": ["x", "y", "z"]}],
@@ -63,34 +63,45 @@ def tip_mean(sim: Simulation, length: float) -> np.ndarray:
     return total / COMM.allreduce(int(at.sum()), op=MPI.SUM)
 
 
+def quadratic_constants(iterations: list[dict]) -> list[float]:
+    """C_k = ε_k+1 / ε_k² over the iterations between 1e-2 and the round-off floor 1e-10: about
+    constant when Newton converges quadratically (it grows like 1/ε_k when linearly)."""
+    eps = [it["eps_u"] for it in iterations if it["eps_u"] is not None]
+    return [b / a ** 2 for a, b in zip(eps, eps[1:], strict=False) if 1e-10 < b and a < 1e-2]
+
+
 @pytest.mark.parametrize("pattern", ["right", "unstructured"])
 def test_pure_bending_is_a_circle_of_radius_d_over_m(shared_tmp, pattern):
     """An end moment m per unit width bends the strip into a circle of radius R = D/m, its end
-    turned by φ = L/R (M = D/R): a quarter circle here, a large rotation. P2 cannot hold a circle
-    exactly, so the check is the discretisation error, measured: on the aligned 10 x 2 mesh the
-    nodes lie on the circle to 2e-6 R (4e-6 on the unstructured one) and the end's rotation is
-    φ to 1e-6. In the small-rotation limit (φ = 1e-3) the deflection is the parabola κ x²/2
-    that P2 holds exactly, with no jump of the slope: the patch test, passed to 1e-9 (round-off
-    of the cond ~ h⁻⁴ C0-IP system and the ε_u = 1e-9 stop), on both meshes."""
+    turned by φ = L/R (M = D/R). Small rotation (φ = 1e-3, 10 x 2 cells): the deflection is
+    nearly the parabola κ x²/2 that P2 holds exactly, with no slope jump (the patch test): the
+    nodes lie on the circle and the end's rotation is φ to 1e-7 of the deflection (measured
+    5.8e-9 on the aligned mesh: the ε_u = 1e-9 stop, measured against the membrane's force
+    scale, and the circle's φ²-small departure from a parabola). A quarter circle (φ = π/2) is a
+    large rotation P2 cannot hold exactly: on 10 x 2 / 20 x 2 / 40 x 2 aligned cells the nodes'
+    distance from the centre is off by 1.4e-2 / 7.9e-4 / 3.7e-5 R (order 4); the check is 1e-4
+    at 40 x 2, aligned and unstructured. Newton: quadratic, ε_k+1 / ε_k² about constant (50–130
+    measured) in every step."""
     length, width = 10.0, 1.0
-    for phi, tol_r, tol_phi in ((1e-3, 1e-9, 1e-9), (math.pi / 2, 1e-5, 1e-5)):
-        raw = strip(length, width, 10, 2, pattern,
+    for phi, nx, tol in ((1e-3, 10, 1e-7), (math.pi / 2, 40, 1e-4)):
+        raw = strip(length, width, nx, 2, pattern,
                     [{"type": "edge_moment", "tag": "right", "moment": D * phi / length}])
         sim, summary = solve(raw, shared_tmp / f"cyl_{pattern}_{phi:.3f}")
         R = length / phi
+        deflection = R * (1.0 - math.cos(phi))          # of the end, on the circle
         X, x = deformed_nodes(sim)
         r = np.hypot(x[:, 0], x[:, 2] - R)        # distance from the circle's centre (0, R)
-        error = COMM.allreduce(float(np.max(np.abs(r - R), initial=0.0)), op=MPI.MAX) / R
+        error = COMM.allreduce(float(np.max(np.abs(r - R), initial=0.0)), op=MPI.MAX)
         tip = tip_mean(sim, length) + [length, 0.0, 0.0]
         # the end's position on the circle gives its rotation: the chord angle is φ/2
         turned = 2.0 * math.atan2(tip[2], tip[0])
-        assert error < tol_r, (phi, error)
-        assert abs(turned - phi) < tol_phi * phi, (phi, turned)
-        if phi > 1.0:                  # Newton is quadratic at the end of every step
+        assert error < tol * deflection, (phi, error / deflection)
+        assert abs(turned - phi) < tol * phi, (phi, turned)
+        if phi > 1.0:
             for step in summary["steps"]:
-                its = [it for it in step["iterations"] if it["power_u"] is not None]
-                assert its[-1]["eps_u"] < 1e-9 and len(step["iterations"]) <= 7
-                assert max(it["power_u"] for it in its[-2:]) > 1.8, step["iterations"]
+                constants = quadratic_constants(step["iterations"])
+                assert step["iterations"][-1]["eps_u"] < 1e-9 and len(constants) >= 2
+                assert max(constants) < 10 * min(constants) and max(constants) < 1e3, constants
 
 
 def test_cantilever_tip_load_against_the_elastica(shared_tmp):
