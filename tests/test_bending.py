@@ -125,13 +125,15 @@ def test_peirce_cantilever_bending_length(shared_tmp):
     """Peirce's cantilever (ASTM D1388): a strip of weight w per area overhanging by l = 2c,
     c = (D/w)^(1/3), droops so that its chord makes θ ≈ 41.5° with the horizontal; Peirce's
     c = l (cos(θ/2)/(8 tan θ))^(1/3) from the FE's θ is within 2 % of the true c (Peirce's
-    formula itself is 1.9 % off the exact elastica at this l, tests/reference/elastica.py),
-    and the FE's tip is within 0.5 % of the numpy elastica's."""
+    formula itself is 1.9 % off the exact elastica at this l, tests/reference/elastica.py: so
+    the FE must be good to 0.1 %), and the FE's tip is within 0.5 % of the numpy elastica's.
+    Measured on 40 x 1 cells: θ = 41.481° (elastica 41.487°), Peirce's c = 1.0189 c, the tip's
+    deflection 1.3e-4 off the elastica's (on 16 x 1: θ = 41.28°, c = 1.0215 c: too coarse)."""
     c, width = 10.0, 1.0
     weight = D / c ** 3                          # w [N/mm²]
     length = 2.0 * c
     loads = [{"type": "gravity", "force_per_area": [0.0, 0.0, -weight]}]
-    sim, _ = solve(strip(length, width, 16, 1, loads=loads), shared_tmp / "peirce")
+    sim, _ = solve(strip(length, width, 40, 1, loads=loads), shared_tmp / "peirce")
     tip = tip_mean(sim, length) + [length, 0.0, 0.0]
     chord = math.atan2(-tip[2], tip[0])
     ref = elastica.self_weight(weight * width, length, D * width)
