@@ -6,8 +6,8 @@ horizontal, m(s) the bending moment, EI the bending stiffness of the strip [N·m
     EI θ' = m,   m' = −V(s) cos θ,   x' = cos θ,   z' = −sin θ,   θ(0) = 0,  m(L) = 0
 
 with V(s) the vertical load beyond s: P (a dead tip load) or q (L − s) (a weight q per unit
-length). Shooting on m(0) (bisection, the end moment is monotonic in it), classical RK4 with
-4000 steps (error ~ 1e-14 for these smooth solutions: checked against 8000 steps in __main__).
+length). Shooting on m(0) (secant: the end moment is smooth and monotonic in it), classical RK4 with
+1000 steps (the tip deflection agrees with 8000 steps to 1e-12 L: checked in __main__).
 
 Checks: Mattiasson (1981, table 1), P L²/EI = 1: tip deflection 0.30172 L, shortening 0.05643 L;
 Peirce's cantilever (1930, ASTM D1388): the chord to the tip droops by θ = 41.5° when the
@@ -38,27 +38,29 @@ def _shoot(m0: float, load, length: float, ei: float, steps: int) -> np.ndarray:
     return y
 
 
-def cantilever(load, length: float, ei: float, m_max: float, steps: int = 4000) -> dict:
+def cantilever(load, length: float, ei: float, m_max: float, steps: int = 1000) -> dict:
     """The clamped elastica under the vertical shear V(s) = load(s): tip angle [rad], tip
-    position (x, z) [mm] from the clamp, clamp moment [N·mm]."""
-    lo, hi = 0.0, m_max
-    for _ in range(60):                  # bisection to the last bits of m0
-        mid = 0.5 * (lo + hi)
-        if _shoot(mid, load, length, ei, steps)[1] > 0.0:
-            hi = mid
-        else:
-            lo = mid
-    theta, _, x, z = _shoot(0.5 * (lo + hi), load, length, ei, steps)
-    return {"tip_angle": theta, "x": x, "z": z, "clamp_moment": 0.5 * (lo + hi)}
+    position (x, z) [mm] from the clamp, clamp moment [N·mm]. m(0) by the secant method on
+    the end moment, from the bracket [0, m_max] (monotonic, smooth: converges in ~8 steps)."""
+    a, b = 0.0, m_max
+    fa, fb = (_shoot(m, load, length, ei, steps)[1] for m in (a, b))
+    for _ in range(50):
+        c = b - fb * (b - a) / (fb - fa)
+        fc = _shoot(c, load, length, ei, steps)[1]
+        a, fa, b, fb = b, fb, c, fc
+        if abs(fc) < 1e-14 * m_max or a == b:
+            break
+    theta, _, x, z = _shoot(b, load, length, ei, steps)
+    return {"tip_angle": theta, "x": x, "z": z, "clamp_moment": b}
 
 
-def tip_load(k: float, length: float = 1.0, ei: float = 1.0, steps: int = 4000) -> dict:
+def tip_load(k: float, length: float = 1.0, ei: float = 1.0, steps: int = 1000) -> dict:
     """A dead tip load P = k EI / L² downwards."""
     p = k * ei / length ** 2
     return cantilever(lambda s: p, length, ei, p * length * 1.001, steps)
 
 
-def self_weight(q: float, length: float, ei: float, steps: int = 4000) -> dict:
+def self_weight(q: float, length: float, ei: float, steps: int = 1000) -> dict:
     """A weight q [N/mm] per unit length downwards."""
     return cantilever(lambda s: q * (length - s), length, ei, 0.5 * q * length ** 2 * 1.001,
                       steps)
