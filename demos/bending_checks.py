@@ -15,10 +15,10 @@
 #    P = 3 EI/L² (tip deflection 0.6 L): the tip displacement on 6 × 1, 12 × 1 and 24 × 1 QTR
 #    meshes against the inextensible elastica (numpy shooting, tests/reference/elastica.py),
 #    the order of convergence from the three errors.
-# 2. Cost: a 100 × 100 mm membrane, stretched by 0.5 % and then sagging under its weight, run
-#    without and with bending (D = 1 N·mm) on the same mesh and load path: the median wall time
-#    per Newton iteration (assembly + linear solve) and the run time without JIT, medians over
-#    repeats. The machine is shared: the times are under load.
+# 2. Cost: the inflated sphere octant of sphere_inflation_svk.toml (R = 1 mm, stretch 1.1),
+#    run without and with bending (D = 0.01 N·mm, the symmetry edges clamped) on the same mesh
+#    and load path: the median wall time per Newton iteration (assembly + linear solve) and
+#    the run time without JIT, medians over repeats. The machine is shared: times under load.
 #
 # What we find (2 ranks, shared cores): see the results printed and docs/bending.md.
 
@@ -104,62 +104,121 @@ def cantilever_series(out: Path, meshes=(6, 12, 24), k: float = 3.0) -> dict:
 # ## 2. What bending costs: per Newton iteration and per run
 
 # %%
-def sagging_square(n: int, bending: bool) -> dict:
+def inflated_sphere(n: int, bending: bool, rigidity: float = 0.01) -> dict:
+    """An octant of a sphere R = 1 mm (h0 = 0.1 mm, St Venant–Kirchhoff E = 1 MPa, ν = 0.3)
+    inflated by a follower pressure to a stretch of about 1.1 (sphere_inflation_svk.toml), on
+    n² cells; with bending the symmetry edges are clamped
+    (their slope is the symmetry's)."""
     raw = {
-        "mesh": {"geometry": "rectangle", "gdim": 3,
-                 "params": {"width": 100.0, "height": 100.0, "nx": n, "ny": n}},
-        "kinematics": {"kind": "membrane", "thickness": 0.5},
+        "mesh": {"geometry": "sphere", "params": {"pattern": "octant", "n": n, "radius": 1.0}},
+        "kinematics": {"kind": "membrane", "thickness": 0.1},
         "element": {"type": "QTR"},
-        "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1000.0,
+        "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0,
                       "poisson": 0.3}],
-        "bc": [{"tag": "left", "fix": ["x", "z"]}, {"tag": "bottom", "fix": ["y", "z"]},
-               {"tag": "right", "fix": ["z"], "displacement": {"x": 0.5},
-                "ramp": [[0.0, 0.0], [0.25, 1.0], [1.0, 1.0]]},
-               {"tag": "top", "fix": ["z"], "displacement": {"y": 0.5},
-                "ramp": [[0.0, 0.0], [0.25, 1.0], [1.0, 1.0]]}],
-        "load": [{"type": "gravity", "force_per_area": [0.0, 0.0, -1e-3],
-                  "ramp": [[0.0, 0.0], [0.25, 0.0], [1.0, 1.0]]}],
+        "bc": [{"tag": "x0", "fix": ["x"]}, {"tag": "y0", "fix": ["y"]},
+               {"tag": "z0", "fix": ["z"]}],
+        "load": [{"type": "pressure", "pressure": 0.027272727272727275}],
         "steps": {"count": 4},
-        # the flat, stress-free membrane of the first step is singular out of its plane
-        "solver": {"petsc_options": {"mat_mumps_icntl_24": 1}},
+        "solver": {"eps_u": 1e-10, "eps_d": 1e-10},
         "output": {"fields": False, "plots": False},
+        "probe": [{"name": "pole", "type": "displacement", "at": [0.0, 0.0, 1.0],
+                   "component": "z"}],
     }
     if bending:
-        raw["bending"] = {"rigidity": D}
+        raw["bending"] = {"rigidity": rigidity, "clamped": ["x0", "y0", "z0"]}
     return raw
 
 
+def inflation_stretch(pressure: float, rigidity: float) -> float:
+    """The closed form's stretch λ of the sphere at a pressure [MPa]: the membrane's
+    p = E h0 (λ² − 1) / ((1 − ν) R λ) and bending's 2 D (λ − 1) / (R³ λ²) (Π_b = 4π D (λ − 1)²:
+    κ = (λ − 1)/R in both directions; δΠ_b = p δV, V = 4π R³ λ³ / 3), by bisection."""
+    def p(lam: float) -> float:
+        return 0.1 * (lam ** 2 - 1) / (0.7 * lam) + 2 * rigidity * (lam - 1) / lam ** 2
+    lo, hi = 1.0, 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if p(mid) < pressure else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def iteration_seconds(simulation, repeats: int) -> float:
+    """The median wall time [s] of one Newton iteration's work on the problem's current state:
+    assemble the residual and the Jacobian (every rule), factorise and solve with MUMPS."""
+    from petsc4py import PETSc
+
+    from fibre_dolfinx.core import _compat
+    from fibre_dolfinx.solving.assembly import Assembly
+    problem = simulation.problem
+    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, problem.bcs)
+    A = assembly.create_matrix()
+    b, x = A.createVecRight(), A.createVecLeft()
+    times = []
+    for _ in range(repeats):
+        COMM.barrier()
+        t0 = MPI.Wtime()
+        local = np.zeros(assembly.local_sizes[0])
+        for form in assembly.F[0]:
+            _compat.assemble_vector_array(local, form)
+        assembly.matrix(A, problem.bcs)
+        b.array[:] = local[:len(b.array)]
+        ksp = PETSc.KSP().create(COMM)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.solve(b, x)
+        ksp.destroy()
+        times.append(COMM.allreduce(MPI.Wtime() - t0, op=MPI.MAX))
+    return statistics.median(times)
+
+
 def cost(out: Path, n: int, repeats: int) -> dict:
+    """Per Newton iteration: the same iteration's work (iteration_seconds) on the inflated
+    sphere of n² QTR cells, with and without bending, at the bending run's final state. Per
+    run: both runs on the coarse 8² octant, where the membrane alone converges too (on 16² and
+    finer the QTR membrane alone does not: its mid-edge nodes, on the chords of a faceted
+    sphere, have no stiffness out of the surface at the start)."""
     result = {}
+    summary, with_bending = run_scene(inflated_sphere(n, True), out / "cost_bending")
+    membrane_only = inflated_sphere(n, False)
+    from fibre_dolfinx.runner import Simulation
+    from fibre_dolfinx.scene import load_scene
+    plain = Simulation(load_scene(None, raw=membrane_only), COMM)
+    plain.problem.u.x.array[:] = with_bending.problem.u.x.array
+    iteration_seconds(with_bending, 1)      # warm-up (MUMPS' and PETSc's first calls)
+    per_iteration = {"bending": iteration_seconds(with_bending, 2 * repeats + 1),
+                     "membrane": iteration_seconds(plain, 2 * repeats + 1)}
     for bending in (False, True):
-        per_iteration, per_run, its = [], [], None
-        for r in range(repeats + 1):         # the first run compiles: not counted
-            summary, _ = run_scene(sagging_square(n, bending), out / f"cost_{bending}_{r}")
+        runs, its, stretch = [], 0, 0.0
+        for r in range(repeats + 1):         # the first run may compile: not counted
+            summary, _ = run_scene(inflated_sphere(8, bending), out / f"run_{bending}_{r}")
             timing = summary["timing"]
-            n_its = sum(len(s["iterations"]) - 1 for s in summary["steps"])
-            work = timing["assemble_s"] + timing["solve_s"]
+            its = sum(len(step["iterations"]) - 1 for step in summary["steps"])
+            stretch = 1.0 + summary["steps"][-1]["probes"]["pole"]
             if r > 0:
-                per_iteration.append(work / n_its)
-                per_run.append(timing["total_s"] - timing["jit_s"])
-            its = n_its
+                runs.append(timing["total_s"] - timing["jit_s"])
         key = "bending" if bending else "membrane"
-        result[key] = {"per_iteration_s": statistics.median(per_iteration),
-                       "run_s": statistics.median(per_run), "newton_iterations": its}
+        exact = inflation_stretch(0.027272727272727275, 0.01 if bending else 0.0)
+        result[key] = {"per_iteration_s": per_iteration[key], "run_s": statistics.median(runs),
+                       "newton_iterations": its, "stretch": stretch,
+                       "stretch_closed_form": exact}
+        say(f"  8² octant, {key}: pole stretch {stretch:.6f}, closed form {exact:.6f} "
+            f"({(stretch - 1) / (exact - 1) - 1:+.1e} of the strain), {its} Newton its")
     m, b = result["membrane"], result["bending"]
     result["ratio_per_iteration"] = b["per_iteration_s"] / m["per_iteration_s"]
     result["ratio_per_run"] = b["run_s"] / m["run_s"]
-    say(f"cost on {n} x {n} QTR ({COMM.size} rank(s), shared cores), medians of {repeats}: "
-        f"membrane {m['per_iteration_s'] * 1e3:.1f} ms/iteration, {m['run_s']:.2f} s/run "
-        f"({m['newton_iterations']} its); with bending {b['per_iteration_s'] * 1e3:.1f} "
-        f"ms/iteration, {b['run_s']:.2f} s/run ({b['newton_iterations']} its): "
-        f"{result['ratio_per_iteration']:.2f} x per iteration, {result['ratio_per_run']:.2f} x "
-        "per run")
+    say(f"cost ({COMM.size} rank(s), shared cores, medians of {repeats}): one Newton iteration "
+        f"on {n}² cells {m['per_iteration_s'] * 1e3:.1f} ms membrane, "
+        f"{b['per_iteration_s'] * 1e3:.1f} ms with bending ({result['ratio_per_iteration']:.2f}"
+        f" x); a run on 8² cells {m['run_s']:.2f} s membrane, {b['run_s']:.2f} s with bending "
+        f"({result['ratio_per_run']:.2f} x)")
     return result
 
 
 # %%
 def main(out: Path, short: bool = False) -> dict:
-    """--short: the same cantilever series; the cost on 8 x 8 cells, one repeat."""
+    """--short: the same cantilever series; the cost on 8² cells, one repeat."""
     results = {"cantilever": cantilever_series(out),
                "cost": cost(out, 8 if short else 24, 1 if short else 3)}
     write_json(out / "bending_checks.json", results, COMM)

@@ -226,7 +226,17 @@ def check_hemisphere_drape_fabric(results):
     assert r["punch_force_N"][-1] > 0.0
 
 
+def check_bending_checks(r):
+    """The cantilever's three meshes against the numpy elastica: the finest within 1 %, the
+    error falling at order > 1.5 (measured about 4 for the tip deflection); the cost only
+    reported (wall times under load: no bound a shared machine could not break)."""
+    rows = r["cantilever"]["meshes"]
+    assert abs(rows[-1]["error"]) < 0.01 and rows[-1]["order"] > 1.5, rows
+    assert r["cost"]["ratio_per_iteration"] > 0.0 and r["cost"]["ratio_per_run"] > 0.0
+
+
 CHECKS = {"appendix_c_one_element": check_appendix_c,
+          "bending_checks": check_bending_checks,
           "cao_bias_extension": check_cao_bias_extension,
           "hemisphere_drape_fabric": check_hemisphere_drape_fabric,
           "diaphragm_forming": check_diaphragm_forming,
