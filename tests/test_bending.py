@@ -104,6 +104,24 @@ def test_pure_bending_is_a_circle_of_radius_d_over_m(shared_tmp, pattern):
                 assert max(constants) < 10 * min(constants) and max(constants) < 1e3, constants
 
 
+def test_per_direction_rigidity(shared_tmp):
+    """rigidity_1/_2 along `direction`: a strip along x bent by an end moment curls with D_1
+    when direction 1 is x, with D_2 when it is y (direction 2 = N × direction 1 is then −x);
+    end rotation φ = m L / D_i at a small rotation (1e-3: the patch-test regime of the circle
+    test, tolerance 1e-6 of φ: measured ~6e-9 there)."""
+    length, m = 10.0, 1e-4
+    for direction, expected in (([1.0, 0.0, 0.0], 2.0), ([0.0, 1.0, 0.0], 0.5)):
+        raw = strip(length, 1.0, 10, 2, "right",
+                    [{"type": "edge_moment", "tag": "right", "moment": m}])
+        del raw["bending"]["rigidity"]
+        raw["bending"].update(rigidity_1=2.0, rigidity_2=0.5, rigidity_twist=0.8,
+                              direction=direction)
+        sim, _ = solve(raw, shared_tmp / f"ortho_{direction[0]:.0f}")
+        tip = tip_mean(sim, length) + [length, 0.0, 0.0]
+        phi = m * length / expected
+        assert abs(2.0 * math.atan2(tip[2], tip[0]) - phi) < 1e-6 * phi, (direction, tip)
+
+
 def test_cantilever_tip_load_against_the_elastica(shared_tmp):
     """A dead tip load P = k EI/L² (k = 3: a tip deflection of 0.6 L) against the shooting
     solution of the inextensible elastica (tests/reference/elastica.py, itself Mattiasson's
