@@ -67,7 +67,7 @@ def quadratic_constants(iterations: list[dict]) -> list[float]:
     """C_k = ε_k+1 / ε_k² over the iterations between 1e-2 and the round-off floor 1e-10: about
     constant when Newton converges quadratically (it grows like 1/ε_k when linearly)."""
     eps = [it["eps_u"] for it in iterations if it["eps_u"] is not None]
-    return [b / a ** 2 for a, b in zip(eps, eps[1:], strict=False) if 1e-10 < b and a < 1e-2]
+    return [b / a ** 2 for a, b in zip(eps, eps[1:], strict=False) if b > 1e-10 and a < 1e-2]
 
 
 @pytest.mark.parametrize("pattern", ["right", "unstructured"])
