@@ -282,6 +282,7 @@ def scene_json_schema() -> dict:
         "laminate": table_schema(laminate_spec.LAMINATE_SPEC),
         "probe": array(table_schema(probes.PROBE_SPEC)),
         "dynamics": table_schema(dynamics.DYNAMICS_SPEC),
+        "bending": table_schema(bending.BENDING_SPEC),
     }
     schema = table_schema(SCENE_SPEC, extra)
     return {"$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -308,7 +309,8 @@ def describe_schema() -> str:
     tables += [("kinematic_drape", drape_baseline.KINEMATIC_SPEC)]
     tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
                ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
-               ("output", output_fields.OUTPUT_SPEC), ("checkpoint", checkpoint.CHECKPOINT_SPEC)]
+               ("bending", bending.BENDING_SPEC), ("output", output_fields.OUTPUT_SPEC),
+               ("checkpoint", checkpoint.CHECKPOINT_SPEC)]
     tables += [("fibre-dolfinx export --materials FILE", export.MATERIALS_SPEC),
                ("its [material.NAME]: a ply's engineering constants",
                 export.ENGINEERING_CONSTANTS)]
