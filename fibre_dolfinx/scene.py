@@ -34,8 +34,9 @@ from .laminate import spec as laminate_spec
 from .mesh import build as mesh
 from .outputs import checkpoint, export, probes
 from .outputs import fields as output_fields
+from .parts import bending as bending_part
 from .parts import drape_baseline, dynamics, loads, supports, tools
-from .physics import friction, kinematics, materials
+from .physics import bending, friction, kinematics, materials
 from .solving import solver, stepping
 from .spaces import elements
 
@@ -64,6 +65,8 @@ SCENE_SPEC: Spec = {
     "kinematic_drape": Key(nested(drape_baseline.KINEMATIC_SPEC), None, "the pin-jointed net "
                            "of a tool's surface beside the FE (optional)"),
     "probe": Key(array_of_tables, [], "array of probes [[probe]]"),
+    "bending": Key(bending.validate_bending, None, "the plies' bending stiffness (optional): "
+                   "[bending] rigidity = D [N·mm] (docs/bending.md)"),
     "dynamics": Key(dynamics.validate_dynamics, None,
                     "inertia (optional): [dynamics] density = ..., scheme = ..."),
     "output": Key(nested(output_fields.OUTPUT_SPEC), defaults(output_fields.OUTPUT_SPEC)),
@@ -215,6 +218,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
 
     scene["element"]["technology"] = elements.element_technology(scene)
     _check_element_against_laws(scene)
+    bending_part.check_bending_element(scene)
     scene["bc"] = [supports.validate_bc(f"bc[{i}]", t, dim) for i, t in enumerate(scene["bc"])]
     laminate_spec.validate_laminate(scene)
     _check_predictor(scene)
@@ -284,6 +288,7 @@ def scene_json_schema() -> dict:
         "laminate": table_schema(laminate_spec.LAMINATE_SPEC),
         "probe": array(table_schema(probes.PROBE_SPEC)),
         "dynamics": table_schema(dynamics.DYNAMICS_SPEC),
+        "bending": table_schema(bending.BENDING_SPEC),
     }
     schema = table_schema(SCENE_SPEC, extra)
     return {"$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -310,7 +315,8 @@ def describe_schema() -> str:
     tables += [("kinematic_drape", drape_baseline.KINEMATIC_SPEC)]
     tables += [("steps", stepping.STEPS_SPEC), ("solver", solver.SOLVER_SPEC),
                ("[probe]", probes.PROBE_SPEC), ("dynamics", dynamics.DYNAMICS_SPEC),
-               ("output", output_fields.OUTPUT_SPEC), ("checkpoint", checkpoint.CHECKPOINT_SPEC)]
+               ("bending", bending.BENDING_SPEC), ("output", output_fields.OUTPUT_SPEC),
+               ("checkpoint", checkpoint.CHECKPOINT_SPEC)]
     tables += [("fibre-dolfinx export --materials FILE", export.MATERIALS_SPEC),
                ("its [material.NAME]: a ply's engineering constants",
                 export.ENGINEERING_CONSTANTS)]

@@ -107,6 +107,31 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     return [ufl.Form(integrals) for integrals in groups.values()]
 
 
+def allow_manifold_hessians() -> None:
+    """FFCx 0.5.0 cannot compile a second derivative on a manifold (tdim 2, gdim 3):
+    ``ir/elementtables.py`` counts the REFERENCE derivatives with the geometric dimension, so
+    d²/dX1² is looked up as basix index (0, 2, 0) = 7 in a triangle table of 6 derivatives and
+    grad(grad(u)) fails with "IndexError: index 7 is out of bounds for axis 0 with size 6" (first
+    derivatives work by luck: their indices coincide). The fix cuts the counts to the
+    topological dimension; it is idempotent (0.6+: fixed upstream, drop this)."""
+    import ffcx.ir.elementtables as tables
+    if getattr(tables.get_modified_terminal_element, "_manifold_fixed", False):
+        return
+    original = tables.get_modified_terminal_element
+
+    def fixed(mt):
+        result = original(mt)
+        if result is not None:
+            tdim = mt.terminal.ufl_domain().topological_dimension()
+            if len(result.local_derivatives) > tdim:
+                assert not any(result.local_derivatives[tdim:])
+                result = result._replace(local_derivatives=tuple(result.local_derivatives[:tdim]))
+        return result
+
+    fixed._manifold_fixed = True
+    tables.get_modified_terminal_element = fixed
+
+
 class FormSum(list):
     """A form (or a block array of forms) given as a sum of parts compiled one by one: every
     part becomes its own kernels, and parts of the same structure (the plies of a laminate: the
@@ -309,16 +334,23 @@ class BlockArrays(list):
 
 
 def block_pattern(parts: list[list[list]]) -> list[list]:
-    """For the sparsity of a block matrix: per block the first rule's form that has one."""
+    """For the sparsity of a block matrix: per block the first rule's form that has one, but a
+    form with interior-facet integrals first (the C0-IP bending's: its pattern couples the dofs
+    of neighbouring cells, a superset of a cell form's; taken from a cell form, the facet
+    entries fell outside the matrix's pattern and Newton diverged)."""
     rows, cols = len(parts[0]), len(parts[0][0])
     if isinstance(parts, BlockArrays):
-        pattern = [[None] * cols for _ in range(rows)]
+        candidates = [[[] for _ in range(cols)] for _ in range(rows)]
         for i, j, a in parts.entries:
-            if pattern[i][j] is None:
-                pattern[i][j] = a
-        return pattern
-    return [[next((p[i][j] for p in parts if p[i][j] is not None), None) for j in range(cols)]
-            for i in range(rows)]
+            candidates[i][j].append(a)
+    else:
+        candidates = [[[p[i][j] for p in parts if p[i][j] is not None] for j in range(cols)]
+                      for i in range(rows)]
+
+    def pick(forms: list):
+        facet = [f for f in forms if _cpp.fem.IntegralType.interior_facet in f.integral_types]
+        return (facet or forms or [None])[0]
+    return [[pick(candidates[i][j]) for j in range(cols)] for i in range(rows)]
 
 
 def expression(expr, points: np.ndarray, jit_options: dict | None = None) -> fem.Expression:

@@ -131,8 +131,9 @@ def nearest_node_of(mesh_data: MeshData, point: list[float]) -> np.ndarray:
 
 def check_flat_membrane(scene: dict, mesh_data: MeshData) -> None:
     """A membrane on a flat mesh needs every node held along the plane's normal (or inertia,
-    or tools); see the module doc."""
-    if scene["kinematics"]["kind"] != "membrane" or scene["dynamics"] or scene["tool"]:
+    or tools, or a bending stiffness); see the module doc."""
+    if (scene["kinematics"]["kind"] != "membrane" or scene["dynamics"] or scene["tool"]
+            or scene.get("bending")):
         return
     msh = mesh_data.mesh
     comm = msh.comm
@@ -189,6 +190,7 @@ def check_scene_on_mesh(scene: dict, mesh_data: MeshData, degree: int = 1) -> No
     check_points(scene, mesh_data, degree)
     check_partial_plies(scene, mesh_data)
     check_kinematic_start(scene, mesh_data)
+    check_facet_tags(scene, mesh_data)
 
 
 def check_partial_plies(scene: dict, mesh_data: MeshData) -> None:
@@ -226,6 +228,15 @@ def check_kinematic_start(scene: dict, mesh_data: MeshData) -> None:
     if np.any(at < lo - size) or np.any(at > hi + size):
         raise SceneError("kinematic_drape.at", spec["at"], "outside the blank (x from "
                          f"{lo[0]:.6g} to {hi[0]:.6g}, y from {lo[1]:.6g} to {hi[1]:.6g} mm)")
+
+
+def check_facet_tags(scene: dict, mesh_data: MeshData) -> None:
+    """The facet tags of [bending] clamps and edge moments exist (before any space exists)."""
+    for i, name in enumerate((scene.get("bending") or {}).get("clamped", [])):
+        mesh_data.facet_tag_number(f"bending.clamped[{i}]", name)
+    for i, load in enumerate(scene["load"]):
+        if load.get("type") == "edge_moment":
+            mesh_data.facet_tag_number(f"load[{i}].tag", load["tag"])
 
 
 def check_start(scene: dict, mesh_data: MeshData) -> None:
