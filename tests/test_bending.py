@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from dolfinx import fem
 from mpi4py import MPI
 from reference import elastica
 from util import COMM, DEMOS
@@ -104,22 +105,50 @@ def test_pure_bending_is_a_circle_of_radius_d_over_m(shared_tmp, pattern):
                 assert max(constants) < 10 * min(constants) and max(constants) < 1e3, constants
 
 
-def test_per_direction_rigidity(shared_tmp):
-    """rigidity_1/_2 along `direction`: a strip along x bent by an end moment curls with D_1
-    when direction 1 is x, with D_2 when it is y (direction 2 = N × direction 1 is then −x);
-    end rotation φ = m L / D_i at a small rotation (1e-3: the patch-test regime of the circle
-    test, tolerance 1e-6 of φ: measured ~6e-9 there)."""
-    length, m = 10.0, 1e-4
-    for direction, expected in (([1.0, 0.0, 0.0], 2.0), ([0.0, 1.0, 0.0], 0.5)):
-        raw = strip(length, 1.0, 10, 2, "right",
-                    [{"type": "edge_moment", "tag": "right", "moment": m}])
+def bending_energy(raw: dict, displacement) -> float:
+    """Π_b [N·mm] of the scene's [bending] at the displacement given as a function of the
+    reference points (3, n) -> (3, n), interpolated into the P2 space (no solve: the energy is
+    a scalar form, a small kernel)."""
+    sim = Simulation(load_scene(DEMOS / "scene.toml", [], raw=raw), COMM)
+    u = sim.problem.u
+    u.interpolate(displacement)
+    u.x.scatter_forward()
+    value = fem.assemble_scalar(fem.form(sim.problem.bending.energy))
+    return COMM.allreduce(value, op=MPI.SUM)
+
+
+def test_per_direction_rigidity():
+    """rigidity_1/_2/_twist along `direction`: W = ½ (D_1 κ_11² + D_2 κ_22² + 2 D_t κ_12²) per
+    reference area. The strip (L x b = 10 x 1, 10 x 2 cells) rolled onto a cylinder of
+    R = 100 mm about y (κ along x = 1/R) stores ½ D_i b L / R² with D_i = D_1 when direction 1
+    is x and D_2 when it is y; twisted as z = c x y (κ_12 = c, κ_11 = κ_22 = 0) it stores
+    D_t c² b L. The energy is checked rather than a Newton solve: the anisotropic Jacobian is a
+    kernel of minutes of cold compile, the energy a small one; the Jacobian is UFL's derivative
+    of this same energy, whose Newton convergence the isotropic tests show. Tolerance 1e-3
+    relative: the P2 interpolant of the cylinder measures its curvature to O((h/R)²) = 1e-4
+    (h = 1 mm) and its slope jumps are O(h³/R²); the twist's n departs from N by c x ≤ 1e-3
+    (c = 1e-4), an O(c² x²) = 1e-6 change of κ_12. The three cases differ by factors 4 and
+    more, so the check tells which rigidity acts."""
+    length, width, R, c = 10.0, 1.0, 100.0, 1e-4
+    area = length * width
+
+    def rolled(x):
+        return np.vstack([R * np.sin(x[0] / R) - x[0], 0.0 * x[1], R * (1.0 - np.cos(x[0] / R))])
+
+    def twisted(x):
+        return np.vstack([0.0 * x[0], 0.0 * x[1], c * x[0] * x[1]])
+
+    cases = ((rolled, [1.0, 0.0, 0.0], 0.5 * 2.0 * area / R ** 2),
+             (rolled, [0.0, 1.0, 0.0], 0.5 * 0.5 * area / R ** 2),
+             (twisted, [1.0, 0.0, 0.0], 0.8 * c ** 2 * area))
+    for displacement, direction, expected in cases:
+        raw = strip(length, width, 10, 2, "right")
         del raw["bending"]["rigidity"]
+        # no clamp: the twisted strip's slope at x = 0 is c y, which a clamp would penalise
         raw["bending"].update(rigidity_1=2.0, rigidity_2=0.5, rigidity_twist=0.8,
-                              direction=direction)
-        sim, _ = solve(raw, shared_tmp / f"ortho_{direction[0]:.0f}")
-        tip = tip_mean(sim, length) + [length, 0.0, 0.0]
-        phi = m * length / expected
-        assert abs(2.0 * math.atan2(tip[2], tip[0]) - phi) < 1e-6 * phi, (direction, tip)
+                              direction=direction, clamped=[])
+        energy = bending_energy(raw, displacement)
+        assert abs(energy - expected) < 1e-3 * expected, (direction, energy, expected)
 
 
 def test_cantilever_tip_load_against_the_elastica(shared_tmp):

@@ -105,6 +105,34 @@ def validate_bending(path: str, value) -> dict | None:
     return spec
 
 
+def bending_frame(mesh, direction) -> tuple[fem.Function, fem.Function]:
+    """The frame (a1, a2 = N × a1) per cell of a mesh of affine triangles: `direction`
+    projected on the cell's plane and normalised, N the cell normal as UFL's CellNormal has it
+    (J0 × J1 of the geometry's node order). Cell fields (DG0), computed here rather than in
+    UFL: spelt out with CellNormal, the frame made the anisotropic Jacobian kernel three times
+    larger (a cold compile of many minutes); W is even in a2, so N's sign does not matter."""
+    V = _compat.vector_space(mesh, "DG", 0, 3)
+    x = mesh.geometry.x[_compat.geometry_dofmap(mesh)[:, :3]]         # (cells, 3 corners, 3)
+    normal = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    d = np.array([float(c) for c in direction] + [0.0] * (3 - len(direction)))
+    a1 = d[None, :] - (normal @ d)[:, None] * normal
+    length = np.linalg.norm(a1, axis=1)
+    if mesh.comm.allreduce(int(np.sum(length < 1e-8 * np.linalg.norm(d)))) > 0:
+        raise SceneError("bending.direction", list(direction), "normal to the blank in some "
+                         "cell: it has no projection on the cell's plane")
+    a1 /= length[:, None]
+    a2 = np.cross(normal, a1)
+    frame = []
+    for values, name in ((a1, "bending_direction_1"), (a2, "bending_direction_2")):
+        f = fem.Function(V, name=name)
+        dofs = np.array([V.dofmap.cell_dofs(c)[0] for c in range(len(values))], dtype=np.int32)
+        f.x.array.reshape(-1, 3)[dofs] = values
+        f.x.scatter_forward()
+        frame.append(f)
+    return frame[0], frame[1]
+
+
 class BendingEnergy:
     """The C0-IP Kirchhoff–Love energy Π_b (module doc) of the displacement u on a membrane
     mesh of affine triangles, as UFL forms. `rigidities` (D_1, D_2, D_t) [N·mm], `direction`
@@ -127,11 +155,7 @@ class BendingEnergy:
         self.nu = ufl.FacetNormal(mesh)           # reference conormal, in the cell's plane
         P0 = I3 - ufl.outer(N, N)
         self.F = P0 + ufl.grad(u)
-        padded = [float(c) for c in direction] + [0.0] * (3 - len(direction))
-        d = fem.Constant(mesh, np.array(padded, dtype=_compat.ScalarType))
-        a1 = P0 * d
-        self.a1 = a1 / ufl.sqrt(ufl.dot(a1, a1))
-        self.a2 = ufl.cross(N, self.a1)
+        self.a1, self.a2 = bending_frame(mesh, direction)
         # the current normal from the images of the frame, F a1 × F a2 (= cof(F̂) N, Nanson's
         # n da/dA0, spelt with two products instead of a symbolic cofactor: a smaller kernel)
         nda = ufl.cross(self.F * self.a1, self.F * self.a2)
