@@ -316,8 +316,10 @@ def _poisoned(cache: Path) -> list[str]:
     return [n for n in names if n.endswith(".c") and n + ".cached" not in names]
 
 
-@pytest.mark.parametrize("ranks,phase,after", [(1, "plies", 0.5), (1, "forms", 2.0),
-                                               (2, "plies", 1.0)])
+# On 2 ranks the same run exits 143 (measured by hand), but not as a test: mpirun ends the job
+# as soon as one rank has exited non-zero, so the other rank's line and status are lost or not
+# depending on which rank the signal reaches first (the suite saw both).
+@pytest.mark.parametrize("ranks,phase,after", [(1, "plies", 0.5), (1, "forms", 2.0)])
 def test_sigterm_during_set_up(shared_tmp, ranks, phase, after):
     """SIGTERM to every rank while a 50-ply scene is set up (a cold JIT cache of its own):
     soon after its first element is compiled (the plies' spaces) or after its run has begun

@@ -15,6 +15,8 @@ from dolfinx import mesh as dmesh
 from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
 from petsc4py import PETSc
 
+from .gmsh_sigint import keep_sigint_from_gmsh
+
 ScalarType = PETSc.ScalarType
 DOLFINX_VERSION = "0.5.2"
 
@@ -648,22 +650,6 @@ def mumps_facts(ksp: PETSc.KSP) -> dict:
                 "factor_memory_mb": F.getMumpsInfog(22)}
     except PETSc.Error:
         return {}
-
-
-def keep_sigint_from_gmsh() -> None:
-    """gmsh 4.8's Python module sets SIGINT to its default action when it is imported and puts
-    the handler of that moment back at every gmsh.finalize(): a handler installed in between
-    (a run's, which must stop cleanly) would be replaced by an old one, and until then a Ctrl-C
-    would kill the process. Put the handler back now and let finalize() leave SIGINT alone."""
-    import contextlib
-    import signal
-    import sys
-    module = sys.modules.get("gmsh")
-    if module is None or getattr(module, "oldsig", None) is None:
-        return
-    with contextlib.suppress(ValueError):   # not the main thread: nothing was changed there
-        signal.signal(signal.SIGINT, module.oldsig)
-    module.oldsig = None
 
 
 keep_sigint_from_gmsh()                  # dolfinx.io.gmshio imported gmsh above

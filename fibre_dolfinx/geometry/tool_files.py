@@ -37,8 +37,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..core import _compat
 from ..core.errors import SceneError
+from ..core.gmsh_sigint import keep_sigint_from_gmsh
 from .triangulated import TriangulatedSurface, gmsh_triangles, orient_triangles
 
 CAD_FORMATS = {".step": "STEP", ".stp": "STEP", ".iges": "IGES", ".igs": "IGES",
@@ -94,7 +94,7 @@ def quiet_stdout():
 def gmsh_session():
     """A gmsh session of its own (initialised and finalised here), silent."""
     import gmsh
-    _compat.keep_sigint_from_gmsh()
+    keep_sigint_from_gmsh()
 
     gmsh.initialize()
     try:
