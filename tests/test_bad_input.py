@@ -17,7 +17,7 @@ from pathlib import Path
 import dolfinx.jit
 import numpy as np
 import pytest
-from util import COMM, cli_per_rank, demo_raw
+from util import COMM, ROLLER_SCENE, cli_per_rank, demo_raw
 
 from fibre_dolfinx.cli import main
 from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, DEFAULT_SCENE, read_toml
@@ -244,26 +244,10 @@ CASES = {
                               "--out", "a restart writes on into its own directory"),
 }
 # accepted silently or found late (after the JIT) before: a membrane over a roller with its
-# kinematic net (tests/test_kinematic_baseline.py's scene), the dome's laminate, the bias
-# extension's fabric
-ROLLER = {
-    "mesh": {"geometry": "rectangle", "gdim": 3,
-             "params": {"width": 40.0, "height": 40.0, "nx": 4, "ny": 4, "pattern": "right"}},
-    "kinematics": {"kind": "membrane", "thickness": 1.0},
-    "material": [{"law": "elastic_isotropic", "volume_fraction": 0.5, "modulus": 1.0},
-                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
-                  "angle": 45.0},
-                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
-                  "angle": -45.0}],
-    "bc": [{"where": "x > -1", "fix": ["x", "y", "z"]}],
-    "tool": [{"name": "roller", "shape": "cylinder", "params": {"radius": 30.0},
-              "axis": [0.0, 1.0, 0.0], "position": [20.0, 20.0, -30.5]}],
-    "kinematic_drape": {"tool": "roller"},
-}
-
+# kinematic net (util.ROLLER_SCENE), the dome's laminate, the bias extension's fabric
 
 def _roller(mutate) -> dict:
-    raw = copy.deepcopy(ROLLER)
+    raw = copy.deepcopy(ROLLER_SCENE)
     mutate(raw)
     return raw
 

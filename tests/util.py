@@ -22,6 +22,26 @@ DEMOS = REPO / "demos"
 COMM = MPI.COMM_WORLD
 
 
+# a membrane over a roller with its kinematic net (test_kinematic_baseline.py; the bad-input
+# cases of test_bad_input.py start from it too)
+ROLLER_SCENE = {
+    "mesh": {"geometry": "rectangle", "gdim": 3,
+             "params": {"width": 40.0, "height": 40.0, "nx": 4, "ny": 4, "pattern": "right"}},
+    "kinematics": {"kind": "membrane", "thickness": 1.0},
+    "material": [{"law": "elastic_isotropic", "volume_fraction": 0.5, "modulus": 1.0},
+                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
+                  "angle": 45.0},
+                 {"law": "elastic_fibre", "volume_fraction": 0.25, "modulus": 100.0,
+                  "angle": -45.0}],
+    "bc": [{"where": "x > -1", "fix": ["x", "y", "z"]}],
+    # a cylinder (R = 30 mm, axis along y) under the blank's centre, its top at the fabric's
+    # lower face: the net of a developable surface has no shear
+    "tool": [{"name": "roller", "shape": "cylinder", "params": {"radius": 30.0},
+              "axis": [0.0, 1.0, 0.0], "position": [20.0, 20.0, -30.5]}],
+    "kinematic_drape": {"tool": "roller"},
+}
+
+
 def load_demo(name: str):
     """A literate demo script (demos/NAME.py) as a module: main(out, short) runs it."""
     spec = importlib.util.spec_from_file_location(f"demo_{name}", DEMOS / f"{name}.py")
