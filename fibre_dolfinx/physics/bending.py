@@ -126,8 +126,7 @@ def bending_frame(mesh, direction) -> tuple[fem.Function, fem.Function]:
     frame = []
     for values, name in ((a1, "bending_direction_1"), (a2, "bending_direction_2")):
         f = fem.Function(V, name=name)
-        dofs = np.array([V.dofmap.cell_dofs(c)[0] for c in range(len(values))], dtype=np.int32)
-        f.x.array.reshape(-1, 3)[dofs] = values
+        f.x.array.reshape(-1, 3)[V.dofmap.list.array] = values      # DG0: one dof a cell
         f.x.scatter_forward()
         frame.append(f)
     return frame[0], frame[1]
