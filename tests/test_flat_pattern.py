@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mpi4py import MPI
-from test_kinematic_baseline import SCENE
-from util import COMM, demo_raw, run_raw
+from util import COMM, ROLLER_SCENE, demo_raw, run_raw
 
 from fibre_dolfinx.cli import main
 from fibre_dolfinx.core.errors import SceneError
@@ -167,7 +166,7 @@ def test_the_kinematic_pattern_of_a_run_with_a_net(tmp_path_factory, capsys):
     the outline meets the two yarns through the pole (the flat ±45° lines through the start),
     a (k + t) of the closed form (1e-9 of a); the formed blank is flat and held, so the FE's
     outline is empty ("cuts nothing")."""
-    raw = copy.deepcopy(SCENE)
+    raw = copy.deepcopy(ROLLER_SCENE)
     raw["tool"][0].update(shape="sphere", params={"radius": 30.0},
                           position=[20.0, 20.0, -30.5])
     del raw["tool"][0]["axis"]
