@@ -13,12 +13,14 @@ from dolfinx import cpp as _cpp
 from dolfinx import fem, geometry, io, jit, la
 from dolfinx import mesh as dmesh
 from dolfinx.io import gmshio  # noqa: F401  (0.5.2: `import dolfinx.io` does not bind gmshio)
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .gmsh_sigint import keep_sigint_from_gmsh
 
 ScalarType = PETSc.ScalarType
 DOLFINX_VERSION = "0.5.2"
+_FORM_COMPILER_OPTIONS = {"scalar_type": "double"}
 
 # -- function spaces ---------------------------------------------------------------------------
 
@@ -83,6 +85,79 @@ def ufl_domain(expr):
 
 
 # -- forms and JIT ---------------------------------------------------------------------------
+
+
+def _compare_constants(a: ufl.Constant, b: ufl.Constant) -> int:
+    return (a.count() > b.count()) - (a.count() < b.count())
+
+
+def order_constants_by_creation() -> None:
+    """UFL 2022.2 sorts the operands of a sum or product of Constants by their repr, in which
+    the Constant's global count is a string: Constant 10 sorts before Constant 9. The same
+    integrand built after another number of Constants (another test, another scene before it
+    in the process) got its factors in another order, so another FFCx signature and a second
+    compile of the same kernel (the bending Jacobian twice: 62 s of gcc, measured in one cold
+    suite). Sorting Constants by their count as a number (as UFL does Coefficients) keeps the
+    order of creation, which one code path repeats. Idempotent; 2023.2+: check upstream."""
+    import ufl.sorting
+    ufl.sorting._terminal_cmps[ufl.Constant._ufl_typecode_] = _compare_constants
+
+
+order_constants_by_creation()
+
+
+def _module_name(expr: ufl.Form, p_ffcx: dict, p_jit: dict) -> str:
+    """The cache module FFCx 0.5 compiles a form into (ffcx.codegeneration.jit.compile_forms)."""
+    import ffcx.codegeneration.jit as ffcx_jit
+    import ffcx.naming
+    options = (ffcx_jit._compute_parameter_signature(p_ffcx)
+               + str(p_jit["cffi_extra_compile_args"]) + str(p_jit["cffi_debug"]))
+    return "libffcx_forms_" + ffcx.naming.compute_signature([expr], options)
+
+
+def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) -> None:
+    """Compile the kernels of `forms` not yet in the JIT cache, spread over the ranks.
+
+    dolfinx 0.5.2 compiles every form on rank 0 while the other ranks wait (jit.mpi_jit); a
+    problem's residual and Jacobian parts are compiled one after the other, so on 2 ranks one
+    core idles through a cold set-up. Here rank 0 lists the misses and every rank compiles its
+    share with the local JIT (the longest first, to the least loaded rank, by the forms'
+    arity: a bilinear form's kernel costs a few linear ones); what follows (fem.form,
+    _Compiled) finds them in the cache. A failure on any rank (a compile error, a set-up
+    stop: both Exceptions) is raised on every rank, as dolfinx's JIT does."""
+    if comm.size == 1 or len(forms) < 2:
+        return
+    import ffcx
+    p_ffcx = ffcx.get_parameters(_FORM_COMPILER_OPTIONS)
+    p_jit = jit.get_parameters(jit_options or {})
+    missing: list[int] | None = None
+    if comm.rank == 0:
+        names: dict[str, int] = {}
+        for k, expr in enumerate(forms):
+            name = _module_name(expr, p_ffcx, p_jit)
+            if name not in names and not (p_jit["cache_dir"] / f"{name}.c.cached").exists():
+                names[name] = k
+        missing = list(names.values())
+    missing = comm.bcast(missing, root=0)
+    if len(missing) < 2:
+        return                              # nothing to share: the usual path compiles it
+    load = [0] * comm.size
+    mine = []
+    for k in sorted(missing, key=lambda k: -len(forms[k].arguments())):
+        rank = load.index(min(load))
+        load[rank] += 4 if len(forms[k].arguments()) == 2 else 1
+        if rank == comm.rank:
+            mine.append(k)
+    error: Exception | None = None
+    try:
+        for k in mine:
+            jit.ffcx_jit.__wrapped__(forms[k], form_compiler_params=_FORM_COMPILER_OPTIONS,
+                                     jit_params=jit_options or {})
+    except Exception as e:                 # noqa: BLE001  (raised below, on every rank)
+        error = e
+    if comm.allreduce(error is not None, op=MPI.LOR):
+        raise error or RuntimeError("Failed just-in-time compilation of a form on another "
+                                    "rank")
 
 
 def form(expr, jit_options: dict | None = None):
@@ -162,7 +237,7 @@ class _Compiled:
         (domain, subdomains), = expr.subdomain_data().items()   # one mesh (as fem.form)
         self.mesh = domain.ufl_cargo()
         self.ufcx, self.module, self.code = jit.ffcx_jit(
-            self.mesh.comm, expr, form_compiler_params={"scalar_type": "double"},
+            self.mesh.comm, expr, form_compiler_params=_FORM_COMPILER_OPTIONS,
             jit_params=jit_options or {})
         self.spaces = [a.ufl_function_space() for a in expr.arguments()]
         original = expr.coefficients()
@@ -232,6 +307,23 @@ class Instance:
 #: the compiled UFL forms (FFCx JIT calls, cached or not) since the process began: a count the
 #: laminate's ply-count test reads
 COMPILATIONS = {"forms": 0}
+
+
+def ufl_forms_by_rule(expr, jit_options: dict | None = None) -> list[ufl.Form]:
+    """The UFL forms forms_by_rule(expr) will compile (for compile_ahead): an Instance's
+    template's only if it is not compiled yet; a block array's (list of rows, dict, BlockSum)
+    those of its blocks."""
+    if isinstance(expr, (FormSum, list, tuple)):
+        return [f for part in expr for f in ufl_forms_by_rule(part, jit_options)]
+    if isinstance(expr, dict):
+        return [f for block in expr.values() for f in ufl_forms_by_rule(block, jit_options)]
+    if expr is None:
+        return []
+    if isinstance(expr, Instance):
+        key = tuple(sorted((jit_options or {}).items()))
+        template = expr.template
+        return [] if key in template._rules else split_by_quadrature(template.expr)
+    return split_by_quadrature(expr)
 
 
 def forms_by_rule(expr, jit_options: dict | None = None) -> list:
