@@ -54,7 +54,7 @@ SCENE = HERE / "diaphragm_forming.toml"
 PRESS = HERE / "dome_forming.toml"
 COMM = MPI.COMM_WORLD
 SHORT_CELLS = 16          # --short: cells on the blank's area (the frame's disc: 30)
-SHORT_END = 0.3           # --short: the first 30 % of the load path
+SHORT_END = 0.15          # --short: the first 15 % of the load path
 
 
 def _figures():

@@ -28,9 +28,8 @@ import traceback
 from pathlib import Path
 
 import pytest
-from mpi4py import MPI
+from comm import COMM
 
-COMM = MPI.COMM_WORLD
 # before anything is compiled (dolfinx reads its JIT parameters once, at the first compile)
 os.environ["XDG_CONFIG_HOME"] = str(Path(__file__).resolve().parent / "jit")
 

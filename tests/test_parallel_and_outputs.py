@@ -257,7 +257,8 @@ def test_an_exception_in_a_fixture_on_one_rank_aborts_all(shared_tmp):
     ids = shared_tmp / "serial_ids"
     if COMM.rank == 0:
         child.mkdir()
-        (child / "conftest.py").write_text((REPO / "tests" / "conftest.py").read_text())
+        for name in ("conftest.py", "comm.py"):
+            (child / name).write_text((REPO / "tests" / name).read_text())
         (child / "test_fixture.py").write_text(FIXTURE_FAILS)
     COMM.barrier()
     result = None

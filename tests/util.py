@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from comm import COMM
 from mpi4py import MPI
 
 from fibre_dolfinx.runner import run
@@ -19,7 +20,6 @@ from fibre_dolfinx.spaces.elements import quadrature_points
 
 REPO = Path(__file__).resolve().parents[1]
 DEMOS = REPO / "demos"
-COMM = MPI.COMM_WORLD
 
 
 # a membrane over a roller with its kinematic net (test_kinematic_baseline.py; the bad-input

@@ -177,11 +177,18 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
     outside the quadrature loops in a scope shared by all rules. A one-point rule makes every
     value loop-independent, so another rule of the same kernel silently reuses e.g. grad u at the
     centroid (selective reduced integration: residual and Jacobian both wrong, found by a finite-
-    difference check). Compiling one form per rule gives each rule its own kernel."""
-    groups: dict[tuple, list] = {}
-    for integral in expr.integrals():
-        groups.setdefault(_rule_key(integral.metadata()), []).append(integral)
-    return [ufl.Form(integrals) for integrals in groups.values()]
+    difference check). Compiling one form per rule gives each rule its own kernel.
+
+    The parts are kept in the form's `_cache` (UFL's dict for frameworks): the same objects
+    each time, so that their signatures (UFL caches one per Form object) are computed once,
+    by compile_ahead or by the JIT's look-up, not by both."""
+    cache = expr._cache
+    if "fibre_dolfinx_rules" not in cache:
+        groups: dict[tuple, list] = {}
+        for integral in expr.integrals():
+            groups.setdefault(_rule_key(integral.metadata()), []).append(integral)
+        cache["fibre_dolfinx_rules"] = [ufl.Form(integrals) for integrals in groups.values()]
+    return cache["fibre_dolfinx_rules"]
 
 
 def allow_manifold_hessians() -> None:

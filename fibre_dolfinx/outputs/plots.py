@@ -4,6 +4,7 @@ load path, field maps on the deformed blank seen from above, top views of severa
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -86,12 +87,28 @@ def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def probe_panels(names: list[str]) -> dict[str, list[tuple[str, str]]]:
+    """The probes grouped into panels by what they measure: the same name but for its ply
+    (``contour_ply3_radius_mm`` → panel ``contour_radius_mm``, line ``ply 3``), one line per
+    ply in one panel; a probe of no ply has a panel of its own."""
+    panels: dict[str, list[tuple[str, str]]] = {}
+    for name in names:
+        ply = _PLY.search(name)
+        key = _PLY.sub("", name) if ply else name
+        panels.setdefault(key, []).append((name, f"ply {ply.group(1)}" if ply else ""))
+    return panels
+
+
+_PLY = re.compile(r"_ply(\d+)")
+
+
 def plot_probes(steps: list[dict], path: Path, title: str,
                 axis: tuple[str, Callable[[float], float]] | None = None,
                 units: dict[str, str] | None = None) -> None:
     """Every probe against `axis` = (label with unit, load factor → value), e.g. the
     controlling tool's stroke [mm] or the time [s]; default the load factor [-]. `units`:
-    each probe's unit, in its axis label."""
+    each probe's unit, in its axis label. The plies' probes of one kind share a panel
+    (probe_panels): a laminate's 45 probes are 15 panels a reader compares at a glance."""
     plt = pyplot()
     converged = [s for s in steps if s["converged"]]
     names = list(converged[0]["probes"]) if converged else []
@@ -99,21 +116,31 @@ def plot_probes(steps: list[dict], path: Path, title: str,
         return
     label, of = axis if axis is not None else ("load factor [-]", float)
     units = units or {}
-    cols = min(3, len(names))
-    rows = -(-len(names) // cols)
+    panels = probe_panels(names)
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
     x = [of(lam) for lam in [0.0] + [s["load_factor"] for s in converged]]
-    for ax, name in zip(axes.ravel(), names, strict=False):
-        start = converged[0].get("initial_probes", {}).get(name, 0.0)
-        ax.plot(x, [start] + [s["probes"][name] for s in converged], "o-")
+    for ax, (key, lines) in zip(axes.ravel(), panels.items(), strict=False):
+        for name, line in lines:
+            start = converged[0].get("initial_probes", {}).get(name, 0.0)
+            ax.plot(x, [start] + [s["probes"][name] for s in converged], "o-", markersize=3,
+                    label=line or None)
+        unit = units.get(lines[0][0])
         ax.set_xlabel(label)
-        ax.set_ylabel(f"{name} [{units[name]}]" if units.get(name) else name, fontsize=8)
-        ax.set_title(name, fontsize=9)
+        ax.set_ylabel(f"{key} [{unit}]" if unit else key, fontsize=8)
+        ax.set_title(key, fontsize=9)
         ax.grid(True, alpha=0.3)
-    for ax in axes.ravel()[len(names):]:
+        if len(lines) > 1:
+            ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(panels):]:
         ax.axis("off")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    width, height = fig.get_size_inches()
+    fig.suptitle(title, fontsize=10, y=1.0 - 0.2 / height, va="top")
+    # fixed margins in inches, not tight_layout: it draws the figure once more to measure it
+    # (half the time this figure took, measured)
+    fig.subplots_adjust(left=1.0 / width, right=1.0 - 0.2 / width, bottom=0.5 / height,
+                        top=1.0 - 0.75 / height, wspace=0.45, hspace=0.55)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

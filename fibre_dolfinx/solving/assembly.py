@@ -28,13 +28,12 @@ class Assembly:
                  nodal_loads: Callable[[np.ndarray], None] | None = None,
                  jit_options: dict | None = None):
         t0 = time.perf_counter()
-        external = external or [None] * len(residuals)
+        external = [None if e is None else -e for e in external or [None] * len(residuals)]
         # the cold kernels compiled on every rank at once, then found in the cache below
         _compat.compile_ahead(unknowns[0].function_space.mesh.comm, _compat.ufl_forms_by_rule(
-            [*residuals, *(-e for e in external if e is not None), jacobian], jit_options),
-            jit_options)
+            [*residuals, *external, jacobian], jit_options), jit_options)
         self.F = [_compat.forms_by_rule(f, jit_options) for f in residuals]
-        self.ext = [[] if e is None else _compat.forms_by_rule(-e, jit_options) for e in external]
+        self.ext = [[] if e is None else _compat.forms_by_rule(e, jit_options) for e in external]
         self.J = _compat.block_forms_by_rule(jacobian, jit_options)
         self.jit_s = time.perf_counter() - t0
         self.unknowns, self.nodal_loads = unknowns, nodal_loads
