@@ -28,7 +28,7 @@ import traceback
 from pathlib import Path
 
 import pytest
-from comm import COMM
+from comm import COMM, wait_for_all
 
 # before anything is compiled (dolfinx reads its JIT parameters once, at the first compile)
 os.environ["XDG_CONFIG_HOME"] = str(Path(__file__).resolve().parent / "jit")
@@ -90,7 +90,7 @@ def pytest_runtest_teardown(item):
 def _collect_and_synchronise():
     yield
     gc.collect()
-    COMM.barrier()
+    wait_for_all()
 
 
 @pytest.fixture

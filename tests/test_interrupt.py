@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from comm import bcast_from_rank0
 from test_restart import _records, same_to_roundoff
 from util import COMM, REPO, clean_env
 
@@ -173,7 +174,7 @@ def stop_a_run(scene: Path, out: Path, ranks: int, how: str, after: int = 2,
                 statuses[int(tag.strip("[]").split(",")[1])] = int(text.split()[1])
         result = {"returncode": proc.returncode, "statuses": statuses, "stderr": stderr,
                   "before": status_before, "ranks": len(ranks_python)}
-    return COMM.bcast(result, root=0)
+    return bcast_from_rank0(result)
 
 
 def check_outputs(out: Path, status: str | None, steps: int = STEPS) -> int:

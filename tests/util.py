@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from comm import COMM
+from comm import COMM, bcast_from_rank0
 from mpi4py import MPI
 
 from fibre_dolfinx.runner import run
@@ -94,7 +94,7 @@ def cli_per_rank(args: list[str], ranks: int = 2, timeout: float = 300.0, **env:
             if text and not text.startswith("INFO:"):
                 errors[int(tag.strip("[]").split(",")[1])].append(text)
         result = (status, errors, proc.stdout)
-    return COMM.bcast(result, root=0)
+    return bcast_from_rank0(result)
 
 
 def cli(args: list[str], ranks: int = 1, timeout: float = 600.0, **env: str):
@@ -109,7 +109,7 @@ def cli(args: list[str], ranks: int = 1, timeout: float = 600.0, **env: str):
                               env=clean_env(**env), cwd=REPO)
         result = subprocess.CompletedProcess(proc.args, proc.returncode, proc.stdout,
                                              proc.stderr)
-    return COMM.bcast(result, root=0)
+    return bcast_from_rank0(result)
 
 
 def make_problem(raw: dict):
