@@ -80,6 +80,9 @@ def main(out: Path, short: bool = False) -> dict:
         if tool["name"] == "mould":
             tool["penalty"] = MOULD_PENALTY
     raw["steps"] = dict(raw["steps"], max_cutbacks=10)
+    # the ladder's runs are measured by their probes and profiles: no field files and no
+    # per-run figures (a third of a short run's time, measured), this demo draws its own
+    raw["output"] = dict(raw.get("output", {}), fields=False, plots=False)
     raw["solver"] = dict(raw.get("solver", {}), divergence=1e4)
     if short:                           # the load path's first 0.1 s (velocity against time)
         raw["steps"] = dict(raw["steps"], duration=SHORT["duration"], count=10,

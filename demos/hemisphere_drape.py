@@ -66,6 +66,7 @@ def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float = 1.0) -
     raw = copy.deepcopy(raw)
     raw["element"]["type"] = element
     raw["mesh"]["params"].update(mesh)
+    raw.setdefault("output", {})["plots"] = False     # the figures are this demo's own
     raw["steps"]["duration"] *= stroke_fraction
     for tool in raw["tool"]:                    # the same speed over a shorter stroke
         if "velocity" in tool:
