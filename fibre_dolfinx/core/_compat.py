@@ -115,7 +115,7 @@ def _module_name(expr: ufl.Form, p_ffcx: dict, p_jit: dict) -> str:
     return "libffcx_forms_" + ffcx.naming.compute_signature([expr], options)
 
 
-def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) -> None:
+def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) -> list[int]:
     """Compile the kernels of `forms` not yet in the JIT cache, spread over the ranks.
 
     dolfinx 0.5.2 compiles every form on rank 0 while the other ranks wait (jit.mpi_jit); a
@@ -124,29 +124,34 @@ def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) 
     share with the local JIT (the longest first, to the least loaded rank, by the forms'
     arity: a bilinear form's kernel costs a few linear ones); what follows (fem.form,
     _Compiled) finds them in the cache. A failure on any rank (a compile error, a set-up
-    stop: both Exceptions) is raised on every rank, as dolfinx's JIT does."""
+    stop: both Exceptions) is raised on every rank, as dolfinx's JIT does. Returns the
+    indices of the forms this rank compiled."""
     if comm.size == 1 or len(forms) < 2:
-        return
+        return []
     import ffcx
     p_ffcx = ffcx.get_parameters(_FORM_COMPILER_OPTIONS)
     p_jit = jit.get_parameters(jit_options or {})
-    missing: list[int] | None = None
+    missing: dict[int, str] | None = None
     if comm.rank == 0:
         names: dict[str, int] = {}
         for k, expr in enumerate(forms):
             name = _module_name(expr, p_ffcx, p_jit)
             if name not in names and not (p_jit["cache_dir"] / f"{name}.c.cached").exists():
                 names[name] = k
-        missing = list(names.values())
+        missing = {k: name for name, k in names.items()}
     missing = comm.bcast(missing, root=0)
     if len(missing) < 2:
-        return                              # nothing to share: the usual path compiles it
+        return []                           # nothing to share: the usual path compiles it
     load = [0] * comm.size
     mine = []
     for k in sorted(missing, key=lambda k: -len(forms[k].arguments())):
         rank = load.index(min(load))
         load[rank] += 4 if len(forms[k].arguments()) == 2 else 1
-        if rank == comm.rank:
+        # only a form whose signature is rank 0's here too: rank 0 compiles (and dolfinx
+        # looks up) under rank 0's name, so a module of another name would be compiled for
+        # nothing (measured: a product of four Constants signed differently on rank 1)
+        if rank == comm.rank and (rank == 0 or
+                                  _module_name(forms[k], p_ffcx, p_jit) == missing[k]):
             mine.append(k)
     error: Exception | None = None
     try:
@@ -158,6 +163,7 @@ def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) 
     if comm.allreduce(error is not None, op=MPI.LOR):
         raise error or RuntimeError("Failed just-in-time compilation of a form on another "
                                     "rank")
+    return mine
 
 
 def form(expr, jit_options: dict | None = None):
