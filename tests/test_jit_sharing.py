@@ -34,7 +34,11 @@ def _form(msh, constants: int):
 
 def _signature_after_a_digit(msh, constants: int = 3) -> tuple[str, str]:
     """The form's signature built within one decade of Constant counts, and built again with
-    its Constants' counts across a power of ten (…98, …99, 1…00: a digit more)."""
+    its Constants' counts across a power of ten (…99, 1…00, 1…01: a digit more)."""
+    while True:                             # the first form's counts within one decade
+        start = fem.Constant(msh, 0.0).count() + 1          # its first Constant's
+        if len(str(start)) == len(str(start + constants - 1)):
+            break
     within = _form(msh, constants).signature()
     count = fem.Constant(msh, 0.0).count()
     power = 10 ** len(str(count + constants + 1))
