@@ -184,21 +184,29 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # | C [0/90, 60/−30]s | 48.6 / 2.3 | 48.0 / −4.6 | 158 / −0.8 | 825 | 11.0 / 10.8 | −320 |
 # | D [0/90, 45/−45]s | 55.3 / 5.4 | 69.8 / 2.7 | 93.3 / −1.8 | 369 | 11.0 / — | −88 |
 #
-# Lay-up A on three meshes (the same scene, `--elements`; the thesis' mesh below):
+# Lay-up A on four meshes (the same scene, `--elements`; the thesis' mesh last):
 #
 # | cells | σ_f max / median at 10 mm | at 5 mm | max over the run (where) | top-ply median, peak |
 # |---|---|---|---|---|
 # | 37 | 34.4 / 4.8 MPa | 49.1 / 9.2 | 60.8 (3.9 mm before closure) | 14.5 |
 # | 97 | 31.6 / 3.2 | 36.5 / −6.8 | 76.8 (2.2 mm) | 12.3 |
 # | 187 | 25.8 / 3.9 | 156 / −5.3 | 571 (2.1 mm) | 21.4 |
+# | 359 (392 target) | 39.2 / 3.9 | 56.7 / −5.1 | 2592 (0.13 mm; stops at 0.12 mm) | 40.9 |
 #
-# Up to 10 mm before closure the fibre stresses converge with the mesh and are the thesis'
+# The thesis' mesh with the scene's κ = 1 N/mm³ (`--elements 392 --layups A`, 2 ranks, measured
+# 2026-12-24: 100 increments, 114 attempts, 195 s of which assembly 116 s) now reaches 0.12 mm
+# before closure (load factor 0.984; 0.941 before the condensed assumed strains, below) and gives
+# up there, every cut-back to 1/50/2⁶ failing at 25 iterations (DIVERGED_MAX_IT).
+#
+# Up to 10 mm before closure the fibre stresses agree on all four meshes and are the thesis'
 # (medians 3–8 MPa: its 5 MPa for the cross-ply; the largest cells 26–55 MPa: its 50 MPa for the
-# QI). In the last 5 mm they do not: the cross-ply's flange, which this membrane folds at the
-# scale of its elements (no bending stiffness), is ironed flat between the rigid tools, and the
-# cells that pinch in the fillet ring carry single-cell peaks that grow with refinement (571 MPa
-# at 187 cells). Every lay-up closes (stroke 50.000 mm); the z-forces of mould, dome and the
-# d'Alembert force balance to 1e-11 of the tool force; the dome's penetration ≤ 0.0074 mm.
+# QI; 26–39 MPa for lay-up A on 37 to 359 cells, not monotone in the mesh). In the last 5 mm they
+# do not: the cross-ply's flange, which this membrane folds at the scale of its elements (no
+# bending stiffness), is ironed flat between the rigid tools, and the cells that pinch in the
+# fillet ring carry single-cell peaks that grow with refinement (571 MPa at 187 cells, 2.6 GPa at
+# 359 within 0.13 mm of closure). Every lay-up closes on 97 cells (stroke 50.000 mm); the z-forces
+# of mould, dome and the d'Alembert force balance to 1e-11 of the tool force; the dome's
+# penetration ≤ 0.0074 mm.
 #
 # What each change did, each a run that changes one thing (lay-up A, 97 cells):
 #
@@ -258,7 +266,8 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # ### The thesis' mesh
 #
 # (These runs predate the condensed assumed strains and the element's fibre stress above: their
-# fibre stresses are the old probe's.)
+# fibre stresses are the old probe's. The same scene with the condensed strains reaches 0.12 mm
+# before closure: "Results", the table of lay-up A on four meshes.)
 #
 # With the scene's κ = 1 N/mm³ (`--elements 392 --layups A`, 2 ranks; gmsh makes 359 cells) 72
 # increments converge to a stroke of 49.17 mm (load factor 0.9406), then every attempt fails
@@ -285,6 +294,13 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # min −43.7°, z-balance 4.8e-13. Failed attempts took 427 of the 927 s (a meaningless iterate
 # puts nodes 10⁴ mm from the tools, where the closest-point search is slow); with
 # `solver.divergence = 1e4` the same 92 (102) increments reach the same probes in 365 s.
+# Rerun with the condensed assumed strains and the element's fibre stress (2026-12-24, 2 idle
+# ranks of another machine, about twice as fast): 81 increments (86 attempts), 8.2 iterations
+# each, 136 s; σ_f max / median 37.6 / 3.0 MPa at 10 mm before closure, 105 / −13.7 at 5 mm,
+# 205 / −4.0 at closure, 1050 over the run; contour deviation 9.2 mm; S2 min −424 MPa; top-ply
+# shear min −68.9°; mould indentation ≤ 1.10 mm; z-balance 7e-12. At 10 mm the κ = 5 mould
+# changes the fibre stress little (37.6 against κ = 1's 39.2 MPa, "Results"); in the last 5 mm
+# it doubles it.
 #
 # On the 97-cell lay-up A the same settings change little but the mould force at closure:
 # contour deviation 10.7 against 11.2 mm, S2 at 10 mm −4.5 against −4.3 MPa, max fibre stress
