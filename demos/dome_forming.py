@@ -294,13 +294,12 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # min −43.7°, z-balance 4.8e-13. Failed attempts took 427 of the 927 s (a meaningless iterate
 # puts nodes 10⁴ mm from the tools, where the closest-point search is slow); with
 # `solver.divergence = 1e4` the same 92 (102) increments reach the same probes in 365 s.
-# Rerun with the condensed assumed strains and the element's fibre stress (2026-12-24, 2 idle
-# ranks of another machine, about twice as fast): 81 increments (86 attempts), 8.2 iterations
-# each, 136 s; σ_f max / median 37.6 / 3.0 MPa at 10 mm before closure, 105 / −13.7 at 5 mm,
-# 205 / −4.0 at closure, 1050 over the run; contour deviation 9.2 mm; S2 min −424 MPa; top-ply
-# shear min −68.9°; mould indentation ≤ 1.10 mm; z-balance 7e-12. At 10 mm the κ = 5 mould
-# changes the fibre stress little (37.6 against κ = 1's 39.2 MPa, "Results"); in the last 5 mm
-# it doubles it.
+# Rerun with the condensed assumed strains and the element's fibre stress (2026-12-24, 2 idle ranks
+# of another machine: bench/results/bench_epyc.md): 81 increments (86 attempts), 8.2 iterations
+# each, 136 s; σ_f max / median 37.6 / 3.0 MPa at 10 mm before closure, 105 / −13.7 at 5 mm, 205 /
+# −4.0 at closure, 1050 over the run; contour deviation 9.2 mm; S2 min −424 MPa; top-ply shear min
+# −68.9°; mould indentation ≤ 1.10 mm; z-balance 7e-12. At 10 mm the κ = 5 mould changes the fibre
+# stress little (37.6 against κ = 1's 39.2 MPa, "Results"); in the last 5 mm it doubles it.
 #
 # On the 97-cell lay-up A the same settings change little but the mould force at closure:
 # contour deviation 10.7 against 11.2 mm, S2 at 10 mm −4.5 against −4.3 MPa, max fibre stress
