@@ -87,6 +87,9 @@ def plot_convergence(steps: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+_PLY = re.compile(r"_ply(\d+)")
+
+
 def probe_panels(names: list[str]) -> dict[str, list[tuple[str, str]]]:
     """The probes grouped into panels by what they measure: the same name but for its ply
     (``contour_ply3_radius_mm`` → panel ``contour_radius_mm``, line ``ply 3``), one line per
@@ -97,9 +100,6 @@ def probe_panels(names: list[str]) -> dict[str, list[tuple[str, str]]]:
         key = _PLY.sub("", name) if ply else name
         panels.setdefault(key, []).append((name, f"ply {ply.group(1)}" if ply else ""))
     return panels
-
-
-_PLY = re.compile(r"_ply(\d+)")
 
 
 def plot_probes(steps: list[dict], path: Path, title: str,

@@ -59,10 +59,6 @@ def finite(value):
     kind = type(value)
     if kind is float:
         return value if math.isfinite(value) else None
-    if kind is dict:
-        return {k: finite(v) for k, v in value.items()}
-    if kind is list or kind is tuple:
-        return [finite(v) for v in value]
     if kind is int or kind is str or kind is bool or value is None:
         return value
     if isinstance(value, dict):
@@ -76,10 +72,6 @@ def finite(value):
     return value
 
 
-_COMPACT = json.JSONEncoder(default=lambda v: _json_default(v), allow_nan=False,
-                            separators=(", ", ": "))
-
-
 def strict_json(data, levels: int = 2) -> str:
     """Strict JSON text of `data` (non-finite numbers as null), laid out for a reader: the
     dicts and lists of the first `levels` levels one entry per line, each entry below them on
@@ -88,11 +80,10 @@ def strict_json(data, levels: int = 2) -> str:
     return _layout(finite(data), levels, "")
 
 
-def _key(key) -> str:
-    """A dict key as json writes it (its keys may be numbers, booleans or None)."""
-    if isinstance(key, str):
-        return key
-    return json.dumps({key: None})[2:-len(': null}') - 1]
+def _encoded_key(key) -> str:
+    """A dict key as json writes it, quotes included (a key may be a number, a boolean or
+    None: json turns it into a string its own way)."""
+    return _COMPACT.encode({key: None})[1:-len(": null}")]
 
 
 def _layout(value, levels: int, indent: str) -> str:
@@ -102,7 +93,7 @@ def _layout(value, levels: int, indent: str) -> str:
         return _COMPACT.encode(value)       # a leaf, or a list of numbers: one line
     inner = indent + " "
     if isinstance(value, dict):
-        entries = [f"{inner}{_COMPACT.encode(_key(k))}: {_layout(v, levels - 1, inner)}"
+        entries = [f"{inner}{_encoded_key(k)}: {_layout(v, levels - 1, inner)}"
                    for k, v in value.items()]
         return "{\n" + ",\n".join(entries) + "\n" + indent + "}"
     entries = [inner + _layout(v, levels - 1, inner) for v in value]
@@ -144,3 +135,6 @@ def _json_default(value):
     if isinstance(value, np.integer):
         return value.item()
     raise TypeError(f"not JSON serialisable: {type(value)}")
+
+
+_COMPACT = json.JSONEncoder(default=_json_default, allow_nan=False, separators=(", ", ": "))
