@@ -104,12 +104,14 @@ def test_cold_kernels_are_compiled_on_every_rank_at_once(tmp_path_factory):
 
 def test_strict_json_is_the_same_document():
     """The summary writer (C encoder, two levels laid out) parses to what json's indented
-    writer gave, non-finite numbers as null, numpy values as numbers; strict (no NaN)."""
+    writer gave, non-finite numbers as null, numpy values as numbers, keys that are not
+    strings as json spells them; strict (no NaN)."""
     data = {"status": "completed", "steps": [
         {"load_factor": 0.5, "iterations": [{"eps_u": math.inf}, {"eps_u": 1e-12}],
          "probes": {"f": np.float64(2.5), "n": np.int64(3), "profile": np.arange(3.0)}},
         {"load_factor": 1.0, "iterations": [], "probes": {"f": math.nan}}],
-        "timing": {"total_s": 1.25}, "empty": {}, "text": "Infinity"}
+        "timing": {"total_s": 1.25}, "empty": {}, "text": "Infinity",
+        "keys": {1: "int", 2.5: "float", None: "none", False: "bool", 'a"q': "quoted"}}
     text = strict_json(data)
     old = json.dumps(finite(data), indent=1, default=_json_default, allow_nan=False)
     assert json.loads(text) == json.loads(old)
