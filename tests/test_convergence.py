@@ -4,7 +4,14 @@ import math
 
 import pytest
 
-from fibre_dolfinx.solving.convergence import ROUNDOFF, power, ratio, record, verdict
+from fibre_dolfinx.solving.convergence import (
+    ROUNDOFF,
+    UNBALANCE_AT_ROUNDOFF,
+    power,
+    ratio,
+    record,
+    verdict,
+)
 
 
 def test_ratio_of_norms():
@@ -42,12 +49,24 @@ def test_verdicts():
     assert verdict(history(1e-3, 1e-12, eps_u=1e-10), 1e-9, 1e-9, True) == "converged"
     assert verdict(history(1e-3, 1e-8, eps_u=1e-10), 1e-9, 1e-9, True) is None
     assert verdict(history(1e-3, math.nan), 1e-9, 1e-9, True) == "diverged"
-    # increments stagnating at round-off end the step only with roundoff_stop
-    stagnating = history(1e-3, 0.9 * ROUNDOFF, 0.8 * ROUNDOFF, eps_u=1e-3)
-    assert verdict(stagnating, 1e-9, 0.0, True) == "roundoff"
-    assert verdict(stagnating, 1e-9, 0.0, False) is None
-    halving = history(1e-3, 0.9 * ROUNDOFF, 0.4 * ROUNDOFF, eps_u=1e-3)
-    assert verdict(halving, 1e-9, 0.0, True) is None     # still converging: go on
+    # increments stagnating at round-off end the step only with roundoff_stop, and only with
+    # a small unbalance: stagnating increments at ε_u = 1e-3 are a tiny step in a stiff,
+    # unbalanced state, not a converged one (the re-mapped diaphragm's 57 false stops)
+    stagnating = history(1e-3, 0.9 * ROUNDOFF, 0.8 * ROUNDOFF, eps_u=1e-10)
+    assert verdict(stagnating, 1e-12, 0.0, True) == "roundoff"
+    assert verdict(stagnating, 1e-12, 0.0, False) is None
+    unbalanced = history(1e-3, 0.9 * ROUNDOFF, 0.8 * ROUNDOFF, eps_u=1e-3)
+    assert verdict(unbalanced, 1e-9, 0.0, True) is None
+    at_the_bound = history(1e-3, 0.9 * ROUNDOFF, 0.8 * ROUNDOFF, eps_u=UNBALANCE_AT_ROUNDOFF)
+    assert verdict(at_the_bound, 1e-9, 0.0, True) == "roundoff"
+    # a state at rest (a rigid motion: tests/test_options.py's rotated clamp) has round-off
+    # internal forces, so ε_u is round-off over round-off (0.24 there): its residual, 7e-16
+    # of the step's first, is what is balanced
+    at_rest = history(1e-3, 0.9 * ROUNDOFF, eps_u=0.24)
+    at_rest.append(record(3, 0.24, [0.8 * ROUNDOFF], 7e-16, 0.0, at_rest[-1]))
+    assert verdict(at_rest, 1e-9, 0.0, True) == "roundoff"
+    halving = history(1e-3, 0.9 * ROUNDOFF, 0.4 * ROUNDOFF, eps_u=1e-10)
+    assert verdict(halving, 1e-12, 0.0, True) is None     # still converging: go on
     # divergence: the residual norm grown beyond that multiple of iteration 0's (0: off)
     growing = history(1e-3)
     growing.append(record(2, 0.9, [1e-2], 2e4, 0.0, growing[-1]))

@@ -11,6 +11,16 @@ from __future__ import annotations
 import math
 
 ROUNDOFF = 1e-13            # ε_d below which increments are at round-off level
+# ε_u that a round-off stop may leave: displacements stagnating at round-off accept a step
+# only if its unbalance is small too. Without it a step of a tiny increment in a stiff,
+# unbalanced state (penalty contact, fibres) has ε_d < 1e-13 at any unbalance: a re-mapped
+# diaphragm run accepted 57 steps with ε_u up to 0.95 that way and crept on at increments
+# of 5e-11 instead of giving up (docs/laminates.md, "Re-map"). A stress-free state (a rigid
+# motion) has round-off internal forces and so a round-off ε_u of order 0.1: there the
+# residual is measured against the step's first one instead (verdict). Measured over the
+# whole test suite (202 round-off stops, 2 ranks): ε_u ≤ 1.24e-9, or at rest ε_u up to 0.97
+# with a residual ≤ 1e-15 of the first: the bound is three decades above either.
+UNBALANCE_AT_ROUNDOFF = 1e-6
 
 
 def ratio(numerator: float, denominator: float) -> float:
@@ -49,9 +59,9 @@ def verdict(history: list[dict], eps_u: float, eps_d: float, roundoff_stop: bool
             divergence: float = 0.0) -> str | None:
     """Decide after the last record of `history`: "converged" (ε_u ≤ eps_u and every block's
     ε_d ≤ eps_d), "roundoff" (with roundoff_stop: the increments stagnate below ROUNDOFF, no
-    longer halving), "diverged" (a non-finite norm), "exploded" (with divergence > 0: a
-    residual norm above divergence times that of iteration 0), "at_rest" (a zero residual at
-    iteration 0), or None (iterate on)."""
+    longer halving, with ε_u ≤ UNBALANCE_AT_ROUNDOFF), "diverged" (a non-finite norm),
+    "exploded" (with divergence > 0: a residual norm above divergence times that of iteration
+    0), "at_rest" (a zero residual at iteration 0), or None (iterate on)."""
     last = history[-1]
     it = last["iteration"]
     if it == 0:
@@ -66,6 +76,12 @@ def verdict(history: list[dict], eps_u: float, eps_d: float, roundoff_stop: bool
     if last["eps_u"] <= eps_u and worst <= eps_d:
         return "converged"
     previous = history[-2].get("eps_d") if len(history) > 1 else None
-    if roundoff_stop and worst < ROUNDOFF and previous is not None and worst >= 0.5 * previous:
+    # the unbalance small relative to the internal forces, or (a state at rest, whose internal
+    # forces are themselves round-off: ε_u is then round-off over round-off) to the step's
+    # first residual
+    balanced = (last["eps_u"] <= UNBALANCE_AT_ROUNDOFF or last["residual_norm"]
+                <= UNBALANCE_AT_ROUNDOFF * history[0]["residual_norm"])
+    if (roundoff_stop and worst < ROUNDOFF and previous is not None and worst >= 0.5 * previous
+            and balanced):
         return "roundoff"
     return None

@@ -63,7 +63,8 @@ SOLVER_SPEC: Spec = {
     "load_stiffness": Key(boolean, True, "include the linearisation of follower loads "
                           "(eq. G.5-G.11); false: the material tangent only (table G.1)"),
     "roundoff_stop": Key(boolean, True, "accept a step whose increments stagnate at round-off "
-                         "(eps_d < 1e-13 and no longer decreasing)"),
+                         "(eps_d < 1e-13 and no longer decreasing) while its unbalance is "
+                         "small (eps_u <= 1e-6, or 1e-6 of the step's first residual)"),
     "linear_solver": Key(choice("mumps", "superlu_dist", "petsc"), "mumps", "LU package"),
     "petsc_options": Key(petsc_options, {}, "extra PETSc options, e.g. { ksp_type = 'gmres' }"),
     "near_null_space": Key(choice(*nullspace.NEAR_NULL_SPACES), "none",
