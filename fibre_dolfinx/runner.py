@@ -9,6 +9,7 @@ uninterrupted run would have taken."""
 from __future__ import annotations
 
 import contextlib
+import time
 from pathlib import Path
 
 from mpi4py import MPI
@@ -157,10 +158,14 @@ class Simulation:
                 lam = record["load_factor"]
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0
                                            or lam >= 1.0):
-                    writer.write(lam)
+                    t0 = time.perf_counter()
+                    writer.write(lam)        # (its kernels compiled with it: jit_s)
+                    solver.timing["output_s"] += time.perf_counter() - t0
                 if saver.due(path.converged):
                     self._checkpoint(converged["n"], initial)
+            t0 = time.perf_counter()
             report.journal_step(record, solver, writer, saver, bool(stop.pending()))
+            solver.timing["journal_s"] += time.perf_counter() - t0
             if stop.pending():
                 raise Interrupted(stop.pending(), stop.name, path.load_factor, path.converged)
 

@@ -100,8 +100,17 @@ def test_cli_run_writes_summary_and_progress(shared_tmp):
     assert int(progress.group(1)) == len(summary["steps"][0]["iterations"]) - 1
     assert int(progress.group(1)) in (10, 11)
     assert abs(summary["steps"][0]["probes"]["u_top"] - 1.088627323651718) < 1e-14
-    for key in ("total_s", "jit_s", "assemble_s", "solve_s"):
-        assert summary["timing"][key] >= 0.0
+    timing = summary["timing"]
+    for key in ("total_s", "jit_s", "assemble_s", "solve_s", "local_updates_s", "monitor_s",
+                "step_probes_s", "commit_s", "output_s", "journal_s", "checkpoint_s"):
+        assert timing[key] >= 0.0
+    # the ledger's parts are disjoint spans of the run (local updates inside the assembly;
+    # the set-up before the first step, mesh and forms, is in the total only)
+    assert timing["local_updates_s"] <= timing["assemble_s"]
+    parts = sum(timing[k] for k in ("jit_s", "assemble_s", "solve_s", "monitor_s",
+                                    "step_probes_s", "commit_s", "output_s", "journal_s",
+                                    "checkpoint_s"))
+    assert parts <= timing["total_s"], timing
     record = summary["steps"][0]["iterations"][3]
     assert {"eps_u", "eps_d", "power_d", "probes"} <= set(record)
     assert np.isclose(record["power_d"], 1.598, atol=1e-3)

@@ -139,6 +139,14 @@ class SNESSolver:
         self.condensed, self.condense = problem.condensed, problem.condense
         self.should_stop = should_stop      # collective: True ends the solve as not converged
         self.timing = {"jit_s": 0.0, "assemble_s": 0.0, "solve_s": 0.0}
+        # the overheads around Newton's assembly and solve (issue 26 item 3), each measured:
+        # local_updates_s (inside assemble_s: the parts' before_assembly, the tools' gaps and
+        # the laws' return mappings), monitor_s (per iteration: ε_u, ε_d and the probes of the
+        # journal; outside solve_s), and per converged step step_probes_s, commit_s (the parts'
+        # commit: frames, re-map, contact state), output_s (field files) and journal_s (the
+        # journal line and the summary), filled in by solving.stepping and the runner
+        self.timing.update(local_updates_s=0.0, monitor_s=0.0, step_probes_s=0.0,
+                           commit_s=0.0, output_s=0.0, journal_s=0.0)
         # inside solve_s, from PETSc's log: factor_s (PCSetUp: LU analysis + factorisation, or
         # an AMG set-up) and linear_solve_s (KSPSolve: triangular solves, Krylov iterations)
         self.timing_split = timing_split = settings.timing_split
@@ -226,7 +234,9 @@ class SNESSolver:
         t0 = time.perf_counter()
         x_local = self.layout.to_functions(x)
         if self.before_assembly is not None:
+            t1 = time.perf_counter()
             self.before_assembly()
+            self.timing["local_updates_s"] += time.perf_counter() - t1
         self.layout.residual(x, b, x_local)
         self.timing["assemble_s"] += time.perf_counter() - t0
 
@@ -255,7 +265,9 @@ class SNESSolver:
         if self.on_iteration is not None:
             self.on_iteration(record)
         self.history.append(record)
-        self.timing["solve_s"] -= time.perf_counter() - t0   # bookkeeping is not solving
+        spent = time.perf_counter() - t0
+        self.timing["solve_s"] -= spent                       # bookkeeping is not solving
+        self.timing["monitor_s"] += spent
 
     def _condense_into(self, x: PETSc.Vec) -> None:
         """The condensed blocks of x from the rest of x: the problem's cell-local solve at the

@@ -118,9 +118,13 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
             continue
         resolves = 0
         # probes first: rates (friction, inertia) are measured against the last converged state
+        t1 = time.perf_counter()
         record.update(converged=True, reason=solver.reason_name, iterations=iterations,
                       probes=probes() if probes is not None else {})
+        t2 = time.perf_counter()
         problem.commit()
+        solver.timing["step_probes_s"] += t2 - t1
+        solver.timing["commit_s"] += time.perf_counter() - t2
         lam = target
         increment = next_increment(record["increment"], len(iterations) - 1, nominal, spec)
         path.load_factor, path.increment, path.converged = lam, increment, path.converged + 1
