@@ -18,12 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 from test_contact import holder_scene
 from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.core.errors import Interrupted, SceneError
 from fibre_dolfinx.core.interrupt import StopRequests
-from fibre_dolfinx.outputs.checkpoint import FILE
+from fibre_dolfinx.outputs.checkpoint import FILE, VERSION, Checkpoints
 from fibre_dolfinx.outputs.records import finite
 from fibre_dolfinx.outputs.step_files import read_steps
 from fibre_dolfinx.runner import Simulation
@@ -369,3 +370,26 @@ def test_restart_refuses_another_scene_and_a_broken_checkpoint(shared_tmp):
     with pytest.raises(SceneError) as caught:
         Simulation(_scene(raw, short), COMM).run(shared_tmp, quiet=True, restart=shared_tmp)
     assert caught.value.field == "--restart" and "not a readable checkpoint" in str(caught.value)
+
+
+def test_the_checkpoint_document_is_json_of_the_whole(tmp_path):
+    """The checkpoint encodes each step record once and joins them (Checkpoints._document):
+    parsed, it is json's own encoding of the whole document, checkpoint after checkpoint,
+    with records appended in between, one replaced by another object (re-encoded), NaN kept
+    (the checkpoint is not strict JSON: it restores the summary as it was), and a meta
+    without steps."""
+    checkpoints = Checkpoints(tmp_path, MPI.COMM_SELF, 1)
+    steps = [{"step": 1, "probes": {"f": [1.0, math.nan]}}, {"step": 2, "reason": None}]
+    meta = {"scene": {"a": 1}, "steps": steps, "written": 2}
+
+    def same(meta: dict) -> bool:
+        ours = json.loads(checkpoints._document(meta, {"s": 1.5}))
+        theirs = json.loads(json.dumps({"version": VERSION, "meta": meta, "scalars": {"s": 1.5}}))
+        return json.dumps(ours, sort_keys=True) == json.dumps(theirs, sort_keys=True)
+
+    for k in range(3):
+        assert same(meta)
+        steps.append({"step": 3 + k, "load_factor": 0.1 * k})
+    steps[1] = {"step": 2, "reason": "replaced"}
+    assert same(meta)
+    assert same({"scene": {}, "steps": []}) and same({"written": 0})

@@ -122,6 +122,26 @@ class Checkpoints:
         self.path, self.comm, self.every = Path(out_dir) / FILE, comm, every
         self.written, self.seconds, self.bytes, self.step = 0, 0.0, 0, None
         self._keys: dict[int, tuple[fem.FunctionSpace, np.ndarray]] = {}
+        self._steps: list[tuple[int, str]] = []     # (id, JSON) of the step records so far
+
+    def _document(self, meta: dict, scalars: dict) -> str:
+        """The checkpoint's JSON. The step records (meta["steps"], the run's summary so far)
+        are encoded once each, as they come, and joined: encoding all of them again at every
+        checkpoint was quadratic in the run's length (the drape's 146 checkpoints: 3.9 s of
+        json.dumps, 17 % of the run, measured)."""
+        if "steps" not in meta:
+            return json.dumps({"version": VERSION, "meta": meta, "scalars": scalars})
+        steps = meta["steps"]
+        kept = 0
+        while kept < min(len(steps), len(self._steps)) and self._steps[kept][0] == id(
+                steps[kept]):
+            kept += 1
+        self._steps[kept:] = [(id(r), json.dumps(r)) for r in steps[kept:]]
+        rest = json.dumps({k: v for k, v in meta.items() if k != "steps"})
+        joined = ", ".join(text for _, text in self._steps)
+        meta_json = rest[:-1] + (", " if rest != "{}" else "") + f'"steps": [{joined}]}}'
+        return (f'{{"version": {json.dumps(VERSION)}, "meta": {meta_json}, '
+                f'"scalars": {json.dumps(scalars)}}}')
 
     def due(self, step: int) -> bool:
         return self.every > 0 and step % self.every == 0
@@ -160,8 +180,8 @@ class Checkpoints:
         size = 0
         with agreed(comm, self.path):                     # a full disk: the old one stays
             if comm.rank == 0:
-                document = {"version": VERSION, "meta": meta, "scalars": scalars}
-                arrays["meta"] = np.frombuffer(json.dumps(document).encode(), dtype=np.uint8)
+                arrays["meta"] = np.frombuffer(self._document(meta, scalars).encode(),
+                                               dtype=np.uint8)
                 tmp = self.path.with_name(self.path.name + ".tmp")
                 buffer = io.BytesIO()
                 np.savez(buffer, **arrays)
