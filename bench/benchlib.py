@@ -59,6 +59,8 @@ CASES = [
          "QTR_SRI 50 x 100 right, fibre/bulk 1e4"),
     Case("bias_150k", "demos/locking_bias_extension.toml", bias(97), bias(10),
          "QTR_SRI 97 x 194 right, fibre/bulk 1e4"),
+    Case("bias_600k", "demos/locking_bias_extension.toml", bias(194), bias(10),
+         "QTR_SRI 194 x 388 right, fibre/bulk 1e4 (the Krylov study's largest)"),
     Case("drape", "demos/hemisphere_drape.toml", [],
          ["steps.count=20", "steps.max_increment=0.1", "mesh.params.nx=5",
           "mesh.params.ny=5"], "hemisphere, quarter, 10 x 10 LTR, inertia, contact"),

@@ -159,7 +159,7 @@ class Simulation:
                 if writer is not None and (converged["n"] % scene["output"]["every"] == 0
                                            or lam >= 1.0):
                     t0 = time.perf_counter()
-                    writer.write(lam)        # (its kernels compiled with it: jit_s)
+                    writer.write(lam)
                     solver.timing["output_s"] += time.perf_counter() - t0
                 if saver.due(path.converged):
                     self._checkpoint(converged["n"], initial)
