@@ -45,7 +45,7 @@ from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.parts.tools import Tool, validate_tool
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
-from fibre_dolfinx.studies.demo import command_line, say
+from fibre_dolfinx.studies.demo import command_line, say, shortened_stroke
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "double_dome.toml"
@@ -89,8 +89,7 @@ def blank_scene(raw: dict, name: str, files: dict[str, str], short: bool,
         fraction["angle"] = angle
     for tool in raw["tool"]:
         tool["params"]["file"] = files[tool["name"]]
-    raw["steps"]["duration"] *= stroke_fraction
-    raw["tool"][0]["velocity"] = [[t * stroke_fraction, v] for t, v in raw["tool"][0]["velocity"]]
+    raw = shortened_stroke(raw, stroke_fraction)     # the punch's speed, a shorter stroke
     if short:                       # the suite's: 2.3 mm increments, fields at the end,
         raw["steps"].update(count=2, max_increment=0.5)       # coarser tool meshes
         raw["output"].update(every=100, plots=False)

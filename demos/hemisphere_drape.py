@@ -43,7 +43,7 @@ from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.parts.tools import Motion
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
-from fibre_dolfinx.studies.demo import command_line, say
+from fibre_dolfinx.studies.demo import command_line, say, shortened_stroke
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "hemisphere_drape.toml"
@@ -67,10 +67,7 @@ def run_variant(raw: dict, name: str, out: Path, stroke_fraction: float = 1.0) -
     raw["element"]["type"] = element
     raw["mesh"]["params"].update(mesh)
     raw.setdefault("output", {})["plots"] = False     # the figures are this demo's own
-    raw["steps"]["duration"] *= stroke_fraction
-    for tool in raw["tool"]:                    # the same speed over a shorter stroke
-        if "velocity" in tool:
-            tool["velocity"] = [[t * stroke_fraction, v] for t, v in tool["velocity"]]
+    raw = shortened_stroke(raw, stroke_fraction)   # the same speed, a shorter stroke
     t0 = time.perf_counter()
     simulation = Simulation(load_scene(SCENE, raw=raw))
     summary = simulation.run(out / name.replace(" ", "_"), quiet=True)

@@ -35,7 +35,7 @@ from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.parts.tools import Motion
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
-from fibre_dolfinx.studies.demo import command_line, say
+from fibre_dolfinx.studies.demo import command_line, say, shortened_stroke
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "hemisphere_drape_fabric.toml"
@@ -53,10 +53,7 @@ def variant(raw: dict, name: str, stroke_fraction: float, short: bool = False) -
     if name == "linear bulk":
         raw["material"][0] = dict(LINEAR_BULK)
         raw["probe"] = [p for p in raw["probe"] if p["name"] != "locking_ratio_max"]
-    raw["steps"]["duration"] *= stroke_fraction
-    for tool in raw["tool"]:                      # the same speed over a shorter stroke
-        if "velocity" in tool:
-            tool["velocity"] = [[t * stroke_fraction, v] for t, v in tool["velocity"]]
+    raw = shortened_stroke(raw, stroke_fraction)   # the same speed, a shorter stroke
     raw.setdefault("output", {})["fields"] = False
     return raw
 

@@ -24,7 +24,6 @@
 # %%
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 
 from mpi4py import MPI
@@ -33,21 +32,11 @@ from fibre_dolfinx.outputs.plots import pyplot
 from fibre_dolfinx.outputs.records import write_json
 from fibre_dolfinx.runner import run
 from fibre_dolfinx.scene import load_scene, read_toml
-from fibre_dolfinx.studies.demo import command_line, say
+from fibre_dolfinx.studies.demo import command_line, say, shortened_stroke
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "hemisphere_drape.toml"
 TOOLS = 3                                       # punch, die, holder
-
-
-def shortened(raw: dict, fraction: float) -> dict:
-    """The same speed over a fraction of the stroke."""
-    raw = copy.deepcopy(raw)
-    raw["steps"]["duration"] *= fraction
-    for tool in raw["tool"]:
-        if "velocity" in tool:
-            tool["velocity"] = [[t * fraction, v] for t, v in tool["velocity"]]
-    return raw
 
 
 def outcome(raw: dict, overrides: list[str], out: Path) -> dict:
@@ -162,7 +151,7 @@ def main(out: Path, short: bool = False) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
     if short:
-        raw = shortened(raw, 0.1)                # the first 10 mm of the stroke
+        raw = shortened_stroke(raw, 0.1)                # the first 10 mm of the stroke
     results = {"short": short, "penalty": penalty_study(raw, out, short),
                "mass": mass_study(raw, out, short), "newton": newton_study(raw, out, short)}
     if MPI.COMM_WORLD.rank == 0:

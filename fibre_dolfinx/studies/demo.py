@@ -57,3 +57,14 @@ def run_scene(raw: dict, out: Path) -> tuple[dict, Simulation]:
 def converged(summary: dict) -> list[dict]:
     """The converged steps' records of a run's summary."""
     return [s for s in summary["steps"] if s["converged"]]
+
+
+def shortened_stroke(raw: dict, fraction: float) -> dict:
+    """A copy of a scene whose tools keep their speed over a `fraction` of its duration (the
+    first part of the stroke of a velocity-driven tool: a demo's --short run)."""
+    raw = copy.deepcopy(raw)
+    raw["steps"]["duration"] *= fraction
+    for tool in raw["tool"]:
+        if "velocity" in tool:
+            tool["velocity"] = [[t * fraction, v] for t, v in tool["velocity"]]
+    return raw
