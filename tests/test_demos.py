@@ -34,6 +34,23 @@ def check_dome_speed_error(results):
     assert front and front <= {(r["element"], r["cells"]) for r in rows}
 
 
+def check_drape_speed_error(results):
+    # --short: LTR on 4 x 4 and 6 x 6 against 8 x 8 over the first 30 % of the stroke; the
+    # speed-error helpers themselves are checked in test_speed_error.py
+    rows = results["rows"]
+    assert [(r["element"], r["n"]) for r in rows] == [("LTR", 4), ("LTR", 6)]
+    assert all(r["completed"] and r["samples"] >= 60 for r in rows)
+    # the coarse profiles differ from the reference's by less than the largest shear on its
+    # line (the same quantity, not noise) and by more than nothing (other meshes)
+    largest = max(abs(v) for v in results["reference"]["shear_deg"] if v is not None)
+    assert all(0.0 < r["error"] < largest for r in rows)
+    # the largest fibre stresses of the coarse meshes within 7-17 % of the reference's
+    # (measured): under 100 %, the same quantity compared, not another
+    assert all(0.0 <= r["fibre_stress_error"] < 1.0 and r["time_s"] > 0.0 for r in rows)
+    front = {tuple(p) for p in results["pareto_front"]}
+    assert front and front <= {(r["element"], r["n"]) for r in rows}
+
+
 def check_diaphragm_forming(results):
     """--short: lay-up A between the diaphragms and in the rubber press, the first 30 % of each
     load path on the coarse meshes of one element size."""
@@ -242,6 +259,7 @@ CHECKS = {"appendix_c_one_element": check_appendix_c,
           "hemisphere_drape_fabric": check_hemisphere_drape_fabric,
           "diaphragm_forming": check_diaphragm_forming,
           "dome_speed_error": check_dome_speed_error,
+          "drape_speed_error": check_drape_speed_error,
           "laminate_remap": check_laminate_remap,
           "appendix_d3_elastoplastic": check_appendix_d3,
           "appendix_e3_orthotropic": check_appendix_e3,
@@ -263,6 +281,7 @@ FILES = {"appendix_c_one_element": ["appendix_c_convergence.png"],
          "locking_refinement": ["refinement.png"], "locking_step_size": ["step_size.png"],
          "locking_speed_error": ["speed_error.png", "speed_error.csv"],
          "dome_speed_error": ["dome_speed_error.png", "dome_speed_error.csv"],
+         "drape_speed_error": ["drape_speed_error.png", "drape_speed_error.csv"],
          "rubber_ball_inflation": ["ball_pressure_stretch.png"],
          "diaphragm_forming": ["contours.png", "shear_135.png", "s2.png"],
          "cao_bias_extension": ["cao_bias_extension.png"],
