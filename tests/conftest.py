@@ -10,6 +10,10 @@
 * `@pytest.mark.serial` tests run only on a single rank. With more ranks they are skipped, and
   rank 0 writes their node ids to the file named by $FIBRE_DOLFINX_SERIAL_IDS (if set), for
   .ci/setup's serial pass to run exactly those on one rank.
+* Every temporary directory of a session (tempfile's, shared_tmp's, pytest's tmp_path's)
+  lies in one root, `fibre_dolfinx_suite_*` in the system's temporary directory, removed when
+  the session passes (kept, and named, when it fails): a suite run wrote some 240 MB of
+  outputs there and left them behind.
 * tests/reference (independent numpy models of the thesis' examples) is importable as
   `reference` (tests/ is on sys.path).
 * The suite compiles its kernels at -O1 (tests/jit/dolfinx/dolfinx_jit_parameters.json, found
@@ -22,6 +26,7 @@
 
 import gc
 import os
+import shutil
 import sys
 import tempfile
 import traceback
@@ -32,6 +37,21 @@ from comm import COMM, wait_for_all
 
 # before anything is compiled (dolfinx reads its JIT parameters once, at the first compile)
 os.environ["XDG_CONFIG_HOME"] = str(Path(__file__).resolve().parent / "jit")
+
+# the session's temporary root, the same on every rank (rank 0 makes it)
+SESSION_TMP = COMM.bcast(tempfile.mkdtemp(prefix="fibre_dolfinx_suite_") if COMM.rank == 0
+                         else None, root=0)
+tempfile.tempdir = SESSION_TMP
+
+
+def pytest_sessionfinish(session, exitstatus):
+    wait_for_all()                          # every rank done with its files
+    if COMM.rank != 0:
+        return
+    if exitstatus == 0:
+        shutil.rmtree(SESSION_TMP, ignore_errors=True)
+    else:
+        sys.stderr.write(f"\nthe tests' temporary files are kept in {SESSION_TMP}\n")
 
 
 def pytest_configure(config):
