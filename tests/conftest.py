@@ -10,10 +10,10 @@
 * `@pytest.mark.serial` tests run only on a single rank. With more ranks they are skipped, and
   rank 0 writes their node ids to the file named by $FIBRE_DOLFINX_SERIAL_IDS (if set), for
   .ci/setup's serial pass to run exactly those on one rank.
-* Every temporary directory of a session (tempfile's, shared_tmp's, pytest's tmp_path's)
-  lies in one root, `fibre_dolfinx_suite_*` in the system's temporary directory, removed when
-  the session passes (kept, and named, when it fails): a suite run wrote some 240 MB of
-  outputs there and left them behind.
+* Every temporary directory the tests make (tempfile's, shared_tmp's) lies in one root,
+  `fibre_dolfinx_suite_*` in the system's temporary directory, removed when the session
+  passes (kept, and named, when it fails): a suite run wrote some 240 MB of outputs there and
+  left them behind.
 * tests/reference (independent numpy models of the thesis' examples) is importable as
   `reference` (tests/ is on sys.path).
 * The suite compiles its kernels at -O1 (tests/jit/dolfinx/dolfinx_jit_parameters.json, found
@@ -38,15 +38,20 @@ from comm import COMM, wait_for_all
 # before anything is compiled (dolfinx reads its JIT parameters once, at the first compile)
 os.environ["XDG_CONFIG_HOME"] = str(Path(__file__).resolve().parent / "jit")
 
-# the session's temporary root, the same on every rank (rank 0 makes it)
-SESSION_TMP = COMM.bcast(tempfile.mkdtemp(prefix="fibre_dolfinx_suite_") if COMM.rank == 0
-                         else None, root=0)
+# the session's temporary root, the same on every rank (rank 0 makes it; a child session a
+# test starts may be given its parent's, $FIBRE_DOLFINX_TEST_TMP, which it then leaves alone).
+# pytest's own tmp_path directories stay where pytest keeps them (its retention of the last
+# three runs, and its clean-up at exit, expect them there)
+os.environ.setdefault("PYTEST_DEBUG_TEMPROOT", tempfile.gettempdir())
+GIVEN_TMP = os.environ.get("FIBRE_DOLFINX_TEST_TMP")
+SESSION_TMP = GIVEN_TMP or COMM.bcast(
+    tempfile.mkdtemp(prefix="fibre_dolfinx_suite_") if COMM.rank == 0 else None, root=0)
 tempfile.tempdir = SESSION_TMP
 
 
 def pytest_sessionfinish(session, exitstatus):
     wait_for_all()                          # every rank done with its files
-    if COMM.rank != 0:
+    if COMM.rank != 0 or GIVEN_TMP:
         return
     if exitstatus == 0:
         shutil.rmtree(SESSION_TMP, ignore_errors=True)

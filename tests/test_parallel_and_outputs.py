@@ -276,7 +276,8 @@ def test_an_exception_in_a_fixture_on_one_rank_aborts_all(shared_tmp):
             ["mpirun", "--oversubscribe", "-n", "2", sys.executable, "-m", "mpi4py", "-m",
              "pytest", "-q", "-p", "no:cacheprovider", "test_fixture.py"],
             capture_output=True, text=True, timeout=120, cwd=child,
-            env=clean_env(FIBRE_DOLFINX_SERIAL_IDS=str(ids)))
+            env=clean_env(FIBRE_DOLFINX_SERIAL_IDS=str(ids),
+                          FIBRE_DOLFINX_TEST_TMP=str(child)))
         result = (proc.returncode, proc.stderr, ids.read_text() if ids.exists() else None)
     returncode, stderr, listed = COMM.bcast(result, root=0)
     assert returncode != 0
