@@ -122,7 +122,9 @@ class Checkpoints:
         self.path, self.comm, self.every = Path(out_dir) / FILE, comm, every
         self.written, self.seconds, self.bytes, self.step = 0, 0.0, 0, None
         self._keys: dict[int, tuple[fem.FunctionSpace, np.ndarray]] = {}
-        self._steps: list[tuple[int, str]] = []     # (id, JSON) of the step records so far
+        # (record, its JSON) of the step records so far: the record itself is held, so that
+        # `is` tells a new record from an old one (an id can be reused once its object is gone)
+        self._steps: list[tuple[dict, str]] = []
 
     def _document(self, meta: dict, scalars: dict) -> str:
         """The checkpoint's JSON. The step records (meta["steps"], the run's summary so far)
@@ -133,10 +135,9 @@ class Checkpoints:
             return json.dumps({"version": VERSION, "meta": meta, "scalars": scalars})
         steps = meta["steps"]
         kept = 0
-        while kept < min(len(steps), len(self._steps)) and self._steps[kept][0] == id(
-                steps[kept]):
+        while kept < min(len(steps), len(self._steps)) and self._steps[kept][0] is steps[kept]:
             kept += 1
-        self._steps[kept:] = [(id(r), json.dumps(r)) for r in steps[kept:]]
+        self._steps[kept:] = [(r, json.dumps(r)) for r in steps[kept:]]
         rest = json.dumps({k: v for k, v in meta.items() if k != "steps"})
         joined = ", ".join(text for _, text in self._steps)
         meta_json = rest[:-1] + (", " if rest != "{}" else "") + f'"steps": [{joined}]}}'
