@@ -59,7 +59,8 @@ def verdict(history: list[dict], eps_u: float, eps_d: float, roundoff_stop: bool
             divergence: float = 0.0) -> str | None:
     """Decide after the last record of `history`: "converged" (ε_u ≤ eps_u and every block's
     ε_d ≤ eps_d), "roundoff" (with roundoff_stop: the increments stagnate below ROUNDOFF, no
-    longer halving, with ε_u ≤ UNBALANCE_AT_ROUNDOFF), "diverged" (a non-finite norm),
+    longer halving, with ε_u ≤ UNBALANCE_AT_ROUNDOFF or, at rest, the residual that fraction
+    of iteration 0's), "diverged" (a non-finite norm),
     "exploded" (with divergence > 0: a residual norm above divergence times that of iteration
     0), "at_rest" (a zero residual at iteration 0), or None (iterate on)."""
     last = history[-1]
