@@ -136,8 +136,10 @@ def _watch(process: subprocess.Popen, peaks: dict, t0: float, timeout: float):
 
 
 def run_once(case: Case, ranks: int, *, sets: list[str] = (), petsc: dict | None = None,
-             timeout: float = 3600.0) -> dict:
-    """One run of the case on `ranks` ranks: its summary's numbers, wall time, memory."""
+             timeout: float = 3600.0, code: Path = REPO) -> dict:
+    """One run of the case on `ranks` ranks: its summary's numbers, wall time, memory.
+    `code`: the tree whose fibre_dolfinx runs (another commit's, exported), the scene this
+    one's."""
     with tempfile.TemporaryDirectory(prefix="fibre_bench_") as tmp:
         out = Path(tmp) / "out"
         command = ["mpirun", "-n", str(ranks), "--bind-to", "none", sys.executable, "-m",
@@ -146,7 +148,7 @@ def run_once(case: Case, ranks: int, *, sets: list[str] = (), petsc: dict | None
             command += ["--set", item]
         for key, value in (petsc or {}).items():
             command += ["--petsc", f"{key}={value}"]
-        env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1",
+        env = dict(os.environ, PYTHONPATH=str(code), OMP_NUM_THREADS="1",
                    OPENBLAS_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1",
                    OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", PYTHONDONTWRITEBYTECODE="1")
         load_before = os.getloadavg()[0]
@@ -327,17 +329,17 @@ def write(rows: list[dict], meta: dict, out: Path, stem: str, columns=COLUMNS) -
 
 
 def measure(cases: list[Case], ranks: list[int], repeats: int, quick: bool, *,
-            variants: list[tuple[str, dict, list[str]]] | None = None, say=print) -> list[dict]:
-    """Every case × ranks (× variant: name, PETSc options, extra --set) `repeats` times,
-    interleaved (repeat r of every configuration before repeat r + 1) so that a change of the
-    machine's load spreads over all of them; one median row each."""
-    variants = variants or [("", {}, [])]
+            variants: list[tuple] | None = None, say=print) -> list[dict]:
+    """Every case × ranks (× variant: name, PETSc options, extra --set[, the code tree])
+    `repeats` times, interleaved (repeat r of every configuration before repeat r + 1) so that
+    a change of the machine's load spreads over all of them; one median row each."""
+    variants = [(*v, REPO)[:4] for v in variants or [("", {}, [])]]
     configs = [(c, n, v) for c in cases for v in variants for n in ranks]
     records: dict[int, list[dict]] = {i: [] for i in range(len(configs))}
     for r in range(repeats):
-        for i, (case, n, (vname, petsc, extra)) in enumerate(configs):
+        for i, (case, n, (vname, petsc, extra, code)) in enumerate(configs):
             sets = [*(case.quick if quick else []), *extra]
-            record = run_once(case, n, sets=sets, petsc=petsc)
+            record = run_once(case, n, sets=sets, petsc=petsc, code=code)
             record["variant"] = vname
             records[i].append(record)
             t = record.get("timing", {})
@@ -346,7 +348,7 @@ def measure(cases: list[Case], ranks: list[int], repeats: int, quick: bool, *,
                 f"factor {t.get('factor_s', 0):.2f} s  its {record.get('newton')}  "
                 f"load {record['load_before']:.2f}")
     rows = []
-    for i, (case, _, (vname, _, _)) in enumerate(configs):
+    for i, (case, _, (vname, *_)) in enumerate(configs):
         row = median_row(records[i])
         row["variant"] = vname
         row["case_note"] = case.note

@@ -281,6 +281,18 @@ def test_tangent_by_central_differences():
     direction = [rng.standard_normal(len(a)) for a in start]
     assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [])
     b = _compat.create_vector_from_maps(assembly.maps)
+    # the forms are assembled in the plies' displacements y = T·z (y_k = u + s_k for the
+    # shifted blocks, laminate/element.py): Newton's residual is Tᵀ·R_y, its tangent
+    # Tᵀ·K_y·T, checked here in the unknowns z themselves
+    shifted = problem.prolongation.shifted
+    assert shifted == list(range(1, 3)), shifted            # the slips of plies 2 and 3
+    offsets = np.cumsum([0, *assembly.owned_sizes])
+
+    def transpose_T(owned: np.ndarray) -> np.ndarray:        # Tᵀ·r: r_0 += Σ_k r_k
+        out = owned.copy()
+        for k in shifted:
+            out[offsets[0]:offsets[1]] += owned[offsets[k]:offsets[k + 1]]
+        return out
 
     def residual(h: float) -> np.ndarray:
         for u, x0, d in zip(problem.unknowns, start, direction, strict=True):
@@ -288,16 +300,18 @@ def test_tangent_by_central_differences():
             u.x.scatter_forward()
         problem.before_assembly()
         assembly.internal(b, assembly.maps)
-        return b.array.copy()
+        return transpose_T(b.array)
 
     A = assembly.create_matrix()
     residual(0.0)
     assembly.matrix(A, [])
     d_vec = b.duplicate()
-    _compat.scatter_local_vectors(d_vec, direction, assembly.maps)
+    direction_y = [d + direction[0] if k in shifted else d for k, d in enumerate(direction)]
+    _compat.scatter_local_vectors(d_vec, direction_y, assembly.maps)       # T·d
     d_vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
     Kd = b.duplicate()
     A.mult(d_vec, Kd)
+    Kd.array[:] = transpose_T(Kd.array)
     reference = math.sqrt(COMM.allreduce(float(Kd.array @ Kd.array), op=MPI.SUM))
     errors = []
     for h in (1e-4, 1e-5):

@@ -35,6 +35,17 @@ docs/performance.md). Measured cold:
 two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two plies and
 187 s for four. `FUSED_PLIES = False`: every ply's forms of their own (the reference path).
 
+Ply variables. Newton's unknowns are z = [u, s_2, ..., s_n, ε̄], the forms are assembled in
+y = [u, d_2, ..., d_n, ε̄] with d_k = u + s_k (y = T·z; ply 1's d_1 is u): a ply's material
+work then depends on its own d_k only, one Jacobian block where the slips' variables give four
+(u-u, u-s, s-u, s-s, the same element matrix), and its residual one vector where they give
+two. The interfaces couple neighbouring d's; the film's rate depends on the slips through
+s_{k+1} − s_k = d_{k+1} − d_k (the column of u: ∂/∂u at fixed slips, less ∂/∂s_2 at the
+interface from ply 1, whose test δs_2 = δd_2 − δu also gives a row of u). The solver's layout
+takes R_z = Tᵀ·R_y and K_z = Tᵀ·K_y·T through its prolongation (Prolongations.shifted:
+layouts.Prolonged's P' = T·P), the same equations to round-off. `PLY_VARIABLES = False`:
+the forms in z (the reference path).
+
 Stacked plies (``stacked = true``): the reference the element is measured against. Every ply
 k ≥ 2 is a membrane of its own (3D slip, the top ply's element), held to its neighbours by a
 normal penalty κ ((s_{k+1} − s_k)·n) (penalty contact of stacked plies on coincident meshes),
@@ -66,6 +77,7 @@ from .remap import Remapper
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
 FUSED_PLIES = True            # plies built alike share compiled forms (module doc)
+PLY_VARIABLES = True          # the assembly's variables: the plies' displacements (module doc)
 
 
 # -- the laminate -----------------------------------------------------------------------------
@@ -203,6 +215,7 @@ class Laminate(Sheet):
         # the parts of plies built alike as instances of the first's compiled forms (module
         # doc: compile cost); False: every ply's forms of their own (the reference path)
         self.fused = FUSED_PLIES
+        self.ply_variables = PLY_VARIABLES
         self._parts = None
         self._template_depends: dict[int, list] = {}
         # condensed CMF (element.assumed_strain): every ply's ε̄ = the cell average of its
@@ -249,6 +262,11 @@ class Laminate(Sheet):
         return field
 
     # -- unknowns and supports --------------------------------------------------------------
+    def variable(self, ply: Ply) -> fem.Function:
+        """The unknown whose block of the assembly is ply k's: with ply variables its
+        displacement d_k = u + s_k (module doc), the block of s_k (of u for ply 1)."""
+        return self.u if ply.index == 1 else ply.slip
+
     def block(self, unknown: fem.Function) -> int:
         """The block of an unknown in Newton's vector (0: the top ply's displacement)."""
         if unknown is self.u:
@@ -263,11 +281,16 @@ class Laminate(Sheet):
             self.frames = [SemiQuadratic(W, top.tangential) for W in self.spaces[1:]]
             for frames in self.frames:
                 frames.norm_with_block0 = True
-            return Prolongations([top, *self.frames])
+            return Prolongations([top, *self.frames], self._shifted())
         sq = None if top.tangential else top
         self.frames = [SlipFrames(W, s, self.u, self.spec["reference_direction"], sq)
                        for W, s in zip(self.spaces[1:], self.slips, strict=True)]
-        return Prolongations([top, *self.frames])
+        return Prolongations([top, *self.frames], self._shifted())
+
+    def _shifted(self) -> list[int]:
+        """The blocks whose assembly variable is the unknown plus u (module doc: ply
+        variables): the slips' with PLY_VARIABLES."""
+        return [self.block(s) for s in self.slips] if self.ply_variables else []
 
     def _supports(self) -> tuple[list, list]:
         """Dirichlet conditions of the [[bc]] entries with `ply`: on that ply's slip."""
@@ -348,7 +371,8 @@ class Laminate(Sheet):
         """Per block of Newton's vector, the parts of its residual with their dependencies:
         (form, [(coefficient, unknown)]): the form's derivative by `coefficient` in the
         direction of `unknown`'s trial function is its Jacobian block in that unknown's
-        column (a ply's displacement u + s stands for u and for s alike). A part of a ply,
+        column (a ply's displacement u + s stands for u and for s alike; `coefficient` may be
+        ((c, sign), ...), a sum of derivatives: _terms). A part of a ply,
         interface or stacked pair built alike to an earlier one (module doc: compile cost) is
         that one's `_compat.Instance` with this one's coefficients; the parts of every block
         in the order of the plies, then the interfaces, then the stacked pairs."""
@@ -392,6 +416,8 @@ class Laminate(Sheet):
                     _check_substitution(t, template[0], substitute)
 
                 def get(x, s=substitute):
+                    if isinstance(x, tuple):                # a column's terms (_terms)
+                        return tuple((s.get(id(c), c), sign) for c, sign in x)
                     return s.get(id(x), x)
                 parts += [(get(row), _compat.Instance(t, substitute),
                            [(get(c), get(unknown)) for c, unknown in depends])
@@ -399,9 +425,17 @@ class Laminate(Sheet):
         return parts
 
     def _ply_parts(self, ply: Ply) -> list[tuple]:
-        """The material work of a ply on the displacement and on its slip (eq. 4.2), and its
-        CMF constraints."""
+        """The material work of a ply (eq. 4.2) and its CMF constraints: with ply variables on
+        its displacement's block alone (module doc), else on the displacement and on its slip."""
         u, d = self.u, ply.displacement
+        if self.ply_variables:
+            row = self.variable(ply)
+            depends = [(d, row)] + [(e, e) for e in ply.assumed_strain.values()]
+            parts = [(row, self._material_work(ply, ufl.TestFunction(row.function_space)),
+                      depends)]
+            parts += [(e, self._constraint(ply, law, e), [(d, row), (e, e)])
+                      for law, e in ply.assumed_strain.items()]
+            return parts
         depends = [(d, u)] + ([(d, ply.slip)] if ply.index > 1 else []) + [
             (e, e) for e in ply.assumed_strain.values()]
         parts = [(u, self._material_work(ply, ufl.TestFunction(u.function_space)), depends)]
@@ -413,19 +447,36 @@ class Laminate(Sheet):
             parts.append((e, self._constraint(ply, law, e), depends))
         return parts
 
+    def _pair_parts(self, upper: Ply, lower: Ply, work) -> list[tuple]:
+        """The parts of a form that acts between two plies through their slips' difference
+        s_l − s_u and the top ply's u (an interface's film, a stacked pair's contact):
+        work(ply, v) is its residual on ply `ply` (upper or lower) for the test v. In the
+        slips' variables the rows of the slips; with ply variables (module doc) the rows of
+        both plies' displacements (ply 1's: u), and the column of u ∂/∂u at fixed slips
+        less ∂/∂s_l when the upper ply is ply 1 (the difference is d_l − u there)."""
+        u = self.u
+        if not self.ply_variables:
+            depends = [(u, u), (lower.slip, lower.slip)] + (
+                [(upper.slip, upper.slip)] if upper.index > 1 else [])
+            return [(ply.slip, work(ply, ufl.TestFunction(ply.slip.function_space)), depends)
+                    for ply in (lower, upper) if ply.index > 1]
+        column_u = ((u, 1.0), (lower.slip, -1.0)) if upper.index == 1 else u
+        depends = [(column_u, u), (lower.slip, lower.slip)] + (
+            [(upper.slip, upper.slip)] if upper.index > 1 else [])
+        rows = [self.variable(ply) for ply in (lower, upper)]
+        return [(row, work(ply, ufl.TestFunction(row.function_space)), depends)
+                for ply, row in zip((lower, upper), rows, strict=True)]
+
     def _interface_parts(self, upper: Ply, lower: Ply, tau) -> list[tuple]:
         """The film's traction on ply k + 1 and its reaction on ply k (eq. 4.6)."""
         area = 1.0 / self.top_kin.thickness_ratio           # dA/dA0 of the top ply
         dA = self.interface_measure()
-        depends = [(self.u, self.u), (lower.slip, lower.slip)] + (
-            [(upper.slip, upper.slip)] if upper.index > 1 else [])
-        # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
-        v = ufl.TestFunction(lower.slip.function_space)
-        parts = [(lower.slip, -ufl.dot(tau, v) * area * dA, depends)]
-        if upper.index > 1:
-            v = ufl.TestFunction(upper.slip.function_space)
-            parts.append((upper.slip, ufl.dot(tau, v) * area * dA, depends))
-        return parts
+
+        def work(ply: Ply, v) -> ufl.Form:
+            # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
+            sign = -1.0 if ply is lower else 1.0
+            return sign * ufl.dot(tau, v) * area * dA
+        return self._pair_parts(upper, lower, work)
 
     def _stacked_parts(self, upper: Ply, lower: Ply) -> list[tuple]:
         """The normal penalty contact of neighbouring stacked plies."""
@@ -433,11 +484,11 @@ class Laminate(Sheet):
         dA = self.interface_measure()
         n, kappa = self.top_kin.n, self.contact_penalty()
         gap = ufl.dot(lower.slip - upper.slip, n)
-        depends = [(self.u, self.u), (lower.slip, lower.slip)] + (
-            [(upper.slip, upper.slip)] if upper.index > 1 else [])
-        return [(ply.slip, sign * kappa * gap * ufl.dot(ufl.TestFunction(ply.slip.function_space),
-                                                         n) * area * dA, depends)
-                for ply, sign in ((lower, 1.0), (upper, -1.0)) if ply.index > 1]
+
+        def work(ply: Ply, v) -> ufl.Form:
+            sign = 1.0 if ply is lower else -1.0
+            return sign * kappa * gap * ufl.dot(v, n) * area * dA
+        return self._pair_parts(upper, lower, work)
 
     def contact_penalty(self) -> float:
         """κ [N/mm³] of stacked plies: the factor times E h / h_e² of the stiffest ply."""
@@ -471,16 +522,17 @@ class Laminate(Sheet):
         for i, block in enumerate(self.residual_parts()):
             for form, depends in block:
                 if not isinstance(form, _compat.Instance):
-                    arrays.append({(i, self.block(unknown)): ufl.derivative(
+                    arrays.append({(i, self.block(unknown)): _derivative(
                         form, coefficient, ufl.TrialFunction(unknown.function_space))
                         for coefficient, unknown in depends})
                     continue
                 template, array = form.template, {}
                 for (_, unknown), (c0, unknown0) in zip(
                         depends, self._template_depends[id(template)], strict=True):
-                    key = (id(template), id(c0), id(unknown0))
+                    key = (id(template), tuple((id(c), sign) for c, sign in _terms(c0)),
+                           id(unknown0))
                     if key not in derivatives:
-                        derivatives[key] = _compat.Template(ufl.derivative(
+                        derivatives[key] = _compat.Template(_derivative(
                             template.expr, c0, ufl.TrialFunction(unknown0.function_space)))
                     array[i, self.block(unknown)] = _compat.Instance(derivatives[key],
                                                                      form.substitute)
@@ -596,6 +648,22 @@ class Laminate(Sheet):
             out[f"interface_traction_magnitude_ply{k}"] = (
                 ufl.sqrt(ufl.dot(tau, tau) + RATE_FLOOR ** 2), INTERFACE_DEGREE)
         return out
+
+
+def _terms(coefficient) -> tuple:
+    """A dependency's coefficient as ((coefficient, sign), ...): with ply variables a column
+    may be a sum of derivatives (Laminate._pair_parts)."""
+    return coefficient if isinstance(coefficient, tuple) else ((coefficient, 1.0),)
+
+
+def _derivative(form: ufl.Form, coefficient, trial) -> ufl.Form:
+    """Σ sign · ufl.derivative(form, c, trial) over the terms of `coefficient` (_terms)."""
+    out = None
+    for c, sign in _terms(coefficient):
+        term = ufl.derivative(form, c, trial)
+        term = term if sign > 0 else -term
+        out = term if out is None else out + term
+    return out
 
 
 def _substitution(template: tuple[Ply, ...], plies: tuple[Ply, ...]) -> dict | None:

@@ -298,10 +298,12 @@ class SlipDirichlet:
 
 class Prolongations:
     """The prolongations of the leading blocks of Newton's vector (layouts.Prolonged): the top
-    ply's, then every ply's slip frames."""
+    ply's, then every ply's slip frames. `shifted`: the blocks whose variable in the assembly
+    is the block's unknown plus block 0's (element.py, "ply variables": d_k = u + s_k)."""
 
-    def __init__(self, blocks: list):
+    def __init__(self, blocks: list, shifted: list[int] = ()):
         self.blocks = blocks
+        self.shifted = list(shifted)
 
     def update(self, u: fem.Function | None = None) -> None:
         for block in self.blocks:

@@ -26,6 +26,8 @@ reactions (internal minus external nodal forces of the displacement) in `reactio
                 prolongation or None per leading block) reduces several blocks alike, P =
                 diag(T_0, T_1, ..., I): the multi-layer element's plies (their in-plane slips
                 in nodal tangent frames), with the supports of each block on its own rows.
+                Its `shifted` blocks are assembled in other variables, y_k = z_k + z_0 (the
+                plies' displacements u + s_k): Newton on (T·P)ᵀ·R_y and (T·P)ᵀ·K_y·(T·P).
 
 Every layout keeps the reactions of every block (`reactions`, owned full-space entries; block
 0's is `reaction`): the nodal forces of the internal minus external forces before the supports
@@ -270,9 +272,14 @@ class Prolonged(Blocks):
                      for p, n in zip(blocks, self.sizes, strict=True)]      # see begin
         self.P = block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm)
         self.R = block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm)
+        # the assembly's variables y = T·z (`shifted` blocks: y_k = z_k + z_0, module doc):
+        # Newton's residual Pᵀ·Tᵀ·R_y and Jacobian (T·P)ᵀ·K_y·(T·P)
+        self.shifted = list(getattr(prolongation, "shifted", ()))
+        self.P_assembly = self.P if not self.shifted else block_diagonal(
+            self._matrices("T"), self.full_sizes, self.sizes, self.comm, shifted=self.shifted)
         self.A_full = assembly.create_matrix()
         assembly.matrix(self.A_full, [])     # entries (even zero) fix the structure for PtAP
-        self.A = self.A_full.ptap(self.P)
+        self.A = self.A_full.ptap(self.P_assembly)
         self.A.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
         self.x = self.P.createVecRight()     # reduced unknowns
         self.b = self.x.duplicate()
@@ -294,6 +301,9 @@ class Prolonged(Blocks):
     def begin(self) -> None:
         """P, R and the reduced supports from the prolongations' current T and L."""
         block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm, out=self.P)
+        if self.shifted:
+            block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm,
+                           out=self.P_assembly, shifted=self.shifted)
         block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm, out=self.R)
         self.reduced_bcs = [None if p is None else p.dirichlet(bcs) for p, bcs in
                             zip(self.prolongations, self.assembly.bcs_by_block, strict=True)]
@@ -324,9 +334,9 @@ class Prolonged(Blocks):
     def residual(self, x: PETSc.Vec, b: PETSc.Vec, x_local: list[np.ndarray]) -> None:
         full = self.full
         self.assembly.internal(full, self.vector_maps)
-        self.P.multTranspose(full, self.reduced_internal)          # internal forces: Tᵀ·F
+        self.P_assembly.multTranspose(full, self.reduced_internal)  # internal forces: Tᵀ·F
         self.assembly.add_external(full, self.work, self.vector_maps, self.full_blocks(full)[0])
-        self.P.multTranspose(full, b)                               # Pᵀ·R
+        self.P_assembly.multTranspose(full, b)                      # Pᵀ·R
         self.R.multTranspose(b, self.internal_vector)               # work-consistent: Lᵀ·Tᵀ·R
         for reaction, block in zip(self.reactions, self.full_blocks(self.internal_vector),
                                    strict=True):
@@ -339,7 +349,7 @@ class Prolonged(Blocks):
 
     def jacobian(self, A: PETSc.Mat) -> None:
         self.assembly.matrix(self.A_full, [])
-        self.A_full.ptap(self.P, result=A)     # Pᵀ·K·P
+        self.A_full.ptap(self.P_assembly, result=A)     # Pᵀ·K·P
         first = self.x.getOwnershipRange()[0]
         rows = [self.offsets[k] + reduced.rows for k, reduced in enumerate(self.reduced_bcs)
                 if reduced is not None]
@@ -365,6 +375,8 @@ class Prolonged(Blocks):
         return pairs
 
     def destroy(self) -> None:
+        if self.P_assembly is not self.P:
+            self.P_assembly.destroy()
         for obj in (self.A, self.b, self.x, self.P, self.R, self.A_full, self.full, self.x_full,
                     self.base, self.work, self.work2, self.reduced_internal,
                     self.internal_vector):
