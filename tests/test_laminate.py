@@ -279,19 +279,22 @@ def test_tangent_by_central_differences():
         u.x.scatter_forward()
     start = [u.x.array.copy() for u in problem.unknowns]
     direction = [rng.standard_normal(len(a)) for a in start]
-    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [])
+    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [],
+                        variables=problem.variables)
     b = _compat.create_vector_from_maps(assembly.maps)
-    # the forms are assembled in the plies' displacements y = T·z (y_k = u + s_k for the
-    # shifted blocks, laminate/element.py): Newton's residual is Tᵀ·R_y, its tangent
-    # Tᵀ·K_y·T, checked here in the unknowns z themselves
-    shifted = problem.prolongation.shifted
-    assert shifted == list(range(1, 3)), shifted            # the slips of plies 2 and 3
+    # the forms are assembled in the plies' displacements and relative slips y = T·z
+    # (laminate/element.py, "ply variables": every block of y a signed sum of blocks of z):
+    # Newton's residual is Tᵀ·R_y, its tangent Tᵀ·K_y·T, checked here in the unknowns z
+    combinations = problem.prolongation.variables
+    assert len(combinations) == len(problem.unknowns) + 2, combinations     # w_1, w_2
     offsets = np.cumsum([0, *assembly.owned_sizes])
+    z_size = offsets[len(problem.unknowns)]
 
-    def transpose_T(owned: np.ndarray) -> np.ndarray:        # Tᵀ·r: r_0 += Σ_k r_k
-        out = owned.copy()
-        for k in shifted:
-            out[offsets[0]:offsets[1]] += owned[offsets[k]:offsets[k + 1]]
+    def transpose_T(owned: np.ndarray) -> np.ndarray:        # Tᵀ·r (owned entries)
+        out = np.zeros(z_size)
+        for b_y, terms in enumerate(combinations):
+            for b_z, sign in terms:
+                out[offsets[b_z]:offsets[b_z + 1]] += sign * owned[offsets[b_y]:offsets[b_y + 1]]
         return out
 
     def residual(h: float) -> np.ndarray:
@@ -306,16 +309,16 @@ def test_tangent_by_central_differences():
     residual(0.0)
     assembly.matrix(A, [])
     d_vec = b.duplicate()
-    direction_y = [d + direction[0] if k in shifted else d for k, d in enumerate(direction)]
+    direction_y = [sum(sign * direction[b_z] for b_z, sign in terms) for terms in combinations]
     _compat.scatter_local_vectors(d_vec, direction_y, assembly.maps)       # T·d
     d_vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-    Kd = b.duplicate()
-    A.mult(d_vec, Kd)
-    Kd.array[:] = transpose_T(Kd.array)
-    reference = math.sqrt(COMM.allreduce(float(Kd.array @ Kd.array), op=MPI.SUM))
+    Kd_y = b.duplicate()
+    A.mult(d_vec, Kd_y)
+    Kd = transpose_T(Kd_y.array)
+    reference = math.sqrt(COMM.allreduce(float(Kd @ Kd), op=MPI.SUM))
     errors = []
     for h in (1e-4, 1e-5):
-        difference = (residual(h) - residual(-h)) / (2.0 * h) - Kd.array
+        difference = (residual(h) - residual(-h)) / (2.0 * h) - Kd
         errors.append(math.sqrt(COMM.allreduce(float(difference @ difference), op=MPI.SUM))
                       / reference)
     assert errors[1] < 1e-7, errors

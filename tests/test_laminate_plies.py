@@ -2,8 +2,8 @@
 cost"): the plies built alike share one compiled form per part (`_compat.Template`), so the set-up
 compiles as many forms for six plies as for three, and the iterates are those of every ply's
 forms compiled on their own (the reference path, `FUSED_PLIES = False`) and of the code before;
-the forms in the plies' displacements u + s_k ("ply variables") add no block to the
-displacement's row per ply."""
+the forms in the plies' displacements u + s_k and the relative slips ("ply variables") add no
+block to the displacement's row per ply."""
 
 import copy
 
@@ -55,7 +55,8 @@ def compiled_forms(plies: int, monkeypatch, fused: bool = True) -> int:
     with monkeypatch.context() as patch:
         patch.setattr(dolfinx.jit, "ffcx_jit", counting)
         problem = Simulation(load_scene(None, raw=laminate(plies)), COMM).problem
-        assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [])
+        assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [],
+                            variables=problem.variables)
         problem.before_assembly()
         problem.condense()
         b = _compat.create_vector_from_maps(assembly.maps)
@@ -82,22 +83,24 @@ def test_set_up_compiles_independent_of_ply_count(monkeypatch):
 def jacobian_blocks(plies: int) -> list[tuple[int, int]]:
     """(row, column) of every compiled block the laminate's Jacobian assembles (per rule)."""
     problem = Simulation(load_scene(None, raw=laminate(plies)), COMM).problem
-    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [])
+    assembly = Assembly(problem.residuals, problem.unknowns, problem.jacobian, [],
+                        variables=problem.variables)
     return [(i, j) for i, j, _ in assembly.J_entries]
 
 
 def test_a_ply_adds_its_own_blocks_and_none_to_the_displacement():
-    """In the plies' displacements d_k = u + s_k (element.py, "ply variables") a ply k > 1
-    adds 13 blocks, counted from the forms: its material work in row d_k and columns d_k,
-    ε̄_1, ε̄_2 (3), its two CMF constraints in rows ε̄ and columns d_k, ε̄ (4), its interface
-    to the ply above in rows d_k, d_{k−1} and columns u, d_k, d_{k−1} (6); in the slips'
-    variables it was 20 (the material in rows u and s_k, columns u, s_k, ε̄_1, ε̄_2: 8; the
-    constraints with a column of u: 6). The displacement's row keeps ply 1's blocks and the
-    interface from it: 5 for 3 plies as for 6 (in the slips' variables 4 more per ply)."""
+    """In the plies' displacements d_k = u + s_k and the interfaces' relative slips w_k
+    (element.py, "ply variables") a ply k > 1 adds 9 blocks, counted from the forms: its
+    material work in row d_k and columns d_k, ε̄_1, ε̄_2 (3), its two CMF constraints in rows ε̄
+    and columns d_k, ε̄ (4), its interface to the ply above in row w_k and columns u, w_k (2);
+    in the slips' variables it was 20 (the material in rows u and s_k, columns u, s_k, ε̄_1,
+    ε̄_2: 8; the constraints with a column of u: 6; the film in rows s_k, s_{k−1} and columns
+    u, s_k, s_{k−1}: 6). The displacement's row keeps ply 1's material blocks alone: 3 for 3
+    plies as for 6 (in the slips' variables 4 more per ply)."""
     three, six = jacobian_blocks(3), jacobian_blocks(6)
-    assert len(six) - len(three) == 3 * 13, (len(three), len(six))
+    assert len(six) - len(three) == 3 * 9, (len(three), len(six))
     row_u = [sum(1 for i, _ in blocks if i == 0) for blocks in (three, six)]
-    assert row_u == [5, 5], row_u
+    assert row_u == [3, 3], row_u
 
 
 def histories(summary: dict) -> list[list[float]]:
@@ -124,10 +127,11 @@ def test_iterates_are_those_of_every_ply_on_its_own(monkeypatch, shared_tmp):
     compiled module) called on the same coefficients in the same order, so the two runs here
     are equal but for the order of the summation of off-rank entries in the matrix (one flush
     per Jacobian now, one per rule's array before; on 1 rank they are bitwise equal). BEFORE
-    was assembled in the slips' variables, these runs in the plies' displacements u + s_k
-    (element.py, "ply variables"): the same element matrices, each summed into Newton's
-    Jacobian by the PtAP with T·P instead of assembled into four blocks, and u + s_k formed
-    once more in floating point (its round-off ≤ 2.2e-16 |u|, below the slips' own): in every
+    was assembled in the slips' variables, these runs in the plies' displacements u + s_k and
+    the relative slips (element.py, "ply variables"): the same element matrices, each summed
+    into Newton's Jacobian by the PtAP with T·P instead of assembled into four or six blocks
+    (signs exact), and u + s_k formed once more in floating point (its round-off ≤ 2.2e-16 |u|,
+    below the slips' own): in every
     case each entry is a sum of at most ~100 element contributions of magnitude ≤ the step's
     largest residual r_max, so its round-off is ≤ 100 · 2.2e-16 · r_max ≈ 2e-14 r_max, and Newton's
     quadratic convergence damps what an iteration carries over (measured against BEFORE on 2

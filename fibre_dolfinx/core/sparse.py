@@ -31,14 +31,17 @@ def csr_matrix(comm, local_shape: tuple[int, int], rows, cols, vals,
 
 
 def block_diagonal(M, row_sizes: list[int], col_sizes: list[int], comm,
-                   out: PETSc.Mat | None = None, shifted: list[int] = ()) -> PETSc.Mat:
+                   out: PETSc.Mat | None = None,
+                   combinations: list[list[tuple[int, float]]] | None = None) -> PETSc.Mat:
     """diag(M_0, M_1, ...) in dolfinx's monolithic block layout (on each rank the owned rows of
     block 0, then of block 1, ...). M: one matrix for block 0 (the other blocks the identity) or
     a list with one matrix or None (the identity) per block; row_sizes/col_sizes: this rank's
     owned sizes of every block. With `out` (built before from matrices of the same sparsity)
-    its values are replaced in place, which keeps PtAP's reuse valid. `shifted`: blocks k
-    whose rows also get block 0's, T·diag(M) for the change of variables y_k = z_k + z_0
-    (blocks of block 0's size and numbering: the plies' displacements, laminate/element.py)."""
+    its values are replaced in place, which keeps PtAP's reuse valid. `combinations`: the
+    rows of T·diag(M) instead, for a change of variables y = T·z whose every block is a signed
+    sum of blocks of z, [(block, sign), ...] per block of y (blocks of equal size and numbering
+    and different columns: the plies' displacements and relative slips, laminate/element.py);
+    row_sizes are z's."""
     blocks = list(M) if isinstance(M, (list, tuple)) else [M]
     blocks += [None] * (len(row_sizes) - len(blocks))
     col_starts = np.asarray(comm.allgather(comm.exscan(sum(col_sizes)) or 0))
@@ -61,12 +64,18 @@ def block_diagonal(M, row_sizes: list[int], col_sizes: list[int], comm,
         rows.append(row_offset[b] + np.repeat(np.arange(len(indptr) - 1), np.diff(indptr)))
         cols.append(col_starts[owner] + before[owner] + c - ranges[owner])
         vals.append(v)
-    for k in shifted:                       # block 0's rows once more, as rows of block k
-        if row_sizes[k] != row_sizes[0]:
-            raise ValueError(f"block {k} ({row_sizes[k]} rows) shifted by block 0 "
-                             f"({row_sizes[0]} rows)")
-        rows.append(rows[0] - row_offset[0] + row_offset[k])
-        cols.append(cols[0])
-        vals.append(vals[0])
+    if combinations is not None:            # y_b = Σ sign · z_c: the rows of z's blocks
+        rows_y, cols_y, vals_y, start = [], [], [], 0
+        for terms in combinations:
+            for c, sign in terms:
+                if row_sizes[c] != row_sizes[terms[0][0]]:
+                    raise ValueError(f"block {c} ({row_sizes[c]} rows) in a sum with block "
+                                     f"{terms[0][0]} ({row_sizes[terms[0][0]]} rows)")
+                rows_y.append(rows[c] - row_offset[c] + start)
+                cols_y.append(cols[c])
+                vals_y.append(sign * vals[c])
+            start += row_sizes[terms[0][0]]
+        return csr_matrix(comm, (start, sum(col_sizes)), np.concatenate(rows_y),
+                          np.concatenate(cols_y), np.concatenate(vals_y), out)
     return csr_matrix(comm, (sum(row_sizes), sum(col_sizes)), np.concatenate(rows),
                       np.concatenate(cols), np.concatenate(vals), out)

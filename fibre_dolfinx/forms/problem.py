@@ -112,6 +112,8 @@ class MechanicsProblem:
         others = [p for p in self.parts if p is not self.sheet and p is not self.bending]
         extra = _sum([p.residual(w) for p in others])
         self.unknowns = [self.u, *self.sheet.unknowns]
+        # the forms' blocks: the unknowns and a laminate's relative slips (laminate/element.py)
+        self.variables = [*self.unknowns, *self.sheet.relative]
         self.condensed, self.condense = self.sheet.condensed, self.sheet.condense
         self.residuals = self.sheet.residuals(extra)
         if self.inertia:                  # the internal work of its energy balance (a

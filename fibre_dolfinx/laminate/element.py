@@ -35,16 +35,20 @@ docs/performance.md). Measured cold:
 two plies compile in 18 s, as one; one kernel of the whole laminate took 79 s for two plies and
 187 s for four. `FUSED_PLIES = False`: every ply's forms of their own (the reference path).
 
-Ply variables. Newton's unknowns are z = [u, s_2, ..., s_n, ε̄], the forms are assembled in
-y = [u, d_2, ..., d_n, ε̄] with d_k = u + s_k (y = T·z; ply 1's d_1 is u): a ply's material
-work then depends on its own d_k only, one Jacobian block where the slips' variables give four
-(u-u, u-s, s-u, s-s, the same element matrix), and its residual one vector where they give
-two. The interfaces couple neighbouring d's; the film's rate depends on the slips through
-s_{k+1} − s_k = d_{k+1} − d_k (the column of u: ∂/∂u at fixed slips, less ∂/∂s_2 at the
-interface from ply 1, whose test δs_2 = δd_2 − δu also gives a row of u). The solver's layout
-takes R_z = Tᵀ·R_y and K_z = Tᵀ·K_y·T through its prolongation (Prolongations.shifted:
-layouts.Prolonged's P' = T·P), the same equations to round-off. `PLY_VARIABLES = False`:
-the forms in z (the reference path).
+Ply variables. Newton's unknowns are z = [u, s_2, ..., s_n, ε̄]; the forms are assembled in
+y = [u, d_2, ..., d_n, ε̄, w_1, ..., w_{n−1}], y = T·z, with every ply's displacement d_k = u +
+s_k (ply 1's d_1 is u) and every interface's relative slip w_k = s_{k+1} − s_k (w_1 = s_2): a
+ply's material work depends on its own d_k alone, one Jacobian block per rule where the
+slips' variables give four (u-u, u-s, s-u, s-s: one element matrix four times), and one
+residual vector where they give two; an interface's film (or a stacked pair's contact)
+depends on its w_k and on u (the top ply's normal and area) alone, its residual −∫ τ·δw_k dA
+one row, two blocks (∂/∂u at fixed slips, ∂/∂w_k) where the slips' variables give six (rows
+s_{k+1}, s_k; columns u, s_{k+1}, s_k: the same two element matrices with signs). The relative
+slips are variables of the assembly only (`relative`, blocks after the unknowns). The solver's
+layout takes R_z = Tᵀ·R_y and K_z = Tᵀ·K_y·T through its prolongation (Prolongations.variables:
+every y block as a signed sum of z blocks; layouts.Prolonged's P' = T·P): the same equations
+to round-off (tests/test_laminate_plies.py). `PLY_VARIABLES = False`: the forms in z (the
+reference path).
 
 Stacked plies (``stacked = true``): the reference the element is measured against. Every ply
 k ≥ 2 is a membrane of its own (3D slip, the top ply's element), held to its neighbours by a
@@ -212,6 +216,13 @@ class Laminate(Sheet):
         self.bcs, self._ramped = self._supports()
         self.load_factor = self.committed_factor = 0.0
         self.tractions = [self._traction(k) for k in range(1, len(self.plies))]
+        # the relative slips w_k = s_{k+1} − s_k of the pairs with a film or a stacked contact:
+        # variables of the assembly, not unknowns (module doc: ply variables), by lower ply
+        self._relative = {k + 1: fem.Function(_compat.space_like(first),
+                                              name=f"relative_slip_ply{k + 1}")
+                          for k, tau in enumerate(self.tractions, start=1)
+                          if PLY_VARIABLES and (tau is not None or self.spec["stacked"])}
+        self.relative = list(self._relative.values())
         # the parts of plies built alike as instances of the first's compiled forms (module
         # doc: compile cost); False: every ply's forms of their own (the reference path)
         self.fused = FUSED_PLIES
@@ -268,10 +279,31 @@ class Laminate(Sheet):
         return self.u if ply.index == 1 else ply.slip
 
     def block(self, unknown: fem.Function) -> int:
-        """The block of an unknown in Newton's vector (0: the top ply's displacement)."""
+        """The block of an unknown in Newton's vector (0: the top ply's displacement), or of a
+        relative slip among the assembly's variables (after the unknowns)."""
         if unknown is self.u:
             return 0
-        return 1 + next(i for i, f in enumerate(self.unknowns) if f is unknown)
+        found = [i for i, f in enumerate([*self.unknowns, *self.relative]) if f is unknown]
+        return 1 + found[0]
+
+    def variables(self) -> list[fem.Function]:
+        """The assembly's blocks (module doc: ply variables): u, the unknowns, the relative
+        slips."""
+        return [self.u, *self.unknowns, *self.relative]
+
+    def _combinations(self) -> list[list[tuple[int, float]]] | None:
+        """Every assembly block as a signed sum of Newton's blocks (y = T·z, module doc):
+        d_k = u + s_k, ε̄ = ε̄, w_k = s_{k+1} − s_k; None: y = z (the slips' variables)."""
+        if not self.ply_variables:
+            return None
+        slips = {self.block(s) for s in self.slips}
+        rows = [[(b, 1.0)] + ([(0, 1.0)] if b in slips else [])
+                for b in range(1 + len(self.unknowns))]
+        for k in self._relative:                       # w = s_k − s_{k−1} (s_1 = 0)
+            upper, lower = self.plies[k - 2], self.plies[k - 1]
+            rows.append([(self.block(lower.slip), 1.0)] + (
+                [(self.block(upper.slip), -1.0)] if upper.index > 1 else []))
+        return rows
 
     def prolongation(self, top: SemiQuadratic) -> Prolongations:
         """The prolongations of blocks 0..n−1: the top ply's and the plies' slip frames (semi-
@@ -281,16 +313,12 @@ class Laminate(Sheet):
             self.frames = [SemiQuadratic(W, top.tangential) for W in self.spaces[1:]]
             for frames in self.frames:
                 frames.norm_with_block0 = True
-            return Prolongations([top, *self.frames], self._shifted())
+            return Prolongations([top, *self.frames], self._combinations())
         sq = None if top.tangential else top
         self.frames = [SlipFrames(W, s, self.u, self.spec["reference_direction"], sq)
                        for W, s in zip(self.spaces[1:], self.slips, strict=True)]
-        return Prolongations([top, *self.frames], self._shifted())
+        return Prolongations([top, *self.frames], self._combinations())
 
-    def _shifted(self) -> list[int]:
-        """The blocks whose assembly variable is the unknown plus u (module doc: ply
-        variables): the slips' with PLY_VARIABLES."""
-        return [self.block(s) for s in self.slips] if self.ply_variables else []
 
     def _supports(self) -> tuple[list, list]:
         """Dirichlet conditions of the [[bc]] entries with `ply`: on that ply's slip."""
@@ -371,13 +399,12 @@ class Laminate(Sheet):
         """Per block of Newton's vector, the parts of its residual with their dependencies:
         (form, [(coefficient, unknown)]): the form's derivative by `coefficient` in the
         direction of `unknown`'s trial function is its Jacobian block in that unknown's
-        column (a ply's displacement u + s stands for u and for s alike; `coefficient` may be
-        ((c, sign), ...), a sum of derivatives: _terms). A part of a ply,
+        column (a ply's displacement u + s stands for u and for s alike). A part of a ply,
         interface or stacked pair built alike to an earlier one (module doc: compile cost) is
         that one's `_compat.Instance` with this one's coefficients; the parts of every block
         in the order of the plies, then the interfaces, then the stacked pairs."""
         if self._parts is None:
-            blocks: list[list] = [[] for _ in range(1 + len(self.unknowns))]
+            blocks: list[list] = [[] for _ in self.variables()]
             for row, form, depends in self._all_parts():
                 blocks[self.block(row)].append((form, depends))
             self._parts = blocks
@@ -403,6 +430,10 @@ class Laminate(Sheet):
         for kind, plies, build in self._units():
             template = templates.get(kind) if self.fused else None
             substitute = template and _substitution(template[0], plies)
+            if substitute is not None and len(plies) == 2:      # a pair's relative slip
+                a, b = (self._relative.get(pair[1].index) for pair in (template[0], plies))
+                if a is not None and b is not None:
+                    substitute = {**substitute, id(a): b, id(a.function_space): b.function_space}
             if not self.fused:
                 parts += build(*plies)
             elif substitute is None:          # the first of its kind (or not alike): compiled
@@ -416,8 +447,6 @@ class Laminate(Sheet):
                     _check_substitution(t, template[0], substitute)
 
                 def get(x, s=substitute):
-                    if isinstance(x, tuple):                # a column's terms (_terms)
-                        return tuple((s.get(id(c), c), sign) for c, sign in x)
                     return s.get(id(x), x)
                 parts += [(get(row), _compat.Instance(t, substitute),
                            [(get(c), get(unknown)) for c, unknown in depends])
@@ -448,24 +477,20 @@ class Laminate(Sheet):
         return parts
 
     def _pair_parts(self, upper: Ply, lower: Ply, work) -> list[tuple]:
-        """The parts of a form that acts between two plies through their slips' difference
+        """The parts of a form that acts between two plies through their relative slip
         s_l − s_u and the top ply's u (an interface's film, a stacked pair's contact):
         work(ply, v) is its residual on ply `ply` (upper or lower) for the test v. In the
-        slips' variables the rows of the slips; with ply variables (module doc) the rows of
-        both plies' displacements (ply 1's: u), and the column of u ∂/∂u at fixed slips
-        less ∂/∂s_l when the upper ply is ply 1 (the difference is d_l − u there)."""
+        slips' variables the rows of both slips; with ply variables (module doc) the lower
+        ply's work on the relative slip w, in the columns of u (at fixed slips) and w."""
         u = self.u
-        if not self.ply_variables:
-            depends = [(u, u), (lower.slip, lower.slip)] + (
-                [(upper.slip, upper.slip)] if upper.index > 1 else [])
-            return [(ply.slip, work(ply, ufl.TestFunction(ply.slip.function_space)), depends)
-                    for ply in (lower, upper) if ply.index > 1]
-        column_u = ((u, 1.0), (lower.slip, -1.0)) if upper.index == 1 else u
-        depends = [(column_u, u), (lower.slip, lower.slip)] + (
+        if self.ply_variables:
+            w = self._relative[lower.index]
+            return [(w, work(lower, ufl.TestFunction(w.function_space)),
+                     [(u, u), (lower.slip, w)])]
+        depends = [(u, u), (lower.slip, lower.slip)] + (
             [(upper.slip, upper.slip)] if upper.index > 1 else [])
-        rows = [self.variable(ply) for ply in (lower, upper)]
-        return [(row, work(ply, ufl.TestFunction(row.function_space)), depends)
-                for ply, row in zip((lower, upper), rows, strict=True)]
+        return [(ply.slip, work(ply, ufl.TestFunction(ply.slip.function_space)), depends)
+                for ply in (lower, upper) if ply.index > 1]
 
     def _interface_parts(self, upper: Ply, lower: Ply, tau) -> list[tuple]:
         """The film's traction on ply k + 1 and its reaction on ply k (eq. 4.6)."""
@@ -516,23 +541,22 @@ class Laminate(Sheet):
         refused for laminates (scene validation), so `parts_tangent` is not used."""
         if external is not None:
             extra = -external if extra is None else extra - external
-        n = 1 + len(self.unknowns)
+        n = len(self.variables())
         arrays = []
         derivatives: dict[tuple, _compat.Template] = {}      # of a template, by (d, unknown)
         for i, block in enumerate(self.residual_parts()):
             for form, depends in block:
                 if not isinstance(form, _compat.Instance):
-                    arrays.append({(i, self.block(unknown)): _derivative(
+                    arrays.append({(i, self.block(unknown)): ufl.derivative(
                         form, coefficient, ufl.TrialFunction(unknown.function_space))
                         for coefficient, unknown in depends})
                     continue
                 template, array = form.template, {}
                 for (_, unknown), (c0, unknown0) in zip(
                         depends, self._template_depends[id(template)], strict=True):
-                    key = (id(template), tuple((id(c), sign) for c, sign in _terms(c0)),
-                           id(unknown0))
+                    key = (id(template), id(c0), id(unknown0))
                     if key not in derivatives:
-                        derivatives[key] = _compat.Template(_derivative(
+                        derivatives[key] = _compat.Template(ufl.derivative(
                             template.expr, c0, ufl.TrialFunction(unknown0.function_space)))
                     array[i, self.block(unknown)] = _compat.Instance(derivatives[key],
                                                                      form.substitute)
@@ -648,22 +672,6 @@ class Laminate(Sheet):
             out[f"interface_traction_magnitude_ply{k}"] = (
                 ufl.sqrt(ufl.dot(tau, tau) + RATE_FLOOR ** 2), INTERFACE_DEGREE)
         return out
-
-
-def _terms(coefficient) -> tuple:
-    """A dependency's coefficient as ((coefficient, sign), ...): with ply variables a column
-    may be a sum of derivatives (Laminate._pair_parts)."""
-    return coefficient if isinstance(coefficient, tuple) else ((coefficient, 1.0),)
-
-
-def _derivative(form: ufl.Form, coefficient, trial) -> ufl.Form:
-    """Σ sign · ufl.derivative(form, c, trial) over the terms of `coefficient` (_terms)."""
-    out = None
-    for c, sign in _terms(coefficient):
-        term = ufl.derivative(form, c, trial)
-        term = term if sign > 0 else -term
-        out = term if out is None else out + term
-    return out
 
 
 def _substitution(template: tuple[Ply, ...], plies: tuple[Ply, ...]) -> dict | None:

@@ -298,12 +298,13 @@ class SlipDirichlet:
 
 class Prolongations:
     """The prolongations of the leading blocks of Newton's vector (layouts.Prolonged): the top
-    ply's, then every ply's slip frames. `shifted`: the blocks whose variable in the assembly
-    is the block's unknown plus block 0's (element.py, "ply variables": d_k = u + s_k)."""
+    ply's, then every ply's slip frames. `variables`: every block of the assembly as a signed
+    sum [(block, sign)] of Newton's full blocks (element.py, "ply variables": d_k = u + s_k,
+    w_k = s_{k+1} − s_k), or None (the same blocks)."""
 
-    def __init__(self, blocks: list, shifted: list[int] = ()):
+    def __init__(self, blocks: list, variables: list[list[tuple[int, float]]] | None = None):
         self.blocks = blocks
-        self.shifted = list(shifted)
+        self.variables = variables
 
     def update(self, u: fem.Function | None = None) -> None:
         for block in self.blocks:

@@ -111,6 +111,8 @@ class Sheet(Part):
     unknowns: list   # the Functions of blocks 1, 2, ... (assumed strains, slips)
     bcs: list        # its own Dirichlet conditions (a laminate's supported slips)
     condensed: list[int] = []   # blocks of Newton's vector eliminated cell by cell (condense)
+    relative: list = []         # blocks of the forms after the unknowns' (a laminate's
+    #                             relative slips: variables the layout derives, not unknowns)
     state_prefix = ""
 
     def condense(self) -> None:

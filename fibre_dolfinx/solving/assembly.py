@@ -21,13 +21,21 @@ from ..core import _compat
 
 class Assembly:
     """Residual and Jacobian forms of the unknowns [u_0, u_1, ...] (block 0: the displacement),
-    their Dirichlet conditions and nodal loads."""
+    their Dirichlet conditions and nodal loads. `variables`: the blocks of the forms when they
+    are more than the unknowns (the unknowns first, then variables the layout derives from
+    them: a laminate's relative slips, laminate/element.py); only the unknowns are written."""
 
     def __init__(self, residuals: list, unknowns: list[fem.Function], jacobian: list[list],
                  bcs: list, external: list | None = None,
                  nodal_loads: Callable[[np.ndarray], None] | None = None,
-                 jit_options: dict | None = None):
+                 jit_options: dict | None = None,
+                 variables: list[fem.Function] | None = None):
         t0 = time.perf_counter()
+        variables = list(unknowns) if variables is None else list(variables)
+        if (any(a is not b for a, b in zip(variables, unknowns, strict=False))
+                or len(variables) < len(unknowns) or len(residuals) != len(variables)):
+            raise ValueError(f"{len(residuals)} residual blocks for {len(unknowns)} unknowns "
+                             f"and {len(variables)} variables")
         external = [None if e is None else -e for e in external or [None] * len(residuals)]
         # the cold kernels compiled on every rank at once, then found in the cache below
         _compat.compile_ahead(unknowns[0].function_space.mesh.comm, _compat.ufl_forms_by_rule(
@@ -38,7 +46,7 @@ class Assembly:
         self.jit_s = time.perf_counter() - t0
         self.unknowns, self.nodal_loads = unknowns, nodal_loads
         self.comm = unknowns[0].function_space.mesh.comm
-        spaces = [u.function_space for u in unknowns]
+        spaces = [u.function_space for u in variables]
         self.maps = _compat.block_maps(spaces)
         self.owned_sizes = [im.size_local * bs for im, bs in self.maps]
         self.local_sizes = [(im.size_local + im.num_ghosts) * bs for im, bs in self.maps]
@@ -52,7 +60,7 @@ class Assembly:
 
     # -- unknowns --------------------------------------------------------------------------------
     def write(self, arrays: list[np.ndarray]) -> None:
-        """Local (owned + ghost) arrays into the unknowns."""
+        """Local (owned + ghost) arrays into the unknowns (one array each)."""
         for array, u in zip(arrays, self.unknowns, strict=True):
             u.x.array[:] = array
 

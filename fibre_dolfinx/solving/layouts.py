@@ -26,8 +26,10 @@ reactions (internal minus external nodal forces of the displacement) in `reactio
                 prolongation or None per leading block) reduces several blocks alike, P =
                 diag(T_0, T_1, ..., I): the multi-layer element's plies (their in-plane slips
                 in nodal tangent frames), with the supports of each block on its own rows.
-                Its `shifted` blocks are assembled in other variables, y_k = z_k + z_0 (the
-                plies' displacements u + s_k): Newton on (T·P)ᵀ·R_y and (T·P)ᵀ·K_y·(T·P).
+                With `variables` the forms are assembled in other variables y = T·z, each
+                block of y a signed sum of blocks of z (a laminate's plies' displacements
+                u + s_k and relative slips s_{k+1} − s_k): Newton on (T·P)ᵀ·R_y and
+                (T·P)ᵀ·K_y·(T·P).
 
 Every layout keeps the reactions of every block (`reactions`, owned full-space entries; block
 0's is `reaction`): the nodal forces of the internal minus external forces before the supports
@@ -52,6 +54,9 @@ class Blocks:
     """Newton on the full blocks of the unknowns."""
 
     def __init__(self, assembly: Assembly):
+        if len(assembly.maps) != len(assembly.unknowns):
+            raise ValueError("forms in variables beyond the unknowns need a layout that derives "
+                             "them (Prolonged with `variables`)")
         self.assembly, self.comm = assembly, assembly.comm
         self.vector_maps = list(assembly.maps) + self._extra_maps()
         self.sizes = list(assembly.owned_sizes) + self._extra_sizes()
@@ -98,7 +103,7 @@ class Blocks:
     def to_functions(self, x: PETSc.Vec) -> list[np.ndarray]:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         local = _compat.get_local_vectors(x, self.vector_maps)
-        fields = local[:len(self.assembly.maps)]
+        fields = local[:len(self.assembly.unknowns)]
         self.assembly.write(fields)
         return fields
 
@@ -256,14 +261,16 @@ class Prolonged(Blocks):
     prolongations (None: the identity) for the first blocks."""
 
     def __init__(self, assembly: Assembly, prolongation):
+        n = len(assembly.unknowns)              # Newton's full blocks z (the assembly's: y)
         blocks = list(getattr(prolongation, "blocks", [prolongation]))
-        blocks += [None] * (len(assembly.maps) - len(blocks))
-        if any(bcs for bcs, p in zip(assembly.bcs_by_block, blocks, strict=True) if p is None):
+        blocks += [None] * (n - len(blocks))
+        if any(bcs for bcs, p in zip(assembly.bcs_by_block[:n], blocks, strict=True)
+               if p is None):
             raise ValueError("with a prolongation, supports act on prolonged blocks only")
         self.prolongations = blocks
         self.prolongation, self.assembly, self.comm = prolongation, assembly, assembly.comm
-        self.vector_maps = list(assembly.maps)
-        self.full_sizes = list(assembly.owned_sizes)
+        self.vector_maps = list(assembly.maps[:n])
+        self.full_sizes = list(assembly.owned_sizes[:n])
         self.full_offsets = np.concatenate([[0], np.cumsum(self.full_sizes)]).astype(int)
         self.sizes = [n if p is None else p.size for p, n in zip(blocks, self.full_sizes,
                                                                   strict=True)]
@@ -272,22 +279,26 @@ class Prolonged(Blocks):
                      for p, n in zip(blocks, self.sizes, strict=True)]      # see begin
         self.P = block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm)
         self.R = block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm)
-        # the assembly's variables y = T·z (`shifted` blocks: y_k = z_k + z_0, module doc):
-        # Newton's residual Pᵀ·Tᵀ·R_y and Jacobian (T·P)ᵀ·K_y·(T·P)
-        self.shifted = list(getattr(prolongation, "shifted", ()))
-        self.P_assembly = self.P if not self.shifted else block_diagonal(
-            self._matrices("T"), self.full_sizes, self.sizes, self.comm, shifted=self.shifted)
+        # the assembly's variables y = T·z (`variables`: each block of y a signed sum of
+        # blocks of z, module doc): Newton's residual (T·P)ᵀ·R_y, Jacobian (T·P)ᵀ·K_y·(T·P)
+        self.combinations = getattr(prolongation, "variables", None)
+        if len(assembly.maps) != (n if self.combinations is None else len(self.combinations)):
+            raise ValueError(f"{len(assembly.maps)} assembly blocks for {n} unknowns")
+        self.P_assembly = self.P if self.combinations is None else block_diagonal(
+            self._matrices("T"), self.full_sizes, self.sizes, self.comm,
+            combinations=self.combinations)
         self.A_full = assembly.create_matrix()
         assembly.matrix(self.A_full, [])     # entries (even zero) fix the structure for PtAP
         self.A = self.A_full.ptap(self.P_assembly)
         self.A.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
         self.x = self.P.createVecRight()     # reduced unknowns
         self.b = self.x.duplicate()
-        self.full = _compat.create_vector_from_maps(self.vector_maps)
-        self.x_full, self.base, self.work = (self.full.duplicate() for _ in range(3))
-        self.work2 = self.full.duplicate()
+        self.full = _compat.create_vector_from_maps(assembly.maps)     # the assembly's (y)
+        self.work = self.full.duplicate()
+        self.x_full = _compat.create_vector_from_maps(self.vector_maps)  # Newton's (z)
+        self.base, self.work_z, self.work2 = (self.x_full.duplicate() for _ in range(3))
         self.reduced_internal = self.x.duplicate()
-        self.internal_vector = self.full.duplicate()
+        self.internal_vector = self.x_full.duplicate()
         self.reactions = [np.zeros(n) for n in self.full_sizes]
         self.reaction = self.reactions[0]
 
@@ -301,12 +312,12 @@ class Prolonged(Blocks):
     def begin(self) -> None:
         """P, R and the reduced supports from the prolongations' current T and L."""
         block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm, out=self.P)
-        if self.shifted:
+        if self.combinations is not None:
             block_diagonal(self._matrices("T"), self.full_sizes, self.sizes, self.comm,
-                           out=self.P_assembly, shifted=self.shifted)
+                           out=self.P_assembly, combinations=self.combinations)
         block_diagonal(self._matrices("L"), self.sizes, self.full_sizes, self.comm, out=self.R)
         self.reduced_bcs = [None if p is None else p.dirichlet(bcs) for p, bcs in
-                            zip(self.prolongations, self.assembly.bcs_by_block, strict=True)]
+                            zip(self.prolongations, self.assembly.bcs_by_block, strict=False)]
         for k, reduced in enumerate(self.reduced_bcs):
             if reduced is not None:
                 mask = np.ones(self.sizes[k], dtype=bool)
@@ -325,7 +336,8 @@ class Prolonged(Blocks):
                            zip(self.prolongations, self.assembly.unknowns, strict=True)]
         _compat.scatter_local_vectors(self.base, [
             np.zeros(n) if base is None else base for base, n in
-            zip(self.base_local, self.assembly.local_sizes, strict=True)], self.vector_maps)
+            zip(self.base_local, self.assembly.local_sizes[:len(self.base_local)],
+                strict=True)], self.vector_maps)
         self.R.mult(self.x_full, x)
         for p, block in zip(self.prolongations, self.blocks(x), strict=True):
             if p is not None:
@@ -333,9 +345,10 @@ class Prolonged(Blocks):
 
     def residual(self, x: PETSc.Vec, b: PETSc.Vec, x_local: list[np.ndarray]) -> None:
         full = self.full
-        self.assembly.internal(full, self.vector_maps)
+        self.assembly.internal(full, self.assembly.maps)
         self.P_assembly.multTranspose(full, self.reduced_internal)  # internal forces: Tᵀ·F
-        self.assembly.add_external(full, self.work, self.vector_maps, self.full_blocks(full)[0])
+        self.assembly.add_external(full, self.work, self.assembly.maps,
+                                   full.array[:self.full_sizes[0]])
         self.P_assembly.multTranspose(full, b)                      # Pᵀ·R
         self.R.multTranspose(b, self.internal_vector)               # work-consistent: Lᵀ·Tᵀ·R
         for reaction, block in zip(self.reactions, self.full_blocks(self.internal_vector),
@@ -362,7 +375,7 @@ class Prolonged(Blocks):
         """Prolonged blocks in the full space: ||T·δq|| against ||u|| (a prolongation with
         `norm_with_block0`, a ply's slip that may stay zero: against ||(s, u_0)||)."""
         pairs = super().increments(dx, x)
-        self.P.mult(dx, self.work)
+        self.P.mult(dx, self.work_z)
         self.P.mult(x, self.work2)
         self.work2.axpy(1.0, self.base)
         totals = self.full_blocks(self.work2)
@@ -371,13 +384,13 @@ class Prolonged(Blocks):
                 total = totals[k]
                 if getattr(p, "norm_with_block0", False):   # a slip: against ||(s, u)||
                     total = np.concatenate([total, totals[0]])
-                pairs[k] = (self.full_blocks(self.work)[k], total)
+                pairs[k] = (self.full_blocks(self.work_z)[k], total)
         return pairs
 
     def destroy(self) -> None:
         if self.P_assembly is not self.P:
             self.P_assembly.destroy()
         for obj in (self.A, self.b, self.x, self.P, self.R, self.A_full, self.full, self.x_full,
-                    self.base, self.work, self.work2, self.reduced_internal,
+                    self.base, self.work, self.work_z, self.work2, self.reduced_internal,
                     self.internal_vector):
             obj.destroy()

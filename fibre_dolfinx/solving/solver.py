@@ -109,6 +109,7 @@ class NewtonProblem(Protocol):
     residuals: list                 # block residual forms (internal side)
     external: list                  # block external-work forms (or None), subtracted
     unknowns: list                  # the block Functions [u, ...]
+    variables: list                 # the forms' blocks: the unknowns, then derived ones
     jacobian: list                  # block Jacobian forms
     bcs: list                       # Dirichlet conditions
     prolongation: Any               # u = u_n + T·Δq (or None)
@@ -160,7 +161,7 @@ class SNESSolver:
         t0 = time.perf_counter()
         self.assembly = Assembly(problem.residuals, unknowns, problem.jacobian,
                                  problem.bcs if bcs is None else bcs, problem.external,
-                                 problem.nodal_loads, jit_options)
+                                 problem.nodal_loads, jit_options, problem.variables)
         if scalar is not None and prolongation is not None:
             raise ValueError("a scalar unknown cannot be combined with a prolongation")
         if scalar is not None:
