@@ -155,7 +155,10 @@ def run_once(case: Case, ranks: int, *, sets: list[str] = (), petsc: dict | None
         t0 = time.perf_counter()
         peaks: dict[int, float] = {}
         with open(Path(tmp) / "log", "w+") as log:
-            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+            # cwd: not this tree (python -m puts the working directory first on sys.path,
+            # before PYTHONPATH: `code` would not be the one that runs)
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                       cwd=tmp)
             status, usage = _watch(process, peaks, t0, timeout)
             wall = time.perf_counter() - t0
             log.seek(0)

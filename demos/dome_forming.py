@@ -327,8 +327,11 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 #    intra-cell modes (both measured above), inertia (mass scaling 1e3: −9 %), the rubber's
 #    stiffness and the pinch's clearance (the dome diagnosis: ±2 %).
 # 3. The dome's dimensions are our choice (docs/laminates.md, "The dome").
-# 4. Wall time: dolfinx assembles each ply and interface as its own form part: 38 000 small
-#    matrix assemblies in a 40-cell run, 13 of its 40 s; the contact search is cheap.
+# 4. Wall time: dolfinx assembles each ply and interface as its own form part, in the plies'
+#    displacements and the interfaces' relative slips (36 small matrix assemblies per Jacobian
+#    of four plies, 65 in the slips' variables): on 97 cells 12 528 in a run, 5.8 of its 20 s
+#    on one rank (docs/performance.md, "The laminate in the plies' own variables"); the
+#    contact search is cheap.
 
 # %%
 if __name__ == "__main__":
