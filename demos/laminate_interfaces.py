@@ -230,6 +230,11 @@ def study_stacked(out: Path, short: bool) -> dict:
             "unknowns": summary["dofs"], "force_N": [s["probes"]["crosshead_force_N"]
                                                      for s in converged(summary)],
             "newton_iterations": sum(len(s["iterations"]) - 1 for s in summary["steps"]),
+            # per step, the first iteration below ε_u = 1e-8: the iterations past it are at
+            # the round-off of the scene's 1e-12, their number a matter of the last bits
+            "newton_to_1e-8": [next((i for i, it in enumerate(s["iterations"])
+                                     if it.get("eps_u", 1.0) < 1e-8), None)
+                               for s in summary["steps"]],
             "time_s": time.perf_counter() - t0 - timing["jit_s"], "jit_s": timing["jit_s"]}
     a, b = results["multi-layer"], results["stacked"]
     results["force_difference"] = max(abs(x / y - 1.0) for x, y in zip(a["force_N"],

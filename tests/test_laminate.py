@@ -240,12 +240,19 @@ def test_stacked_plies_agree(studies):
     the film) with each ply a membrane of its own, held to the other by a normal penalty
     (stacked = true, 15 unknowns per triangle and ply), against the multi-layer element (12
     for the second ply): on this flat sheet the normal gap stays zero, so the forces agree to
-    round-off (1e-10) with the same Newton iterations; the stacked model has one more
-    unknown per corner node of the second ply (the out-of-plane motion the multi-layer
+    round-off (1e-10) with the same Newton path: in every step the same iteration is the first
+    below ε_u = 1e-8. The iterations after it are at round-off: the scene's tolerance ε_u =
+    1e-12 is met at 1e-12–2e-12 by both models' last iterates, so one more or one less
+    iteration a step is a matter of the last bits (measured: 28 against 27 in one cold suite,
+    equal in others), and the totals may differ by one a step. The stacked model has one
+    more unknown per corner node of the second ply (the out-of-plane motion the multi-layer
     element does not need). The time ratio is measured in the demo's full run."""
     a, b = studies["stacked"]["multi-layer"], studies["stacked"]["stacked"]
     assert studies["stacked"]["force_difference"] < 1e-10
-    assert a["newton_iterations"] == b["newton_iterations"]
+    assert a["newton_to_1e-8"] == b["newton_to_1e-8"], (a, b)
+    assert None not in a["newton_to_1e-8"], a
+    steps = len(a["newton_to_1e-8"])
+    assert abs(a["newton_iterations"] - b["newton_iterations"]) <= steps, (a, b)
     corners = 3 * 3               # the 2 x 2 mesh's vertices
     assert b["unknowns"] - a["unknowns"] == corners
 

@@ -20,8 +20,8 @@ friction); tests/test_laminate.py checks all blocks by central differences.
 
 Compile cost. Every ply's displacement u + s_k is a Function of its own (kept equal to it
 before every assembly), its fibre directions are Constants and its thickness a DG0 Function
-(a coefficient, like the Constants, not a literal: partial plies, below): the four Jacobian
-blocks of every ply (u-u, u-s, s-u, s-s) are one kernel, and plies of one structure
+(a coefficient, like the Constants, not a literal: partial plies, below): a ply's Jacobian
+is the derivative by that one Function (ply variables, below), and plies of one structure
 (Ply.structure: the same laws and fractions) have the same integrands of their own
 coefficients. The residual and Jacobian are a `_compat.FormSum` of one part per ply and
 interface, and only the first unit of every kind (ply 1, ply 2, the interface from ply 1, the
@@ -47,8 +47,7 @@ s_{k+1}, s_k; columns u, s_{k+1}, s_k: the same two element matrices with signs)
 slips are variables of the assembly only (`relative`, blocks after the unknowns). The solver's
 layout takes R_z = Tᵀ·R_y and K_z = Tᵀ·K_y·T through its prolongation (Prolongations.variables:
 every y block as a signed sum of z blocks; layouts.Prolonged's P' = T·P): the same equations
-to round-off (tests/test_laminate_plies.py). `PLY_VARIABLES = False`: the forms in z (the
-reference path).
+to round-off (tests/test_laminate_plies.py, against the Newton residuals of the forms in z).
 
 Stacked plies (``stacked = true``): the reference the element is measured against. Every ply
 k ≥ 2 is a membrane of its own (3D slip, the top ply's element), held to its neighbours by a
@@ -81,7 +80,6 @@ from .remap import Remapper
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
 FUSED_PLIES = True            # plies built alike share compiled forms (module doc)
-PLY_VARIABLES = True          # the assembly's variables: the plies' displacements (module doc)
 
 
 # -- the laminate -----------------------------------------------------------------------------
@@ -90,11 +88,11 @@ class Ply:
     """One ply: its displacement u + s, kinematics, laws and (CMF) assumed strains.
 
     The forms see the ply's displacement as a Function of its own, `displacement` = u + s,
-    kept equal to it before every assembly (Laminate.update): the Jacobian blocks by u and by
-    s are then derivatives by that one Function with trial functions of the same element, so
-    all four blocks (u-u, u-s, s-u, s-s) of every ply are one compiled kernel (derivatives
-    by u and by s of an expression in u + s sign differently in FFCx's cache: two plies
-    compiled in twice the time of one, measured)."""
+    kept equal to it before every assembly (Laminate.before_assembly): the ply's material
+    block is the derivative by that one Function, the block of the ply's displacement among
+    the assembly's variables (module doc: ply variables; derivatives by u and by s of an
+    expression in u + s sign differently in FFCx's cache: two plies compiled in twice the
+    time of one, measured)."""
 
     def __init__(self, index: int, spec: dict, laminate: Laminate, slip: fem.Function):
         self.index, self.spec, self.slip = index, spec, slip
@@ -221,12 +219,11 @@ class Laminate(Sheet):
         self._relative = {k + 1: fem.Function(_compat.space_like(first),
                                               name=f"relative_slip_ply{k + 1}")
                           for k, tau in enumerate(self.tractions, start=1)
-                          if PLY_VARIABLES and (tau is not None or self.spec["stacked"])}
+                          if tau is not None or self.spec["stacked"]}
         self.relative = list(self._relative.values())
         # the parts of plies built alike as instances of the first's compiled forms (module
         # doc: compile cost); False: every ply's forms of their own (the reference path)
         self.fused = FUSED_PLIES
-        self.ply_variables = PLY_VARIABLES
         self._parts = None
         self._template_depends: dict[int, list] = {}
         # condensed CMF (element.assumed_strain): every ply's ε̄ = the cell average of its
@@ -291,11 +288,9 @@ class Laminate(Sheet):
         slips."""
         return [self.u, *self.unknowns, *self.relative]
 
-    def _combinations(self) -> list[list[tuple[int, float]]] | None:
+    def _combinations(self) -> list[list[tuple[int, float]]]:
         """Every assembly block as a signed sum of Newton's blocks (y = T·z, module doc):
-        d_k = u + s_k, ε̄ = ε̄, w_k = s_{k+1} − s_k; None: y = z (the slips' variables)."""
-        if not self.ply_variables:
-            return None
+        d_k = u + s_k, ε̄ = ε̄, w_k = s_{k+1} − s_k."""
         slips = {self.block(s) for s in self.slips}
         rows = [[(b, 1.0)] + ([(0, 1.0)] if b in slips else [])
                 for b in range(1 + len(self.unknowns))]
@@ -454,66 +449,39 @@ class Laminate(Sheet):
         return parts
 
     def _ply_parts(self, ply: Ply) -> list[tuple]:
-        """The material work of a ply (eq. 4.2) and its CMF constraints: with ply variables on
-        its displacement's block alone (module doc), else on the displacement and on its slip."""
-        u, d = self.u, ply.displacement
-        if self.ply_variables:
-            row = self.variable(ply)
-            depends = [(d, row)] + [(e, e) for e in ply.assumed_strain.values()]
-            parts = [(row, self._material_work(ply, ufl.TestFunction(row.function_space)),
-                      depends)]
-            parts += [(e, self._constraint(ply, law, e), [(d, row), (e, e)])
-                      for law, e in ply.assumed_strain.items()]
-            return parts
-        depends = [(d, u)] + ([(d, ply.slip)] if ply.index > 1 else []) + [
-            (e, e) for e in ply.assumed_strain.values()]
-        parts = [(u, self._material_work(ply, ufl.TestFunction(u.function_space)), depends)]
-        if ply.index > 1:
-            v = ufl.TestFunction(ply.slip.function_space)
-            parts.append((ply.slip, self._material_work(ply, v), depends))
-        for law, e in ply.assumed_strain.items():
-            depends = [(d, u), (e, e)] + ([(d, ply.slip)] if ply.index > 1 else [])
-            parts.append((e, self._constraint(ply, law, e), depends))
+        """The material work of a ply (eq. 4.2) and its CMF constraints, on its displacement's
+        block (module doc: ply variables)."""
+        d, row = ply.displacement, self.variable(ply)
+        depends = [(d, row)] + [(e, e) for e in ply.assumed_strain.values()]
+        parts = [(row, self._material_work(ply, ufl.TestFunction(row.function_space)), depends)]
+        parts += [(e, self._constraint(ply, law, e), [(d, row), (e, e)])
+                  for law, e in ply.assumed_strain.items()]
         return parts
 
-    def _pair_parts(self, upper: Ply, lower: Ply, work) -> list[tuple]:
-        """The parts of a form that acts between two plies through their relative slip
-        s_l − s_u and the top ply's u (an interface's film, a stacked pair's contact):
-        work(ply, v) is its residual on ply `ply` (upper or lower) for the test v. In the
-        slips' variables the rows of both slips; with ply variables (module doc) the lower
-        ply's work on the relative slip w, in the columns of u (at fixed slips) and w."""
-        u = self.u
-        if self.ply_variables:
-            w = self._relative[lower.index]
-            return [(w, work(lower, ufl.TestFunction(w.function_space)),
-                     [(u, u), (lower.slip, w)])]
-        depends = [(u, u), (lower.slip, lower.slip)] + (
-            [(upper.slip, upper.slip)] if upper.index > 1 else [])
-        return [(ply.slip, work(ply, ufl.TestFunction(ply.slip.function_space)), depends)
-                for ply in (lower, upper) if ply.index > 1]
+    def _pair_parts(self, lower: Ply, work) -> list[tuple]:
+        """The part of a form that acts between ply k and ply k + 1 = `lower` through their
+        relative slip w = s_{k+1} − s_k and the top ply's u (an interface's film, a stacked
+        pair's contact): work(v) is its residual for the test v of w (module doc: ply
+        variables), in the columns of u (at fixed slips) and w."""
+        w = self._relative[lower.index]
+        return [(w, work(ufl.TestFunction(w.function_space)),
+                 [(self.u, self.u), (lower.slip, w)])]
 
     def _interface_parts(self, upper: Ply, lower: Ply, tau) -> list[tuple]:
-        """The film's traction on ply k + 1 and its reaction on ply k (eq. 4.6)."""
+        """The film's traction τ on ply k + 1 and −τ on ply k (eq. 4.6): the residual
+        −∫ τ·(δs_{k+1} − δs_k) dA = −∫ τ·δw dA."""
         area = 1.0 / self.top_kin.thickness_ratio           # dA/dA0 of the top ply
         dA = self.interface_measure()
-
-        def work(ply: Ply, v) -> ufl.Form:
-            # the force on ply k + 1 is τ, on ply k −τ: residual −∫ τ·(w_{k+1} − w_k) dA
-            sign = -1.0 if ply is lower else 1.0
-            return sign * ufl.dot(tau, v) * area * dA
-        return self._pair_parts(upper, lower, work)
+        return self._pair_parts(lower, lambda v: -ufl.dot(tau, v) * area * dA)
 
     def _stacked_parts(self, upper: Ply, lower: Ply) -> list[tuple]:
-        """The normal penalty contact of neighbouring stacked plies."""
+        """The normal penalty contact of neighbouring stacked plies: κ g n on ply k + 1, −κ g n
+        on ply k, g = (s_{k+1} − s_k)·n."""
         area = 1.0 / self.top_kin.thickness_ratio
         dA = self.interface_measure()
         n, kappa = self.top_kin.n, self.contact_penalty()
         gap = ufl.dot(lower.slip - upper.slip, n)
-
-        def work(ply: Ply, v) -> ufl.Form:
-            sign = 1.0 if ply is lower else -1.0
-            return sign * kappa * gap * ufl.dot(v, n) * area * dA
-        return self._pair_parts(upper, lower, work)
+        return self._pair_parts(lower, lambda v: kappa * gap * ufl.dot(v, n) * area * dA)
 
     def contact_penalty(self) -> float:
         """κ [N/mm³] of stacked plies: the factor times E h / h_e² of the stiffest ply."""
