@@ -106,6 +106,9 @@ class Ply:
         # re-mapped plies: G = ∂Y/∂X, where the material now at mesh point X came from (its
         # own reference Y), linear per cell; the mesh itself (P0) until the first re-map
         self.G = None
+        # w = s_k − s_{k−1}, the relative slip to the ply above: a variable of the assembly
+        # (Laminate: ply variables), set by the laminate where a film or contact acts
+        self.relative: fem.Function | None = None
         if laminate.spec["remap"] and index > 1:
             self.G = fem.Function(laminate.remapper.DG1, name=f"reference_map_ply{index}")
             laminate.remapper.reset(self.G)
@@ -215,12 +218,13 @@ class Laminate(Sheet):
         self.load_factor = self.committed_factor = 0.0
         self.tractions = [self._traction(k) for k in range(1, len(self.plies))]
         # the relative slips w_k = s_{k+1} − s_k of the pairs with a film or a stacked contact:
-        # variables of the assembly, not unknowns (module doc: ply variables), by lower ply
-        self._relative = {k + 1: fem.Function(_compat.space_like(first),
-                                              name=f"relative_slip_ply{k + 1}")
-                          for k, tau in enumerate(self.tractions, start=1)
-                          if tau is not None or self.spec["stacked"]}
-        self.relative = list(self._relative.values())
+        # variables of the assembly, not unknowns (module doc: ply variables), each held by
+        # its lower ply (so that plies built alike substitute theirs: Ply.coefficients)
+        for lower, tau in zip(self.plies[1:], self.tractions, strict=True):
+            if tau is not None or self.spec["stacked"]:
+                lower.relative = fem.Function(_compat.space_like(first),
+                                              name=f"relative_slip_ply{lower.index}")
+        self.relative = [ply.relative for ply in self.plies if ply.relative is not None]
         # the parts of plies built alike as instances of the first's compiled forms (module
         # doc: compile cost); False: every ply's forms of their own (the reference path)
         self.fused = FUSED_PLIES
@@ -271,8 +275,8 @@ class Laminate(Sheet):
 
     # -- unknowns and supports --------------------------------------------------------------
     def variable(self, ply: Ply) -> fem.Function:
-        """The unknown whose block of the assembly is ply k's: with ply variables its
-        displacement d_k = u + s_k (module doc), the block of s_k (of u for ply 1)."""
+        """The unknown whose block of the assembly is ply k's displacement d_k = u + s_k
+        (module doc: ply variables): the block of s_k (of u for ply 1)."""
         return self.u if ply.index == 1 else ply.slip
 
     def block(self, unknown: fem.Function) -> int:
@@ -280,8 +284,8 @@ class Laminate(Sheet):
         relative slip among the assembly's variables (after the unknowns)."""
         if unknown is self.u:
             return 0
-        found = [i for i, f in enumerate([*self.unknowns, *self.relative]) if f is unknown]
-        return 1 + found[0]
+        return 1 + next(i for i, f in enumerate([*self.unknowns, *self.relative])
+                        if f is unknown)
 
     def variables(self) -> list[fem.Function]:
         """The assembly's blocks (module doc: ply variables): u, the unknowns, the relative
@@ -294,10 +298,10 @@ class Laminate(Sheet):
         slips = {self.block(s) for s in self.slips}
         rows = [[(b, 1.0)] + ([(0, 1.0)] if b in slips else [])
                 for b in range(1 + len(self.unknowns))]
-        for k in self._relative:                       # w = s_k − s_{k−1} (s_1 = 0)
-            upper, lower = self.plies[k - 2], self.plies[k - 1]
-            rows.append([(self.block(lower.slip), 1.0)] + (
-                [(self.block(upper.slip), -1.0)] if upper.index > 1 else []))
+        for upper, lower in zip(self.plies[:-1], self.plies[1:], strict=True):
+            if lower.relative is not None:             # w = s_k − s_{k−1} (s_1 = 0)
+                rows.append([(self.block(lower.slip), 1.0)] + (
+                    [(self.block(upper.slip), -1.0)] if upper.index > 1 else []))
         return rows
 
     def prolongation(self, top: SemiQuadratic) -> Prolongations:
@@ -313,7 +317,6 @@ class Laminate(Sheet):
         self.frames = [SlipFrames(W, s, self.u, self.spec["reference_direction"], sq)
                        for W, s in zip(self.spaces[1:], self.slips, strict=True)]
         return Prolongations([top, *self.frames], self._combinations())
-
 
     def _supports(self) -> tuple[list, list]:
         """Dirichlet conditions of the [[bc]] entries with `ply`: on that ply's slip."""
@@ -425,10 +428,6 @@ class Laminate(Sheet):
         for kind, plies, build in self._units():
             template = templates.get(kind) if self.fused else None
             substitute = template and _substitution(template[0], plies)
-            if substitute is not None and len(plies) == 2:      # a pair's relative slip
-                a, b = (self._relative.get(pair[1].index) for pair in (template[0], plies))
-                if a is not None and b is not None:
-                    substitute = {**substitute, id(a): b, id(a.function_space): b.function_space}
             if not self.fused:
                 parts += build(*plies)
             elif substitute is None:          # the first of its kind (or not alike): compiled
@@ -463,7 +462,7 @@ class Laminate(Sheet):
         relative slip w = s_{k+1} − s_k and the top ply's u (an interface's film, a stacked
         pair's contact): work(v) is its residual for the test v of w (module doc: ply
         variables), in the columns of u (at fixed slips) and w."""
-        w = self._relative[lower.index]
+        w = lower.relative
         return [(w, work(ufl.TestFunction(w.function_space)),
                  [(self.u, self.u), (lower.slip, w)])]
 
