@@ -1,16 +1,19 @@
 """The same scene on 1 and 2 ranks; outputs that keep their data; the CLI end to end."""
 
+import copy
 import json
 import re
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 from util import COMM, REPO, clean_env, cli, cli_per_rank, run_raw
 
-from fibre_dolfinx.outputs.step_files import read_steps
+from fibre_dolfinx.outputs import step_files
+from fibre_dolfinx.outputs.step_files import read_steps, step_times
 from fibre_dolfinx.scene import BIAS_EXTENSION_SCENE, read_toml
 
 
@@ -339,3 +342,43 @@ def test_read_steps_of_a_missing_index_raises(shared_tmp):
     """A misspelt index (or a run without fields) is an error, not an empty list of steps."""
     with pytest.raises(FileNotFoundError, match="no such step index"):
         read_steps(shared_tmp / "displacment.xdmf")
+
+
+@pytest.mark.parametrize("kind", ["xdmf", "vtk"])
+def test_the_index_is_elementtrees_whole_serialisation(kind):
+    """The step index spells each entry once (step_files.index_text) instead of serialising
+    every entry again at every step; its text must be, to the byte, what ElementTree's
+    indentation and serialisation of the whole index gave (the code before, here the
+    reference), for no entry, one, and several with nested items, attributes to escape
+    (& < " in a name) and text."""
+    entries = []
+    for k in range(3):
+        if kind == "vtk":
+            entry = ET.Element("DataSet", timestep=repr(0.1 * k), file=f"d&<\"/s_{k}.pvtu")
+        else:
+            entry = ET.Element("Grid", Name=f"step_{k}", GridType="Uniform")
+            topology = ET.SubElement(entry, "Topology", TopologyType="Triangle")
+            ET.SubElement(topology, "DataItem", Format="HDF").text = f"a&b.steps/s_{k}.h5:/x"
+            ET.SubElement(entry, "Time", Value=repr(0.1 * k))
+        entries.append(entry)
+    for count in range(len(entries) + 1):
+        chosen = [copy.deepcopy(e) for e in entries[:count]]
+        root = step_files._skeleton("dis<p&", kind, [copy.deepcopy(e) for e in chosen])
+        ET.indent(root)
+        whole = step_files._document(kind, ET.tostring(root, encoding="unicode"))
+        texts = [step_files._entry_text(e, kind) for e in chosen]
+        assert step_files.index_text("dis<p&", kind, texts) == whole
+        assert len(ET.fromstring(whole.split("\n", 2 if kind == "xdmf" else 1)[-1])) > 0
+
+
+def test_steps_are_read_by_time(shared_tmp):
+    """read_steps(path, times) reads the steps at those times only, the same arrays as the
+    whole series read gives; step_times lists them from the index alone."""
+    run_raw(read_toml(BIAS_EXTENSION_SCENE), shared_tmp, ["steps.count=3"])
+    index = shared_tmp / "fields.xdmf"
+    every = read_steps(index)
+    assert step_times(index) == [s["time"] for s in every] and len(every) == 3
+    middle, = read_steps(index, [every[1]["time"]])
+    assert middle["name"] == every[1]["name"]
+    assert all(np.array_equal(middle["fields"][k], v) for k, v in every[1]["fields"].items())
+    assert read_steps(index, [0.123]) == []

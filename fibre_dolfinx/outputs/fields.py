@@ -22,7 +22,7 @@ from mpi4py import MPI
 from ..core import _compat
 from ..core.spec import Key, Spec, boolean, integer, positive
 from ..spaces.elements import quadrature_points, reference_midpoint
-from .step_files import StepSeries, read_steps
+from .step_files import StepSeries, read_steps, step_times
 from .tool_output import ToolOutput
 
 INDICATORS = ("principal_stress_2", "principal_stretch_2", "locking_ratio")
@@ -187,11 +187,10 @@ def read_snapshot(out_dir: Path, field: str, load_factor: float | None,
     field's first written values. On rank 0; None on the others (one read is enough)."""
     if comm.rank != 0:
         return None
-    displacements = read_steps(out_dir / "displacement.xdmf")
-    fields = {s["time"]: s for s in read_steps(out_dir / "fields.xdmf")}
-    step = displacements[0] if load_factor is None else min(
-        displacements, key=lambda s: abs(s["time"] - load_factor))
+    times = step_times(out_dir / "displacement.xdmf")
+    time = times[0] if load_factor is None else min(times, key=lambda t: abs(t - load_factor))
+    step, = read_steps(out_dir / "displacement.xdmf", [time])
     X, cells = step["geometry"], step["topology"]
     x = X if load_factor is None else X + step["fields"]["displacement"][:, :X.shape[1]]
-    values = fields[step["time"]]["fields"][field][:, 0]
+    values = read_steps(out_dir / "fields.xdmf", [time])[0]["fields"][field][:, 0]
     return x[cells], values

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..core.errors import SceneError
-from .step_files import read_steps
+from .step_files import read_steps, step_times
 
 VTK_CELLS = {5: ("triangle", 1), 9: ("quadrilateral", 1), 22: ("triangle", 2),
              69: ("triangle", 2), 70: ("quadrilateral", 2)}
@@ -83,7 +83,7 @@ class FormedPart:
 def written_steps(run: Path) -> list[tuple[int, float]]:
     """(written step, load factor) of every step in the run's field files."""
     series = _displacement_index(run)
-    return [(k + 1, t) for k, t in enumerate(_index_times(series))]
+    return [(k + 1, t) for k, t in enumerate(step_times(series))]
 
 
 def _displacement_index(run: Path) -> Path:
@@ -92,13 +92,6 @@ def _displacement_index(run: Path) -> Path:
             return run / name
     raise SceneError("RUN_DIR", str(run), "no displacement.xdmf or displacement.pvd: not the "
                      "output directory of a run with [output] fields = true")
-
-
-def _index_times(path: Path) -> list[float]:
-    root = ET.parse(path).getroot()
-    if path.suffix == ".pvd":
-        return [float(d.get("timestep")) for d in root.findall("./Collection/DataSet")]
-    return [float(t.get("Value")) for t in root.iter("Time")]
 
 
 def read_formed_part(run: Path | str, step: int | None = None,
@@ -121,13 +114,12 @@ def read_formed_part(run: Path | str, step: int | None = None,
     if not (run / "fields.xdmf").is_file():
         raise SceneError("RUN_DIR", str(run), "no fields.xdmf: the run wrote no cell fields "
                          "(fibre directions, thicknesses)")
-    fields_steps = read_steps(run / "fields.xdmf")
-    cell_step = next((s for s in fields_steps if abs(s["time"] - load_factor) <= 1e-12), None)
+    cell_step = next(iter(read_steps(run / "fields.xdmf", [load_factor])), None)
     if cell_step is None:
         raise SceneError("--step", step, "fields.xdmf has no step at load factor "
                          f"{load_factor:.6g}")
     if index.suffix == ".xdmf":
-        disp = next(s for s in read_steps(index) if abs(s["time"] - load_factor) <= 1e-12)
+        disp, = read_steps(index, [load_factor])
         reference = _three(disp["geometry"])
         cells = np.asarray(disp["topology"], dtype=np.int64)
         current = reference + _three(disp["fields"]["displacement"])

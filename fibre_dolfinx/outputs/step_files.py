@@ -27,6 +27,7 @@ displacement), the price of step files that stand alone.
 from __future__ import annotations
 
 import contextlib
+import copy
 import errno
 import os
 import shutil
@@ -66,6 +67,7 @@ class StepSeries:
         self.pending: dict[str, object] = {}
         self.pending_time: float | None = None
         self.entries: list[ET.Element] = []        # rank 0: the index's grids / datasets
+        self.texts: list[str] = []                 # rank 0: each entry as the index spells it
         self.count = 0                             # steps written
         self.step_bytes = 0                        # the size of the last step's files
         self.started = False
@@ -94,6 +96,7 @@ class StepSeries:
         if self.comm.rank == 0:
             self.entries = [e for e in _read_entries(self.path, self.kind)
                             if _entry_time(e) <= t_last + TIME_TOL]
+            self.texts = [_entry_text(e, self.kind) for e in self.entries]
             keep = {_entry_step(e, self.kind) for e in self.entries}
             if self.dir.is_dir():
                 for file in self.dir.iterdir():
@@ -159,7 +162,9 @@ class StepSeries:
         with agreed(self.comm, self.path):
             if self.comm.rank == 0:
                 self.step_bytes = sum(f.stat().st_size for f in self.dir.glob(f"{name}*"))
-                self.entries.append(self._entry(name, t))
+                entry = self._entry(name, t)
+                self.entries.append(entry)
+                self.texts.append(_entry_text(entry, self.kind))
                 self._write_index()
 
     def _bytes_needed(self, functions: list) -> int:
@@ -200,23 +205,61 @@ class StepSeries:
         return grid
 
     def _write_index(self) -> None:
-        if self.kind == "vtk":
-            root = ET.Element("VTKFile", type="Collection", version="1.0")
-            collection = ET.SubElement(root, "Collection")
-            collection.extend(self.entries)
-            ET.indent(root)
-            text = ET.tostring(root, encoding="unicode")
-            _atomic_write(self.path, '<?xml version="1.0"?>\n' + text + "\n")
-            return
-        root = ET.Element("Xdmf", Version="3.0")
-        domain = ET.SubElement(root, "Domain")
-        series = ET.SubElement(domain, "Grid", Name=self.path.stem, GridType="Collection",
-                               CollectionType="Temporal")
-        series.extend(self.entries)
+        """The index of the steps so far, replaced atomically. Each entry is spelt once, when
+        its step is written (`texts`): re-serialising every entry at every step made the index
+        quadratic in the run's length (2.7 s of a 31 s McKibben run of 80 steps, measured);
+        the text is ElementTree's indented serialisation of the whole index, to the byte."""
+        _atomic_write(self.path, index_text(self.path.stem, self.kind, self.texts))
+
+
+#: an index's entries sit at this depth (VTKFile/Collection/DataSet, Xdmf/Domain/Grid/Grid)
+_DEPTH = {"vtk": 2, "xdmf": 3}
+_PLACEHOLDER = "fibre_dolfinx_entries"
+
+
+def _skeleton(stem: str, kind: str, entries: list[ET.Element]) -> ET.Element:
+    """The index's root element with these entries."""
+    if kind == "vtk":
+        root = ET.Element("VTKFile", type="Collection", version="1.0")
+        ET.SubElement(root, "Collection").extend(entries)
+        return root
+    root = ET.Element("Xdmf", Version="3.0")
+    domain = ET.SubElement(root, "Domain")
+    ET.SubElement(domain, "Grid", Name=stem, GridType="Collection",
+                  CollectionType="Temporal").extend(entries)
+    return root
+
+
+def _document(kind: str, text: str) -> str:
+    head = '<?xml version="1.0"?>\n'
+    if kind == "xdmf":
+        head += '<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
+    return head + text + "\n"
+
+
+def _entry_text(entry: ET.Element, kind: str) -> str:
+    """One entry as ElementTree's indentation of the whole index spells it (its tail, which
+    depends on its place, left out)."""
+    entry = copy.deepcopy(entry)
+    ET.indent(entry, level=_DEPTH[kind])
+    entry.tail = None
+    return ET.tostring(entry, encoding="unicode")
+
+
+def index_text(stem: str, kind: str, texts: list[str]) -> str:
+    """The index file of the entries spelt `texts` (_entry_text): the skeleton serialised
+    around one placeholder entry, which the entries replace, joined at their depth."""
+    if not texts:
+        root = _skeleton(stem, kind, [])
         ET.indent(root)
-        text = ET.tostring(root, encoding="unicode")
-        _atomic_write(self.path, '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
-                      + text + "\n")
+        return _document(kind, ET.tostring(root, encoding="unicode"))
+    root = _skeleton(stem, kind, [ET.Element(_PLACEHOLDER)])
+    ET.indent(root)
+    head, placeholder, tail = ET.tostring(root, encoding="unicode").partition(
+        f"<{_PLACEHOLDER} />")
+    assert placeholder, "the placeholder is spelt as ElementTree writes an empty element"
+    joint = "\n" + "  " * _DEPTH[kind]
+    return _document(kind, head + joint.join(texts) + tail)
 
 
 def _read_entries(path: Path, kind: str) -> list[ET.Element]:
@@ -241,20 +284,36 @@ def _entry_step(entry: ET.Element, kind: str) -> str:
     return entry.get("Name")
 
 
-def read_steps(path: Path) -> list[dict]:
-    """A series read back through its index (rank 0, h5py): per listed step its time and, for
-    XDMF, geometry, topology and {attribute name: values}; for VTK the piece file. Every file
-    the index names is opened, so this fails if any listed step is unreadable, and a missing
-    index is FileNotFoundError."""
-    import h5py
-
+def _index_entries(path: Path) -> tuple[str, list[ET.Element]]:
     path = Path(path)
-    kind = "vtk" if path.suffix == ".pvd" else "xdmf"
     if not path.is_file():      # a typo or a run that wrote no fields: not "no steps"
         raise FileNotFoundError(f"{path}: no such step index (a run writes NAME.xdmf or "
                                 "NAME.pvd into its --out with output.fields = true)")
+    kind = "vtk" if path.suffix == ".pvd" else "xdmf"
+    return kind, _read_entries(path, kind)
+
+
+def step_times(path: Path) -> list[float]:
+    """The times (load factors) of the steps a series' index lists, in order, from the index
+    alone (no step file opened)."""
+    return [_entry_time(entry) for entry in _index_entries(path)[1]]
+
+
+def read_steps(path: Path, times: list[float] | None = None) -> list[dict]:
+    """A series read back through its index (rank 0, h5py): per listed step its time and, for
+    XDMF, geometry, topology and {attribute name: values}; for VTK the piece file. `times`:
+    only the steps at these times (to TIME_TOL; a reader of one step of a long run opens one
+    step's files, not every step's). Every file of a step read is opened, so this fails if
+    any of them is unreadable, and a missing index is FileNotFoundError."""
+    import h5py
+
+    path = Path(path)
+    kind, entries = _index_entries(path)
+    if times is not None:
+        entries = [e for e in entries
+                   if any(abs(_entry_time(e) - t) <= TIME_TOL for t in times)]
     out = []
-    for entry in _read_entries(path, kind):
+    for entry in entries:
         if kind == "vtk":
             file = path.parent / entry.get("file")
             out.append({"time": _entry_time(entry), "file": file,
