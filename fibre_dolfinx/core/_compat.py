@@ -115,17 +115,28 @@ def _module_name(expr: ufl.Form, p_ffcx: dict, p_jit: dict) -> str:
     return "libffcx_forms_" + ffcx.naming.compute_signature([expr], options)
 
 
+def _compile_cost(expr: ufl.Form) -> int:
+    """A form's compile time in units of a linear cell kernel's, for compile_ahead's shares:
+    a bilinear kernel costs a few linear ones (4), an interior facet's element tensor has
+    twice the dofs along each argument (both cells': 2 per argument). Measured on the C0-IP
+    bending Jacobian's forms: the interior edges' 29.6 s, the cells' 7.6 s, the clamped edges'
+    5.4 s, the membrane's 2.9 s, its residuals' 0.4–1.5 s; by arity alone the two largest
+    went to one rank (38 s against 10 s)."""
+    arity = len(expr.arguments())
+    interior = any(i.integral_type() == "interior_facet" for i in expr.integrals())
+    return (4 if arity == 2 else 1) * (2 if interior else 1) ** arity
+
+
 def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) -> list[int]:
     """Compile the kernels of `forms` not yet in the JIT cache, spread over the ranks.
 
     dolfinx 0.5.2 compiles every form on rank 0 while the other ranks wait (jit.mpi_jit); a
     problem's residual and Jacobian parts are compiled one after the other, so on 2 ranks one
     core idles through a cold set-up. Here rank 0 lists the misses and every rank compiles its
-    share with the local JIT (the longest first, to the least loaded rank, by the forms'
-    arity: a bilinear form's kernel costs a few linear ones); what follows (fem.form,
-    _Compiled) finds them in the cache. A failure on any rank (a compile error, a set-up
-    stop: both Exceptions) is raised on every rank, as dolfinx's JIT does. Returns the
-    indices of the forms this rank compiled."""
+    share with the local JIT (the longest first, to the least loaded rank, by
+    _compile_cost); what follows (fem.form, _Compiled) finds them in the cache. A failure
+    on any rank (a compile error, a set-up stop: both Exceptions) is raised on every rank,
+    as dolfinx's JIT does. Returns the indices of the forms this rank compiled."""
     if comm.size == 1 or len(forms) < 2:
         return []
     import ffcx
@@ -144,9 +155,9 @@ def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) 
         return []                           # nothing to share: the usual path compiles it
     load = [0] * comm.size
     mine = []
-    for k in sorted(missing, key=lambda k: -len(forms[k].arguments())):
+    for k in sorted(missing, key=lambda k: -_compile_cost(forms[k])):
         rank = load.index(min(load))
-        load[rank] += 4 if len(forms[k].arguments()) == 2 else 1
+        load[rank] += _compile_cost(forms[k])
         # only a form whose signature is rank 0's here too: rank 0 compiles (and dolfinx
         # looks up) under rank 0's name, so a module of another name would be compiled for
         # nothing (measured: a product of four Constants signed differently on rank 1)
@@ -195,6 +206,18 @@ def split_by_quadrature(expr: ufl.Form) -> list[ufl.Form]:
             groups.setdefault(_rule_key(integral.metadata()), []).append(integral)
         cache["fibre_dolfinx_rules"] = [ufl.Form(integrals) for integrals in groups.values()]
     return cache["fibre_dolfinx_rules"]
+
+
+def split_by_integral_type(expr: ufl.Form) -> FormSum:
+    """A form as a FormSum of one form per integral type (cells, exterior facets, interior
+    facets): each its own kernel module, which compile_ahead can give to another rank. For a
+    form whose kernels are large (the C0-IP bending Jacobian: its interior edges' kernel 29 s
+    of gcc at -O1, the cells' 7 s, the clamped edges' 5 s, measured) one module would be one
+    gcc process while the other rank waits."""
+    groups: dict[str, list] = {}
+    for integral in expr.integrals():
+        groups.setdefault(integral.integral_type(), []).append(integral)
+    return FormSum([ufl.Form(integrals) for integrals in groups.values()])
 
 
 def allow_manifold_hessians() -> None:
@@ -371,25 +394,30 @@ def _entries(part) -> list[tuple[int, int, object]]:
             if block is not None]
 
 
+def _argument_spaces(block) -> tuple:
+    """(test space, trial space) of a bilinear block: a form, an Instance or a FormSum."""
+    if isinstance(block, FormSum):
+        return _argument_spaces(block[0])
+    if isinstance(block, Instance):
+        return block.argument_spaces()
+    test, trial = sorted(ufl.algorithms.extract_arguments(block), key=lambda a: a.number())
+    return test.ufl_function_space(), trial.ufl_function_space()
+
+
 def block_forms_by_rule(blocks, jit_options: dict | None = None) -> BlockArrays:
     """A block array of bilinear forms (or a FormSum of block arrays, a BlockSum) as a list of
     block arrays of compiled forms whose sum is the Jacobian: every block's integrals compiled
     one form per quadrature rule (split_by_quadrature), the m-th compiled form of every block
     in array m (None where a block has fewer). Forms compiled apart may share an array,
     whatever their rules: the FFCx trap concerns rules inside one kernel. A block may be an
-    Instance."""
+    Instance or a FormSum (its parts compiled one by one)."""
     parts = list(blocks) if isinstance(blocks, FormSum) else [blocks]
     n = blocks.n if isinstance(blocks, BlockSum) else len(parts[0])
     compiled: dict[tuple, list] = {}
     tests, trials = {}, {}                  # the spaces of every block row and column
     for part in parts:
         for i, j, block in _entries(part):
-            if isinstance(block, Instance):
-                tests[i], trials[j] = block.argument_spaces()
-            else:
-                test, trial = sorted(ufl.algorithms.extract_arguments(block),
-                                     key=lambda a: a.number())
-                tests[i], trials[j] = test.ufl_function_space(), trial.ufl_function_space()
+            tests[i], trials[j] = _argument_spaces(block)
             compiled.setdefault((i, j), []).extend(forms_by_rule(block, jit_options))
     arrays = [[[None] * n for _ in range(n)]
               for _ in range(max(len(f) for f in compiled.values()))]

@@ -88,12 +88,16 @@ class Bending(Part):
                                    spec["penalty"], clamped)
         self.energy = self.model.energy()
 
-    def residual(self, w) -> ufl.Form:
-        """δΠ_b: the bending moments' internal virtual work."""
-        return ufl.derivative(self.energy, self.u, w)
+    def residual(self, w) -> _compat.FormSum:
+        """δΠ_b: the bending moments' internal virtual work, one form per integral type (so
+        that its kernels compile side by side on two ranks: _compat.split_by_integral_type)."""
+        return _compat.split_by_integral_type(ufl.derivative(self.energy, self.u, w))
 
-    def tangent(self, w, v) -> ufl.Form:
-        return ufl.derivative(self.residual(w), self.u, v)
+    def tangent(self, w, v) -> _compat.FormSum:
+        """Its linearisation, UFL's second derivative of Π_b, split the same way (the
+        interior edges' kernel is the largest of the problem)."""
+        return _compat.split_by_integral_type(
+            ufl.derivative(ufl.derivative(self.energy, self.u, w), self.u, v))
 
     def fields(self) -> dict[str, tuple[ufl.core.expr.Expr, int]]:
         """The curvature change in the bending frame [1/mm] and the bending moment per unit
