@@ -106,37 +106,42 @@ def order_constants_by_creation() -> None:
 order_constants_by_creation()
 
 
-def _module_name(expr: ufl.Form, p_ffcx: dict, p_jit: dict) -> str:
-    """The cache module FFCx 0.5 compiles a form into (ffcx.codegeneration.jit.compile_forms)."""
+def _module_name(expr, p_ffcx: dict, p_jit: dict) -> str:
+    """The cache module FFCx 0.5 compiles a form, or an (expression, points) pair, into
+    (ffcx.codegeneration.jit.compile_forms, compile_expressions)."""
     import ffcx.codegeneration.jit as ffcx_jit
     import ffcx.naming
     options = (ffcx_jit._compute_parameter_signature(p_ffcx)
                + str(p_jit["cffi_extra_compile_args"]) + str(p_jit["cffi_debug"]))
-    return "libffcx_forms_" + ffcx.naming.compute_signature([expr], options)
+    prefix = "libffcx_expressions_" if isinstance(expr, tuple) else "libffcx_forms_"
+    return prefix + ffcx.naming.compute_signature([expr], options)
 
 
-def _compile_cost(expr: ufl.Form) -> int:
+def _compile_cost(expr) -> int:
     """A form's compile time in units of a linear cell kernel's, for compile_ahead's shares:
     a bilinear kernel costs a few linear ones (4), an interior facet's element tensor has
     twice the dofs along each argument (both cells': 2 per argument). Measured on the C0-IP
     bending Jacobian's forms: the interior edges' 29.6 s, the cells' 7.6 s, the clamped edges'
     5.4 s, the membrane's 2.9 s, its residuals' 0.4–1.5 s; by arity alone the two largest
-    went to one rank (38 s against 10 s)."""
+    went to one rank (38 s against 10 s). An (expression, points) pair: 1."""
+    if isinstance(expr, tuple):
+        return 1
     arity = len(expr.arguments())
     interior = any(i.integral_type() == "interior_facet" for i in expr.integrals())
     return (4 if arity == 2 else 1) * (2 if interior else 1) ** arity
 
 
-def compile_ahead(comm, forms: list[ufl.Form], jit_options: dict | None = None) -> list[int]:
-    """Compile the kernels of `forms` not yet in the JIT cache, spread over the ranks.
+def compile_ahead(comm, forms: list, jit_options: dict | None = None) -> list[int]:
+    """Compile the kernels of `forms` (UFL forms, or (expression, points) pairs as
+    fem.Expression takes them) not yet in the JIT cache, spread over the ranks.
 
     dolfinx 0.5.2 compiles every form on rank 0 while the other ranks wait (jit.mpi_jit); a
     problem's residual and Jacobian parts are compiled one after the other, so on 2 ranks one
     core idles through a cold set-up. Here rank 0 lists the misses and every rank compiles its
     share with the local JIT (the longest first, to the least loaded rank, by
-    _compile_cost); what follows (fem.form, _Compiled) finds them in the cache. A failure
-    on any rank (a compile error, a set-up stop: both Exceptions) is raised on every rank,
-    as dolfinx's JIT does. Returns the indices of the forms this rank compiled."""
+    _compile_cost); what follows (fem.form, _Compiled, fem.Expression) finds them in the
+    cache. A failure on any rank (a compile error, a set-up stop: both Exceptions) is raised
+    on every rank, as dolfinx's JIT does. Returns the indices of the forms this rank compiled."""
     if comm.size == 1 or len(forms) < 2:
         return []
     import ffcx

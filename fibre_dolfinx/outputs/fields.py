@@ -11,6 +11,7 @@ same as the midpoint value for one-point rules).
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from ..spaces.elements import quadrature_points, reference_midpoint
 from .step_files import StepSeries, read_steps, step_times
 from .tool_output import ToolOutput
 
+PLY_SUFFIX = re.compile(r"_ply(\d+)$")        # a laminate's per-ply (and interface) fields
 INDICATORS = ("principal_stress_2", "principal_stretch_2", "locking_ratio")
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
@@ -70,25 +72,33 @@ class FieldOutput:
             return
         dim = problem.V.num_sub_spaces
         self.scalar_space = _compat.scalar_space(msh, "DG", 0)
-        groups: dict = {}                        # rule (None: midpoint) → (functions, parts)
+        # one expression per ply and rule (a laminate's fields end in _ply<k>): plies built alike
+        # give equal expressions up to their coefficients, one signature, so one compiled
+        # module serves them all; the groups are compiled side by side over the ranks. Measured
+        # cold on 2 ranks (the default dome, 4 plies, 92 components): one expression of every
+        # field 3.75 s, one a field 1.39 s (64 expressions), one a ply and rule 0.95 s (4)
+        groups: dict = {}                        # (ply, rule) → (functions, parts)
         for name, (expr, degree) in fields.items():
             # a vector goes out as one cell field per component, name_x, name_y (, name_z):
             # dolfinx 0.5.2's XDMF writes a blocked DG0 field at the vertices, losing the cells
             components = {name: expr} if expr.ufl_shape == () else {
                 f"{name}_{axis}": expr[i] for i, axis in enumerate("xyz"[:dim])}
-            rule = state_rule(expr, degree)
-            functions, parts = groups.setdefault(rule, ([], []))
+            ply = PLY_SUFFIX.search(name)
+            key = (ply and ply.group(1), state_rule(expr, degree))
+            functions, parts = groups.setdefault(key, ([], []))
             for component, part in components.items():
                 function = fem.Function(self.scalar_space, name=component)
                 self.functions.append(function)
                 functions.append(function)
                 parts.append(part)
+        pieces = [(functions, ufl.as_vector(parts), cell_value_points(problem, rule))
+                  for (_, rule), (functions, parts) in groups.items()]
+        _compat.compile_ahead(self.comm, [(expr, points) for _, expr, points in pieces],
+                              jit_options)
         self.groups = []          # (functions, compiled expression, points, values per point)
-        for rule, (functions, parts) in groups.items():
-            points = cell_value_points(problem, rule)
-            self.groups.append((functions, _compat.expression(ufl.as_vector(parts), points,
-                                                              jit_options),
-                                len(points), len(parts)))
+        for functions, expr, points in pieces:
+            self.groups.append((functions, _compat.expression(expr, points, jit_options),
+                                len(points), len(functions)))
         self.jit_s = time.perf_counter() - t0
         tdim = msh.topology.dim
         imap = msh.topology.index_map(tdim)
