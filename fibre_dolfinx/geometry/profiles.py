@@ -257,6 +257,9 @@ class AxisymmetricProfile(Surface):
             self._classify_end(0, at_end=False)
             self._classify_end(len(self.segments) - 1, at_end=True)
         self._a, self._e1, _ = frame(self.axis)
+        # as closest_2d reads them: per segment its rays (a tuple) and its end normals (S, 2, 2)
+        self._rays = [tuple(r) for r in self.rays]
+        self._end_normals = np.array(self.end_normals, dtype=float)
 
     def _check_joint(self, k: int, m: int) -> None:
         a, b = self.segments[k], self.segments[m]
@@ -300,34 +303,28 @@ class AxisymmetricProfile(Surface):
 
         Every segment gives its clamped distance; the nearest wins, feet interior to a
         segment preferred on round-off ties (at G1 joints the end-point region has zero
-        width). A foot at an end point (only an apex, in exact arithmetic) is the distance to
-        that point, signed by the end's pseudo-normal: g = ±|w|, n2 = w/g, k = 1/g."""
+        width), the earlier segment on exact ties. A foot at an end point (only an apex, in
+        exact arithmetic) is the distance to that point, signed by the end's pseudo-normal:
+        g = ±|w|, n2 = w/g, k = 1/g. The segments are projected side by side and only the
+        winners' end feet are resolved: a third of the time of a segment-by-segment update
+        of the nearest so far, the same numbers (docs/performance.md, the drape)."""
         n = len(P)
-        best = np.full(n, np.inf)
-        g = np.zeros(n)
-        n2 = np.zeros((n, 2))
-        k = np.zeros(n)
-        foot = np.zeros((n, 2))
-        feature = np.zeros(n, dtype=int)
-        tie = self.tol
-        for s, seg in enumerate(self.segments):
-            D, end, f, gs, ns, ks = seg.project(P, tuple(self.rays[s]), self.tol)
-            gs, ns, ks = gs.copy(), np.array(ns), ks.copy()
-            for which in (0, 1):
-                m = end == which
-                if np.any(m):
-                    w = P[m] - f[m]
-                    sign = np.where(w @ self.end_normals[s][which] >= 0.0, 1.0, -1.0)
-                    ok = D[m] > 1e-14 * self.scale
-                    gs[m] = sign * D[m]
-                    ns[m] = np.where(ok[:, None], w * (sign / np.where(ok, D[m], 1.0))[:, None],
-                                     self.end_normals[s][which])
-                    ks[m] = np.where(ok, 1.0 / np.where(ok, gs[m], 1.0), 0.0)
-            key = D + np.where(end < 0, 0.0, tie)
-            better = key < best
-            best[better] = key[better]
-            g[better], n2[better], k[better] = gs[better], ns[better], ks[better]
-            foot[better], feature[better] = f[better], s
+        projected = [seg.project(P, self._rays[s], self.tol)
+                     for s, seg in enumerate(self.segments)]
+        D, end, foot, g, n2, k = (np.stack([r[i] for r in projected]) for i in range(6))
+        key = D + np.where(end < 0, 0.0, self.tol)
+        feature = np.argmin(key, axis=0)           # the first minimum: the earlier segment
+        at = (feature, np.arange(n))
+        D, end, foot, g, n2, k = D[at], end[at], foot[at], g[at], n2[at], k[at]
+        m = end >= 0
+        if np.any(m):
+            w = P[m] - foot[m]
+            normal = self._end_normals[feature[m], end[m]]
+            sign = np.where(np.sum(w * normal, axis=1) >= 0.0, 1.0, -1.0)
+            ok = D[m] > 1e-14 * self.scale
+            g[m] = sign * D[m]
+            n2[m] = np.where(ok[:, None], w * (sign / np.where(ok, D[m], 1.0))[:, None], normal)
+            k[m] = np.where(ok, 1.0 / np.where(ok, g[m], 1.0), 0.0)
         return g, n2, k, foot, feature
 
     def _closest(self, x):

@@ -196,12 +196,19 @@ class Placed(Surface):
 
     def __init__(self, base: Surface, rotation: np.ndarray, offset: np.ndarray):
         self.base, self.Q, self.p = base, np.asarray(rotation), np.asarray(offset, dtype=float)
+        # the usual tool along z is not turned (rotation_to gives the identity exactly):
+        # skipping the products gives the same numbers at a third less of a search
+        self.turned = not np.array_equal(self.Q, np.eye(3))
 
     def _closest(self, x: np.ndarray) -> Closest:
+        if not self.turned:
+            c = self.base._closest(x - self.p)
+            return Closest(c.gap, c.normal, c.hessian, c.foot + self.p, c.feature,
+                           c.on_boundary)
         c = self.base._closest((x - self.p) @ self.Q)      # rows: Qᵀ(x − p)
         Q = self.Q
-        return Closest(c.gap, c.normal @ Q.T, np.einsum("ij,njk,lk->nil", Q, c.hessian, Q),
-                          c.foot @ Q.T + self.p, c.feature, c.on_boundary)
+        return Closest(c.gap, c.normal @ Q.T, Q @ c.hessian @ Q.T,
+                       c.foot @ Q.T + self.p, c.feature, c.on_boundary)
 
     def triangulate(self, size: float, extent: float = RAY_LENGTH_TO_DRAW):
         points, triangles = self.base.triangulate(size, extent)
