@@ -224,6 +224,9 @@ class Probes:
         V = problem.V
         n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
         self._evaluators = {}
+        # what several probes of one evaluation read at the same state (a tool's force, the
+        # inertia force), computed once a pass: key → value, None outside a pass
+        self._pass: dict | None = None
         self._on_step: list = []           # stateful probes' updates at each converged step
         self.profiles = {}                 # line probes: arrays per converged step
         self.last_profiles: dict = {}
@@ -335,25 +338,39 @@ class Probes:
         self._on_step.append(lambda: reduction.add(elongation(), force()))
         return lambda: reduction.value(elongation(), force())[1]
 
+    def _once(self, key, compute):
+        """compute() once per evaluation pass (one state: every rank evaluates the same
+        probes in the same order, so a collective compute stays collective): the drape's
+        punch force is read by three probes, an assembly each before (a fifth of its
+        per-iteration probes)."""
+        if self._pass is None:
+            return compute()
+        if key not in self._pass:
+            self._pass[key] = compute()
+        return self._pass[key]
+
+    def _force_on_tool(self, contact) -> np.ndarray:
+        return self._once(("tool", contact.tool.name), contact.force_on_tool)
+
     def _tool_force(self, name: str, component: str):
         contact = self.problem.contacts.by_name[name]
         direction = (-contact.tool.motion.direction if component == "stroke"
                      else np.eye(3)[COMPONENTS.index(component)])
-        return lambda: float(np.dot(contact.force_on_tool(), direction))
+        return lambda: float(np.dot(self._force_on_tool(contact), direction))
 
     def _inertia_force(self, component: int, damping: bool = False):
         """∫ ρ a_c dV0 (or the damping's ∫ ρ c v_c dV0) [N] over the sheet, compiled at the
         first evaluation."""
         compiled = []
 
-        def evaluate() -> float:
+        def assemble() -> float:
             if not compiled:
                 inertia = self.problem.inertia
                 compiled.append(_compat.form(
                     inertia.damping_force(component) if damping
                     else inertia.density * inertia.acceleration[component] * inertia.measure))
             return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
-        return evaluate
+        return lambda: self._once(("inertia", component, damping), assemble)
 
     def _inertia_share(self, name: str):
         """|(∫ρa + ∫ρcv)·d| / |F·d| with d the tool's stroke direction and F the sheet's force
@@ -369,7 +386,7 @@ class Probes:
             values = [part() for part in parts]
             dynamic = np.zeros(3)
             dynamic[:dim] = np.add.reduceat(values, np.arange(0, len(values), len(values) // dim))
-            force = float(np.dot(contact.force_on_tool(), d))
+            force = float(np.dot(self._force_on_tool(contact), d))
             return abs(float(np.dot(dynamic, d))) / abs(force) if force != 0.0 else float("nan")
         return evaluate
 
@@ -411,9 +428,13 @@ class Probes:
 
     def evaluate(self) -> dict[str, float]:
         out = {}
-        for name, evaluate in self._evaluators.items():
-            value = evaluate()
-            out.update(value if isinstance(value, dict) else {name: value})
+        self._pass = {}
+        try:
+            for name, evaluate in self._evaluators.items():
+                value = evaluate()
+                out.update(value if isinstance(value, dict) else {name: value})
+        finally:
+            self._pass = None
         return out
 
     def at_step(self) -> dict[str, float]:
