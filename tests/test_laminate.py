@@ -19,6 +19,7 @@ from fibre_dolfinx.core import _compat
 from fibre_dolfinx.core.errors import SceneError
 from fibre_dolfinx.geometry import convection as cv
 from fibre_dolfinx.laminate.ply_remap import serial_copy
+from fibre_dolfinx.laminate.remap import COURANT_LIMIT
 from fibre_dolfinx.laminate.spec import field_names
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -419,6 +420,46 @@ def rotation(angle: np.ndarray) -> np.ndarray:
     return R
 
 
+SLIDE, SLIDE_DURATION = 15.0, 15.0         # mm, s: the film's shear rate 1 mm/s
+
+
+def sliding_bump(nx: int, ny: int, steps: int):
+    """Two plies on a 40 x 10 mm strip of nx x ny rectangles (halved), the top ply held, ply 2
+    slid rigidly by SLIDE in `steps` re-mapped steps; ply 2 starts with a bump of misaligned
+    fibres θ = 0.3 exp(−r²/2σ²), σ = 3 mm, around (10, 5) (Ĝ = R(θ)). The simulation (not
+    run yet) and θ(X)."""
+    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 40.0, "height": 10.0,
+                                                        "nx": nx, "ny": ny}},
+           "kinematics": {"kind": "membrane", "thickness": 0.2375},
+           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
+           "laminate": {"friction": FILM, "remap": True},
+           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
+                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": SLIDE}}],
+           "steps": {"count": steps, "duration": SLIDE_DURATION},
+           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
+           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
+                      "where": "z < 1"}]}
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    problem = simulation.problem
+    ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
+
+    def theta(X):
+        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
+
+    vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)]
+    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = rotation(theta(vertices)).reshape(-1, 3, 9)
+    return simulation, theta
+
+
+def bump_peak(simulation) -> float:
+    """The largest fibre misalignment of ply 2 [rad] over the mesh's vertices (every rank)."""
+    problem = simulation.problem
+    remapper, n = problem.sheet.remapper, problem.sheet.remapper.num_owned_cells
+    G = problem.sheet.plies[1].G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]
+    angle = np.arctan2(G[..., 1, 0], G[..., 0, 0])
+    return COMM.allreduce(float(angle.max()) if n else -1.0, op=MPI.MAX)
+
+
 def test_remapped_ply_slides_several_elements(shared_tmp):
     """Two plies on a 40 x 10 mm strip of 5 mm elements, the top ply held, ply 2 slid rigidly
     by 15 mm (three elements) in 15 steps, re-mapped onto the mesh after each (Courant 0.68).
@@ -433,28 +474,11 @@ def test_remapped_ply_slides_several_elements(shared_tmp):
       (peak loss 11 %, as the kernel gives for a bump of 0.6 elements' width);
     * the mechanics do not notice: the pull force stays the closed form A τ(v) (one face) to
       1e-9 at every step, though the ply has slid three elements."""
-    slide, steps, duration = 15.0, 15, 15.0
-    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 40.0, "height": 10.0,
-                                                        "nx": 8, "ny": 2}},
-           "kinematics": {"kind": "membrane", "thickness": 0.2375},
-           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
-           "laminate": {"friction": FILM, "remap": True},
-           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
-                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
-           "steps": {"count": steps, "duration": duration},
-           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
-           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}]}
-    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    slide, steps, duration = SLIDE, 15, SLIDE_DURATION
+    simulation, theta = sliding_bump(8, 2, steps)
     problem = simulation.problem
-    ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
-
-    def theta(X):
-        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
-
-    msh = problem.mesh
+    ply, remapper, msh = problem.sheet.plies[1], problem.sheet.remapper, problem.mesh
     vertices = msh.geometry.x[_compat.geometry_dofmap(msh)]         # (cells, 3, 3)
-    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = rotation(theta(vertices)).reshape(-1, 3, 9)
     summary = simulation.run(shared_tmp / "slide", quiet=True)
 
     forces = [p["force"] for p in probes(summary)]
@@ -484,6 +508,28 @@ def test_remapped_ply_slides_several_elements(shared_tmp):
         -1.0, 0.0, 0.0, 0.0)
     peak, x, y, _ = max(COMM.allgather(local))
     assert abs(peak - 0.268) < 0.005 and math.hypot(x - 25.0, y - 5.0) <= 5.0, (peak, x, y)
+
+
+def test_a_step_beyond_the_remaps_courant_limit_is_cut_back(shared_tmp):
+    """The slide above on 2.5 mm elements (16 x 4) in 15 steps: a nominal Courant number of
+    1.37, beyond the convection's 0.95 (section 4.2.2). Before the limit was enforced the
+    re-maps ran anyway and the bump came out at 0.428 of its 0.3 rad (an overshoot of 43 %:
+    the local scheme reaches past its cells' neighbours); 60 steps (Courant 0.34) keep 0.289.
+    Now such a step fails with its reason and is cut back: every re-map that happened is
+    within the limit, the peak stays below the initial 0.3 and within 0.01 of the 60-step
+    run's (the halved steps, 30 at Courant 0.68, keep 0.297: fewer re-maps, a little less
+    diffusion; an overshoot would be above 0.3), and the pull force is the film's A τ(v) to
+    1e-9 at every converged step (the mechanics are those of the test above)."""
+    simulation, _ = sliding_bump(16, 4, 15)
+    summary = simulation.run(shared_tmp / "courant", quiet=True)
+    remapper = simulation.problem.sheet.remapper
+    refused = [s for s in summary["steps"] if str(s["reason"]).startswith("REMAP_COURANT")]
+    assert summary["status"] == "completed" and refused, summary["status"]
+    assert max(r["courant"] for r in remapper.history) <= COURANT_LIMIT
+    peak = bump_peak(simulation)
+    assert peak < 0.3 and abs(peak - 0.289) < 0.01, peak
+    forces = [p["force"] for p in probes(summary)]
+    assert np.allclose(forces, 40.0 * 10.0 * film_traction(SLIDE / SLIDE_DURATION), rtol=1e-9)
 
 
 def test_a_remapped_partial_ply_carries_its_edge(shared_tmp):

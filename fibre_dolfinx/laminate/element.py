@@ -64,7 +64,7 @@ from dolfinx import fem
 from ..core import _compat
 from ..core.collective import agree
 from ..core.curves import amplitude
-from ..core.errors import SceneError
+from ..core.errors import NonConvergence, SceneError
 from ..core.expressions import CoordinatePredicate
 from ..core.spec import COMPONENTS
 from ..mesh.locations import locate_dofs
@@ -75,7 +75,7 @@ from ..physics.materials import Setting, create_laws
 from ..spaces.cell_average import CellAverage
 from ..spaces.semi_quadratic import SemiQuadratic
 from .frames import Prolongations, SlipFrames
-from .remap import Remapper
+from .remap import COURANT_LIMIT, Remapper
 
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
@@ -541,6 +541,19 @@ class Laminate(Sheet):
             ply.sync(self.u)
             for _, law in ply.laws:
                 law.update(ply.kin)
+
+    def admit(self) -> bool:
+        """With remap, a step's slips must stay within the convection's reach (COURANT_LIMIT,
+        section 4.2.2): a step whose re-map would exceed it fails and is cut back, on every
+        rank (the Courant number is reduced over the ranks)."""
+        if self.remapper is not None:
+            for ply in self.plies[1:]:
+                ply.sync(self.u)
+            courant = self.remapper.step_courant(self.plies[1:])
+            if courant > COURANT_LIMIT:
+                raise NonConvergence(-101, f"REMAP_COURANT ({courant:.2f} > {COURANT_LIMIT}: "
+                                     "the plies slid too far for one re-map)", 0)
+        return super().admit()
 
     def commit(self) -> None:
         """A converged step: the laws' state committed; the state the next step's rates start

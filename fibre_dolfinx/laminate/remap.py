@@ -35,6 +35,12 @@ if TYPE_CHECKING:            # annotations only: element.py builds the Remapper
 # -- re-map and convection (section 4.2.2) -------------------------------------------------------
 
 VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])    # DG1 dofs: the reference corners
+# the largest Courant number a step's re-map may have: the convection "is stable up to Courant
+# numbers of 0.95" (section 4.2.2, Geijselaers' scheme). Beyond it the local scheme reaches
+# past its cells' neighbours: a bump of misaligned fibres slid 6 cells of 2.5 mm in 15 re-maps
+# (Courant 1.37) came out at 0.428 of its 0.3 rad, where 60 re-maps (0.34) kept 0.289
+# (tests/test_laminate.py). A step whose slips exceed it is cut back (Laminate.admit).
+COURANT_LIMIT = 0.95
 
 
 class Remapper:
@@ -107,6 +113,15 @@ class Remapper:
             vec.scatter_reverse(dla.ScatterMode.add)
             vec.scatter_forward()
         self.d.x.array[:] = (total / weight[:, None]).ravel()
+
+    def step_courant(self, plies: list[Ply]) -> float:
+        """The largest Courant number the re-map of these plies' slips would have (collective;
+        pulled_back of each, as remap reads it)."""
+        courant = 0.0
+        for ply in plies:
+            self.pulled_back(ply)
+            courant = max(courant, self.remap_data.courant(self.d))
+        return courant
 
     def remap(self, ply: Ply) -> None:
         """Convect ply k's state by its slip, make the convected F_k its deformation, s = 0."""

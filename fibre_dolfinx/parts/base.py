@@ -15,7 +15,8 @@ baseline. It loops over them in that order, verb by verb:
 ``external_tangent``   its hand-derived linearisation (eq. G.5–G.11)
 ``go_to(step)``        the loads, supports, tools and time at the end of a load step
 ``before_assembly()``  local updates at a new Newton iterate (return mappings, contact gaps)
-``admit()``            is the converged state admissible (else the step is solved again)
+``admit()``            is the converged state admissible (else the step is solved again, or
+                       cut back when the part raises NonConvergence)
 ``commit()``           the converged state becomes the one cut-backs return to
 ``restore()``          back to the committed state (a cut-back)
 ``get_state()``        the committed state for a checkpoint (names relative to
@@ -77,7 +78,9 @@ class Part:
 
     def admit(self) -> bool:
         """Is the converged state admissible? (False: the part changed itself, e.g. raised a
-        penalty, and the step must be solved again.)"""
+        penalty, and the step must be solved again. NonConvergence raised: the state is out of
+        the part's reach, e.g. a laminate's re-map beyond its Courant limit, and the step is
+        cut back.)"""
         return True
 
     def commit(self) -> None:

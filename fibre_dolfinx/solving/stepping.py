@@ -9,7 +9,9 @@ were written when it converged. After a success the increment grows back (doubli
 nominal one; with `adaptive`, it follows the Newton iterations instead: times
 target_iterations / iterations, between ½ and 2 per step, up to max_increment — a stroke then
 runs without hand-tuned step counts. A converged state the problem does not admit (a tool's
-penetration beyond its tolerance: its penalty was raised) is solved again at the same λ.
+penetration beyond its tolerance: its penalty was raised) is solved again at the same λ; one
+out of a part's reach (a laminate's slips beyond its re-map's Courant limit) is cut back as a
+failed solve is.
 """
 
 from __future__ import annotations
@@ -96,6 +98,9 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
         record = {"step": path.converged + 1, "load_factor": target, "increment": target - lam}
         try:
             iterations = solver.solve()
+            # a part may also find the converged state out of its reach (a laminate's re-map
+            # beyond its Courant limit): a NonConvergence too, and the step is cut back
+            admitted = resolves >= MAX_RESOLVES or problem.admit()
         except NonConvergence as exc:
             record.update(converged=False, reason=exc.reason_name,
                           iterations=solver.history, probes={},
@@ -108,7 +113,7 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
                 raise StepFailure(lam, target - lam, exc) from None
             increment = max(0.5 * (target - lam), smallest)
             continue
-        if resolves < MAX_RESOLVES and not problem.admit():
+        if not admitted:
             resolves += 1
             record.update(converged=False, reason="PENALTY_RAISED", iterations=iterations,
                           probes={}, time_s=time.perf_counter() - t0)
