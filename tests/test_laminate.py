@@ -375,6 +375,8 @@ BAD = {
     "partial_ply_predicate": (lambda r: r["ply"][1].update(where="y <"), "ply[1].where"),
     "residual_thickness": (lambda r: r["ply"][1].update(where="y < 5", residual_thickness=2.0),
                            "ply[1].residual_thickness"),
+    "probe_remap_courant": (lambda r: r["probe"].append({"name": "c", "type": "remap_courant"}),
+                            "probe[4].type"),
     "probe_where_predicate": (lambda r: r["probe"].append({
         "name": "s", "type": "field_max", "field": "thickness_ply2", "where": "q > 1"}),
         "probe[4].where"),
@@ -438,7 +440,7 @@ def sliding_bump(nx: int, ny: int, steps: int):
            "steps": {"count": steps, "duration": SLIDE_DURATION},
            "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
            "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}]}
+                      "where": "z < 1"}, {"name": "courant", "type": "remap_courant"}]}
     simulation = Simulation(load_scene(None, raw=raw), COMM)
     problem = simulation.problem
     ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
@@ -519,13 +521,17 @@ def test_a_step_beyond_the_remaps_courant_limit_is_cut_back(shared_tmp):
     within the limit, the peak stays below the initial 0.3 and within 0.01 of the 60-step
     run's (the halved steps, 30 at Courant 0.68, keep 0.297: fewer re-maps, a little less
     diffusion; an overshoot would be above 0.3), and the pull force is the film's A τ(v) to
-    1e-9 at every converged step (the mechanics are those of the test above)."""
+    1e-9 at every converged step (the mechanics are those of the test above). The probe
+    remap_courant tells a user how close a step came: at every converged step the Courant
+    number of the re-map that followed (the same computation: to round-off)."""
     simulation, _ = sliding_bump(16, 4, 15)
     summary = simulation.run(shared_tmp / "courant", quiet=True)
     remapper = simulation.problem.sheet.remapper
     refused = [s for s in summary["steps"] if str(s["reason"]).startswith("REMAP_COURANT")]
     assert summary["status"] == "completed" and refused, summary["status"]
-    assert max(r["courant"] for r in remapper.history) <= COURANT_LIMIT
+    remapped = [r["courant"] for r in remapper.history]
+    assert max(remapped) <= COURANT_LIMIT
+    assert np.allclose([p["courant"] for p in probes(summary)], remapped, rtol=1e-12)
     peak = bump_peak(simulation)
     assert peak < 0.3 and abs(peak - 0.289) < 0.01, peak
     forces = [p["force"] for p in probes(summary)]

@@ -38,7 +38,7 @@ PROBE_SPEC: Spec = {
                        "pressure", "volume", "tool_force", "penetration", "profile",
                        "inertia_force", "damping_force", "kinetic_energy",
                        "frame_shear_force", "bias_shear_angle", "bias_shear_force",
-                       "inertia_share", "contour", *FORMED_KINDS),
+                       "inertia_share", "contour", "remap_courant", *FORMED_KINDS),
                 REQUIRED, "displacement (at, component), reaction (tag|where, component), "
                 "field_max/field_min/field_median (field; the median over the cells' "
                 "quadrature points), frame_force (the crosshead force of the "
@@ -62,7 +62,10 @@ PROBE_SPEC: Spec = {
                 "converged step in steps[k].profiles, inertia_share (tool: |d'Alembert + damping "
                 "force| along the tool's stroke over the tool's force along it [-]: how far "
                 "from quasi-static a run is), contour (tag: the edge's deformed outline per ply "
-                "and its deviation from circles about the axis, outputs/contour.py)"),
+                "and its deviation from circles about the axis, outputs/contour.py), "
+                "remap_courant (with laminate.remap: the largest Courant number the re-map of "
+                "the plies' slips would have at this state [-]; a step above 0.95 is cut "
+                "back)"),
     "at": Key(vector(), None, "displacement probe: the node nearest to this point"),
     "component": Key(choice(*COMPONENTS, "stroke"), None, "displacement/reaction/tool_force "
                      "component"),
@@ -94,7 +97,7 @@ UNITS = {"displacement": "mm", "reaction": "N", "frame_force": "N", "pressure": 
          "volume": "mm³", "tool_force": "N", "penetration": "mm", "inertia_force": "N",
          "damping_force": "N", "kinetic_energy": "mJ", "frame_shear_force": "N/mm",
          "bias_shear_angle": "deg", "bias_shear_force": "N/mm", "inertia_share": "-",
-         "contour": "mm"}
+         "contour": "mm", "remap_courant": "-"}
 # a field probe's unit by the field's name (per-ply and per-family names share the stem)
 FIELD_UNITS = (("kinematic_shear_angle", "deg"), ("shear_angle", "deg"),
                ("fibre_angle", "deg"), ("fibre_stress", "MPa"), ("principal_stress", "MPa"),
@@ -167,6 +170,10 @@ def validate_probe(path: str, table: dict, scene: dict) -> dict:
             raise SceneError(f"{path}.type", kind, "needs [dynamics]")
         if probe["tool"] not in [t.get("name") for t in scene["tool"]]:
             raise SceneError(f"{path}.tool", probe["tool"], "no [[tool]] of that name")
+    elif kind == "remap_courant":
+        if not (scene.get("laminate") or {}).get("remap"):
+            raise SceneError(f"{path}.type", kind, "needs a multi-layer element with "
+                             "laminate.remap = true")
     elif kind == "displacement":
         need("at", "component")
     elif kind == "contour":
@@ -278,6 +285,8 @@ class Probes:
                 self._evaluators[spec["name"]] = self._volume()
             elif kind == "inertia_share":
                 self._evaluators[spec["name"]] = self._inertia_share(spec["tool"])
+            elif kind == "remap_courant":
+                self._evaluators[spec["name"]] = self._remap_courant
             elif kind in ("inertia_force", "damping_force"):
                 self._evaluators[spec["name"]] = self._inertia_force(
                     COMPONENTS.index(spec["component"]), kind == "damping_force")
@@ -371,6 +380,12 @@ class Probes:
                     else inertia.density * inertia.acceleration[component] * inertia.measure))
             return self.comm.allreduce(_compat.assemble_scalar(compiled[0]), op=MPI.SUM)
         return lambda: self._once(("inertia", component, damping), assemble)
+
+    def _remap_courant(self) -> float:
+        """The Courant number the re-map of the plies' slips would have at this state (the
+        laminate's re-map refuses a step above COURANT_LIMIT), collective."""
+        sheet = self.problem.sheet
+        return sheet.remapper.step_courant(sheet.plies[1:])
 
     def _inertia_share(self, name: str):
         """|(∫ρa + ∫ρcv)·d| / |F·d| with d the tool's stroke direction and F the sheet's force
