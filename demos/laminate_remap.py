@@ -34,7 +34,13 @@ from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene, read_toml
 from fibre_dolfinx.studies.demo import command_line, converged, say
 from fibre_dolfinx.studies.demo import run_scene as run
-from fibre_dolfinx.studies.laminate_tables import FILM, GLASS_PPS, film_traction
+from fibre_dolfinx.studies.laminate_tables import (
+    FILM,
+    bump_angle,
+    film_traction,
+    misalign_ply,
+    sliding_ply_scene,
+)
 
 HERE = Path(__file__).resolve().parent
 COMM = MPI.COMM_WORLD
@@ -48,29 +54,14 @@ QUIET = {"fields": False, "plots": False}
 def study_remap(out: Path, short: bool) -> dict:
     nx, ny, steps = (8, 2, 15) if short else (32, 8, 60)
     slide, duration, length = 15.0, 15.0, 40.0
-    raw = {"mesh": {"geometry": "rectangle", "params": {"width": length, "height": 10.0,
-                                                        "nx": nx, "ny": ny}},
-           "kinematics": {"kind": "membrane", "thickness": 0.2375},
-           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
-           "laminate": {"friction": FILM, "remap": True},
-           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
-                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
-           "steps": {"count": steps, "duration": duration},
-           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
-           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}]}
+    raw = sliding_ply_scene(nx, ny, steps, slide, duration)
     simulation = Simulation(load_scene(None, raw=raw), COMM)
     problem = simulation.problem
     ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
 
-    def theta(X):
-        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
-
+    theta = bump_angle
+    misalign_ply(problem, theta)
     vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)]
-    c, s = np.cos(theta(vertices)), np.sin(theta(vertices))
-    G = np.zeros(vertices.shape[:2] + (3, 3))
-    G[..., 0, 0], G[..., 0, 1], G[..., 1, 0], G[..., 1, 1] = c, -s, s, c
-    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = G.reshape(-1, 3, 9)
     summary = simulation.run(out / "slide", quiet=True)
     n = remapper.num_owned_cells
     final = ply.G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]

@@ -24,7 +24,13 @@ from fibre_dolfinx.laminate.spec import field_names
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.solving.assembly import Assembly
-from fibre_dolfinx.studies.laminate_tables import FILM, GLASS_PPS  # tables 4.1, 4.2 (inputs)
+from fibre_dolfinx.studies.laminate_tables import (  # tables 4.1, 4.2 (inputs)
+    FILM,
+    GLASS_PPS,
+    bump_angle,
+    misalign_ply,
+    sliding_ply_scene,
+)
 
 QUIET = {"fields": False, "plots": False}
 
@@ -430,27 +436,11 @@ def sliding_bump(nx: int, ny: int, steps: int):
     slid rigidly by SLIDE in `steps` re-mapped steps; ply 2 starts with a bump of misaligned
     fibres θ = 0.3 exp(−r²/2σ²), σ = 3 mm, around (10, 5) (Ĝ = R(θ)). The simulation (not
     run yet) and θ(X)."""
-    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 40.0, "height": 10.0,
-                                                        "nx": nx, "ny": ny}},
-           "kinematics": {"kind": "membrane", "thickness": 0.2375},
-           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS, "ply": [{}, {}],
-           "laminate": {"friction": FILM, "remap": True},
-           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
-                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": SLIDE}}],
-           "steps": {"count": steps, "duration": SLIDE_DURATION},
-           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
-           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}, {"name": "courant", "type": "remap_courant"}]}
+    raw = sliding_ply_scene(nx, ny, steps, SLIDE, SLIDE_DURATION,
+                            probes=({"name": "courant", "type": "remap_courant"},))
     simulation = Simulation(load_scene(None, raw=raw), COMM)
-    problem = simulation.problem
-    ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
-
-    def theta(X):
-        return 0.3 * np.exp(-((X[..., 0] - 10.0) ** 2 + (X[..., 1] - 5.0) ** 2) / 18.0)
-
-    vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)]
-    ply.G.x.array.reshape(-1, 9)[remapper.dg1] = rotation(theta(vertices)).reshape(-1, 3, 9)
-    return simulation, theta
+    misalign_ply(simulation.problem, bump_angle)
+    return simulation, bump_angle
 
 
 def bump_peak(simulation) -> float:
@@ -546,19 +536,9 @@ def test_a_remapped_partial_ply_carries_its_edge(shared_tmp):
     material: the thickness is half-way (h/2) at x = 35 ± 2.5 mm (20 + the 15 mm slide, to
     half an element: the remap smears a jump over about one element); and the film's pull
     force is still A τ(v) (the film acts on the whole interface, ghost or not) to 1e-9."""
-    slide, steps, duration, h = 15.0, 15, 15.0, 0.2375
-    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 40.0, "height": 10.0,
-                                                        "nx": 8, "ny": 2}},
-           "kinematics": {"kind": "membrane", "thickness": h},
-           "element": {"type": "ML_QTR_SRI"}, "material": GLASS_PPS,
-           "ply": [{}, {"where": "x < 20", "residual_thickness": 1e-3}],
-           "laminate": {"friction": FILM, "remap": True},
-           "bc": [{"where": "z < 1", "fix": ["x", "y", "z"]},
-                  {"where": "z < 1", "ply": 2, "fix": ["y"], "displacement": {"x": slide}}],
-           "steps": {"count": steps, "duration": duration},
-           "solver": {"eps_u": 1e-12, "eps_d": 1e-12}, "output": QUIET,
-           "probe": [{"name": "force", "type": "reaction", "component": "x", "ply": 2,
-                      "where": "z < 1"}]}
+    slide, steps, duration, h = SLIDE, 15, SLIDE_DURATION, 0.2375
+    raw = sliding_ply_scene(8, 2, steps, slide, duration,
+                            partial={"where": "x < 20", "residual_thickness": 1e-3})
     simulation = Simulation(load_scene(None, raw=raw), COMM)
     summary = simulation.run(shared_tmp / "partial_slide", quiet=True)
     problem = simulation.problem
