@@ -506,24 +506,26 @@ def test_a_step_beyond_the_remaps_courant_limit_is_cut_back(shared_tmp):
     """The slide above on 2.5 mm elements (16 x 4) in 15 steps: a nominal Courant number of
     1.37, beyond the convection's 0.95 (section 4.2.2). Before the limit was enforced the
     re-maps ran anyway and the bump came out at 0.428 of its 0.3 rad (an overshoot of 43 %:
-    the local scheme reaches past its cells' neighbours); 60 steps (Courant 0.34) keep 0.289.
-    Now such a step fails with its reason and is cut back: every re-map that happened is
-    within the limit, the peak stays below the initial 0.3 and within 0.01 of the 60-step
-    run's (the halved steps, 30 at Courant 0.68, keep 0.297: fewer re-maps, a little less
-    diffusion; an overshoot would be above 0.3), and the pull force is the film's A τ(v) to
-    1e-9 at every converged step (the mechanics are those of the test above). The probe
-    remap_courant tells a user how close a step came: at every converged step the Courant
-    number of the re-map that followed (the same computation: to round-off)."""
+    the local scheme reaches past its cells' neighbours). Now such a step fails with its
+    reason and is cut back, and the next increments stay below COURANT_MARGIN of the limit
+    at the last step's slip rate: two refusals only (the first step, before any rate is
+    known, and the last, which the stepping stretches to the end), every re-map within the
+    limit, and the peak within 0.015 of 0.3 (a stable remap of this bump, σ = 1.2 cells,
+    keeps 0.289–0.301 over 60–25 re-maps: a few per cent of diffusion, or of overshoot near
+    the limit; past it, tens of per cent). The pull force is the film's A τ(v) to 1e-9 at
+    every converged step (the mechanics of the test above). The probe remap_courant tells a
+    user how close a step came: the Courant number of the re-map that followed each
+    converged step (the same computation: to round-off)."""
     simulation, _ = sliding_bump(16, 4, 15)
     summary = simulation.run(shared_tmp / "courant", quiet=True)
     remapper = simulation.problem.sheet.remapper
     refused = [s for s in summary["steps"] if str(s["reason"]).startswith("REMAP_COURANT")]
-    assert summary["status"] == "completed" and refused, summary["status"]
+    assert summary["status"] == "completed" and 1 <= len(refused) <= 2, len(refused)
     remapped = [r["courant"] for r in remapper.history]
     assert max(remapped) <= COURANT_LIMIT
     assert np.allclose([p["courant"] for p in probes(summary)], remapped, rtol=1e-12)
     peak = bump_peak(simulation)
-    assert peak < 0.3 and abs(peak - 0.289) < 0.01, peak
+    assert abs(peak - 0.3) < 0.015, peak
     forces = [p["force"] for p in probes(summary)]
     assert np.allclose(forces, 40.0 * 10.0 * film_traction(SLIDE / SLIDE_DURATION), rtol=1e-9)
 

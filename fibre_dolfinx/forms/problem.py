@@ -211,6 +211,13 @@ class MechanicsProblem:
         """Is the converged state admissible (else a part adapted, e.g. raised a penalty)?"""
         return all([part.admit() for part in self.parts])    # every part adapts (no short cut)
 
+    def increment_limit(self, increment: float) -> float | None:
+        """The smallest of the parts' limits on the next increment after a converged step of
+        `increment` (None: none of them limits it)."""
+        limits = [v for v in (part.increment_limit(increment) for part in self.parts)
+                  if v is not None]
+        return min(limits) if limits else None
+
     def commit(self) -> None:
         """The current state is converged: keep it (and the parts' state) for cut-backs."""
         self.committed.keep_scalar()

@@ -75,7 +75,7 @@ from ..physics.materials import Setting, create_laws
 from ..spaces.cell_average import CellAverage
 from ..spaces.semi_quadratic import SemiQuadratic
 from .frames import Prolongations, SlipFrames
-from .remap import COURANT_LIMIT, Remapper
+from .remap import COURANT_LIMIT, COURANT_MARGIN, Remapper
 
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
@@ -202,6 +202,7 @@ class Laminate(Sheet):
         self.spaces = [first] + [_compat.space_like(first) for _ in scene["ply"][1:]]
         self.DG0 = _compat.scalar_space(msh, "DG", 0)       # the plies' thickness (module doc)
         self.remapper = Remapper(self) if self.spec["remap"] else None
+        self.step_courant = 0.0              # the last admitted step's re-map Courant number
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
                       for k, (spec, slip) in enumerate(zip(scene["ply"], slips, strict=True), 1)]
@@ -553,7 +554,17 @@ class Laminate(Sheet):
             if courant > COURANT_LIMIT:
                 raise NonConvergence(-101, f"REMAP_COURANT ({courant:.2f} > {COURANT_LIMIT}: "
                                      "the plies slid too far for one re-map)", 0)
+            self.step_courant = courant
         return super().admit()
+
+    def increment_limit(self, increment: float) -> float | None:
+        """With remap: the next increment that keeps its re-map within COURANT_LIMIT if the
+        plies slide as fast as in the step just converged (the Courant number grows with the
+        increment), with COURANT_MARGIN: a run whose nominal step is too large for the re-map
+        then steps below it instead of being refused every other step."""
+        if self.remapper is None or not self.step_courant > 0.0:
+            return None
+        return increment * COURANT_MARGIN * COURANT_LIMIT / self.step_courant
 
     def commit(self) -> None:
         """A converged step: the laws' state committed; the state the next step's rates start

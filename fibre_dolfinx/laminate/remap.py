@@ -39,8 +39,11 @@ VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])    # DG1 dofs: the ref
 # numbers of 0.95" (section 4.2.2, Geijselaers' scheme). Beyond it the local scheme reaches
 # past its cells' neighbours: a bump of misaligned fibres slid 6 cells of 2.5 mm in 15 re-maps
 # (Courant 1.37) came out at 0.428 of its 0.3 rad, where 60 re-maps (0.34) kept 0.289
-# (tests/test_laminate.py). A step whose slips exceed it is cut back (Laminate.admit).
+# (tests/test_laminate.py). A step whose slips exceed it is cut back (Laminate.admit), and the
+# next increment is kept below COURANT_MARGIN of it at the last step's slip rate
+# (Laminate.increment_limit: the slip rates change along a forming run, a tenth to spare)
 COURANT_LIMIT = 0.95
+COURANT_MARGIN = 0.9
 
 
 class Remapper:

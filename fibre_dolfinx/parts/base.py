@@ -17,6 +17,8 @@ baseline. It loops over them in that order, verb by verb:
 ``before_assembly()``  local updates at a new Newton iterate (return mappings, contact gaps)
 ``admit()``            is the converged state admissible (else the step is solved again, or
                        cut back when the part raises NonConvergence)
+``increment_limit(Δλ)`` the largest next increment the part admits after a converged step of
+                       Δλ (None: no limit; a laminate's re-map: its Courant number)
 ``commit()``           the converged state becomes the one cut-backs return to
 ``restore()``          back to the committed state (a cut-back)
 ``get_state()``        the committed state for a checkpoint (names relative to
@@ -82,6 +84,11 @@ class Part:
         the part's reach, e.g. a laminate's re-map beyond its Courant limit, and the step is
         cut back.)"""
         return True
+
+    def increment_limit(self, increment: float) -> float | None:
+        """The largest load-factor increment the part admits for the next step, after a
+        converged (and admitted) step of `increment` (None: no limit of its own)."""
+        return None
 
     def commit(self) -> None:
         """The converged state becomes the committed one."""

@@ -11,7 +11,8 @@ target_iterations / iterations, between ½ and 2 per step, up to max_increment �
 runs without hand-tuned step counts. A converged state the problem does not admit (a tool's
 penetration beyond its tolerance: its penalty was raised) is solved again at the same λ; one
 out of a part's reach (a laminate's slips beyond its re-map's Courant limit) is cut back as a
-failed solve is.
+failed solve is, and a part may bound the next increment (the re-map: below its limit at the
+last step's slip rate).
 """
 
 from __future__ import annotations
@@ -132,6 +133,9 @@ def run_load_path(problem, solver, spec: dict, on_step: Callable[[dict], None],
         solver.timing["commit_s"] += time.perf_counter() - t2
         lam = target
         increment = next_increment(record["increment"], len(iterations) - 1, nominal, spec)
+        limit = problem.increment_limit(record["increment"])   # a part's own (a re-map's)
+        if limit is not None:
+            increment = min(increment, max(limit, smallest))
         path.load_factor, path.increment, path.converged = lam, increment, path.converged + 1
         record["time_s"] = time.perf_counter() - t0
         steps.append(record)
