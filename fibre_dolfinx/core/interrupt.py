@@ -39,21 +39,40 @@ from .errors import SetUpInterrupted
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 
 
-def _end_children(signal_number: int) -> None:
-    """Pass a set-up's stop on to this process's own children (the C compiler of a JIT), by
-    their ids: it would compile on, and complain about the C file FFCx takes away."""
+def _children(pid: int | str) -> list[int]:
+    """The direct children of a process (every thread's), by /proc."""
+    out: list[int] = []
     try:
-        tasks = list(Path("/proc/self/task").iterdir())
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
     except OSError:
-        return
+        return out
     for task in tasks:
         try:
-            children = [int(c) for c in (task / "children").read_text().split()]
+            out += [int(c) for c in (task / "children").read_text().split()]
         except (OSError, ValueError):
             continue
-        for pid in children:
-            with contextlib.suppress(OSError):
-                os.kill(pid, signal_number)
+    return out
+
+
+def _end_children(signal_number: int) -> None:
+    """Pass a set-up's stop on to this process's children (the C compiler of a JIT) and
+    theirs, by their ids: they would compile on, and complain about the C file FFCx takes
+    away. The tree is listed first (a pass whose driver has died is no longer ours), the
+    drivers are signalled before their passes (cc1, as: a driver that saw its pass killed
+    would report it; with its own signal pending it exits first, quietly). Only signals: a
+    child may be an MPI singleton's daemon, which prints what it forwards of a SIGSTOP/CONT.
+    Before, only the drivers were signalled, and a pass forked just before the signal but
+    not yet reading its C file printed "No such file or directory" and "compilation
+    terminated." (seen once in five suites)."""
+    drivers = _children("self")
+    passes, todo = [], list(drivers)
+    while todo:
+        found = _children(todo.pop())
+        passes += found
+        todo += found
+    for pid in drivers + passes:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal_number)
 
 
 class StopRequests:
