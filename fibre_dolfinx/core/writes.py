@@ -64,8 +64,15 @@ def agreed(comm: MPI.Comm, path: Path | str) -> Iterator[None]:
         raise OutputError(str(path), first)
 
 
+_LOADED: list = []            # the HDF5 library once found: a process loads it once
+
+
 def _hdf5():
-    """The HDF5 library this process has loaded (dolfinx's), or None."""
+    """The HDF5 library this process has loaded (dolfinx's), or None. Found once: reading
+    /proc/self/maps (thousands of lines in a dolfinx process) and opening the library took
+    4 ms a field write, 0.37 of the drape's 0.95 s of field output (cProfile)."""
+    if _LOADED:
+        return _LOADED[0]
     try:
         maps = Path("/proc/self/maps").read_text()
     except OSError:
@@ -74,10 +81,11 @@ def _hdf5():
              if "libhdf5" in line and "_hl" not in line and line.split()[-1].startswith("/")}
     for path in sorted(paths, key=lambda p: "openmpi" not in p):   # dolfinx's: the MPI one
         try:
-            return ctypes.CDLL(path)
+            _LOADED.append(ctypes.CDLL(path))
         except OSError:
             continue
-    return None
+        return _LOADED[0]
+    return None                  # not loaded yet (no field written so far): looked for again
 
 
 @contextlib.contextmanager

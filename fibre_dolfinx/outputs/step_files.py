@@ -161,7 +161,10 @@ class StepSeries:
         self.count += 1
         with agreed(self.comm, self.path):
             if self.comm.rank == 0:
-                self.step_bytes = sum(f.stat().st_size for f in self.dir.glob(f"{name}*"))
+                # XDMF: its two files by name (a glob of the growing folder cost more)
+                files = ((data, data.with_suffix(".xdmf")) if self.kind == "xdmf"
+                         else self.dir.glob(f"{name}*"))     # VTK: .pvd, .pvtu and pieces
+                self.step_bytes = sum(f.stat().st_size for f in files)
                 entry = self._entry(name, t)
                 self.entries.append(entry)
                 self.texts.append(_entry_text(entry, self.kind))
