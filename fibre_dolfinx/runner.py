@@ -142,6 +142,7 @@ class Simulation:
             checkpoints.restore(restart, problem)
             path.set_state(restart.load_path)
             report.resume(restart.meta, path)
+            saver.resume(restart)                 # its step records go on in their file
             initial, converged["n"] = restart.meta["initial_probes"], restart.meta["written"]
             if writer is not None:                # the step files after it are dropped
                 writer.resume(path.load_factor)

@@ -24,7 +24,8 @@ from util import COMM, DEMOS, demo_raw
 
 from fibre_dolfinx.core.errors import Interrupted, SceneError
 from fibre_dolfinx.core.interrupt import StopRequests
-from fibre_dolfinx.outputs.checkpoint import FILE, VERSION, Checkpoints
+from fibre_dolfinx.outputs import checkpoint as checkpoints_module
+from fibre_dolfinx.outputs.checkpoint import FILE, Checkpoints
 from fibre_dolfinx.outputs.records import finite
 from fibre_dolfinx.outputs.step_files import read_steps
 from fibre_dolfinx.runner import Simulation
@@ -372,24 +373,73 @@ def test_restart_refuses_another_scene_and_a_broken_checkpoint(shared_tmp):
     assert caught.value.field == "--restart" and "not a readable checkpoint" in str(caught.value)
 
 
-def test_the_checkpoint_document_is_json_of_the_whole(tmp_path):
-    """The checkpoint encodes each step record once and joins them (Checkpoints._document):
-    parsed, it is json's own encoding of the whole document, checkpoint after checkpoint,
-    with records appended in between, one replaced by another object (re-encoded), NaN kept
-    (the checkpoint is not strict JSON: it restores the summary as it was), and a meta
-    without steps."""
+class _Scalars:
+    """A problem whose state is one number (the checkpoint's step records are the point)."""
+
+    def get_state(self) -> dict:
+        return {"lam": 0.5}
+
+
+def _normal(value) -> str:
+    return json.dumps(value, sort_keys=True)        # NaN as NaN: the summary as it was
+
+
+def test_a_checkpoint_names_its_step_records_and_appends_each_once(tmp_path):
+    """The step records go once each into the checkpoint's steps file (a checkpoint that held
+    them all grew with the run: the drape's reached 2.9 MB, its cost quadratic in the run's
+    length); read back, the meta is the one written, checkpoint after checkpoint: with
+    records appended (the npz itself does not grow), NaN kept (the checkpoint restores the
+    summary as it was), after a stop during an append (bytes beyond the named length are
+    ignored, then cut off), with a record replaced (a new file, the old one gone), and for a
+    restart that goes on appending (each record once in the file). A steps file cut short
+    is an unreadable checkpoint."""
     checkpoints = Checkpoints(tmp_path, MPI.COMM_SELF, 1)
     steps = [{"step": 1, "probes": {"f": [1.0, math.nan]}}, {"step": 2, "reason": None}]
     meta = {"scene": {"a": 1}, "steps": steps, "written": 2}
 
-    def same(meta: dict) -> bool:
-        ours = json.loads(checkpoints._document(meta, {"s": 1.5}))
-        theirs = json.loads(json.dumps({"version": VERSION, "meta": meta, "scalars": {"s": 1.5}}))
-        return json.dumps(ours, sort_keys=True) == json.dumps(theirs, sort_keys=True)
+    def round_trip() -> checkpoints_module.Saved:
+        checkpoints.write(_Scalars(), meta, len(steps))
+        saved = checkpoints_module.read(tmp_path, MPI.COMM_SELF)
+        assert _normal(saved.meta) == _normal(meta) and saved.scalars == {"lam": 0.5}
+        return saved
 
+    def files() -> list[str]:
+        return sorted(f.name for f in tmp_path.glob("checkpoint.steps.*"))
+
+    sizes = []
     for k in range(3):
-        assert same(meta)
-        steps.append({"step": 3 + k, "load_factor": 0.1 * k})
+        round_trip()
+        sizes.append((tmp_path / FILE).stat().st_size)
+        steps.append({"step": 3 + k, "load_factor": 0.1 * k, "pad": "x" * 1000})
+    # the records (1 kB each) are not in the npz: it changes by the digits of their count
+    # and length only
+    assert max(sizes) - min(sizes) < 50, sizes
+    steps_file = tmp_path / files()[0]
+    lines = steps_file.read_text().splitlines()
+    assert files() == ["checkpoint.steps.0.jsonl"] and len(lines) == 4   # each once
+    with open(steps_file, "a") as f:                  # a stop during the next append
+        f.write('{"step": 9, "cut sh')
+    round_trip()
+    assert len(steps_file.read_text().splitlines()) == 5    # the rest cut off, one appended
     steps[1] = {"step": 2, "reason": "replaced"}
-    assert same(meta)
-    assert same({"scene": {}, "steps": []}) and same({"written": 0})
+    round_trip()
+    assert files() == ["checkpoint.steps.1.jsonl"]
+    # a restart: a new writer goes on in the saved file, from the saved records
+    saved = checkpoints_module.read(tmp_path, MPI.COMM_SELF)
+    checkpoints = Checkpoints(tmp_path, MPI.COMM_SELF, 1)
+    checkpoints.resume(saved)
+    meta["steps"] = steps = saved.meta["steps"]       # as RunReport.resume holds them
+    steps.append({"step": 8})
+    round_trip()
+    assert files() == ["checkpoint.steps.1.jsonl"]
+    assert len((tmp_path / files()[0]).read_text().splitlines()) == len(steps) == 6
+    # a steps file shorter than its checkpoint says
+    text = (tmp_path / files()[0]).read_text()
+    (tmp_path / files()[0]).write_text(text[:-40])
+    with pytest.raises(SceneError) as caught:
+        checkpoints_module.read(tmp_path, MPI.COMM_SELF)
+    assert caught.value.field == "--restart" and "not a readable checkpoint" in str(caught.value)
+    meta = {"written": 0}                             # a meta without steps
+    checkpoints.write(_Scalars(), meta, 0)
+    assert _normal(checkpoints_module.read(tmp_path, MPI.COMM_SELF).meta) == _normal(meta)
+

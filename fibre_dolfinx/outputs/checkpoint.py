@@ -24,8 +24,19 @@ owned blocks of every rank are gathered to rank 0, sorted by key and saved; a re
 its own keys against them (a key it does not find means another mesh: a SceneError).
 
 File: ``OUT/checkpoint.npz`` (numpy), written by rank 0 to a temporary name and renamed, so a
-stop during the write leaves the previous checkpoint. Its cost (seconds and bytes per
-checkpoint) goes into the summary. Limits: every rank receives the whole saved state when
+stop during the write leaves the previous checkpoint. The run's step records so far (the
+summary's "steps", which a restart continues) are not in it: they grow with the run, and
+writing them all into every checkpoint made its cost quadratic in the run's length (the
+drape's checkpoints grew to 2.9 MB; 5.8 ms of its 7 ms a checkpoint were encoding, zipping,
+writing and ext4's write-out at the rename of that, measured by cProfile). Each record is
+appended once, as one JSON line, to ``OUT/checkpoint.steps.<g>.jsonl`` before the checkpoint
+that first holds it is renamed into place, and the checkpoint names the file, the number of
+records and the file's length then: a stop during an append leaves bytes beyond that length,
+which a restart ignores (and cuts off). Records are only ever appended; should an earlier
+record be replaced, the records go to a new file (generation g + 1) and the old one is
+deleted once the checkpoint naming the new one is in place, so the checkpoint on disk always
+names a file that holds its records. Its cost (seconds and bytes per checkpoint) goes into
+the summary. Limits: every rank receives the whole saved state when
 restarting (fine for meshes of up to some million dofs); dof layouts with several dofs on one
 edge or face (P3 and up) are refused, their order on the entity depends on its orientation.
 """
@@ -50,7 +61,8 @@ from ..core.spec import Key, Spec, integer
 from ..core.writes import agreed
 
 FILE = "checkpoint.npz"
-VERSION = 1
+STEPS_STEM = "checkpoint.steps"       # + .<generation>.jsonl: the step records (module doc)
+VERSION = 2                  # 2: the step records in their own file (module doc)
 WIDTH = 6                    # key columns: entity dimension, 4 vertex indices, position k
 IGNORED = ("output", "checkpoint", "title", "description", "base_dir")   # may differ
 CELLS = {"triangle": basix.CellType.triangle, "quadrilateral": basix.CellType.quadrilateral,
@@ -122,27 +134,57 @@ class Checkpoints:
         self.path, self.comm, self.every = Path(out_dir) / FILE, comm, every
         self.written, self.seconds, self.bytes, self.step = 0, 0.0, 0, None
         self._keys: dict[int, tuple[fem.FunctionSpace, np.ndarray]] = {}
-        # (record, its JSON) of the step records so far: the record itself is held, so that
-        # `is` tells a new record from an old one (an id can be reused once its object is gone)
-        self._steps: list[tuple[dict, str]] = []
+        self._order: dict[int, np.ndarray | None] = {}       # rank 0: a space's key order
+        # rank 0: the records in the steps file, each with the file's length after it; the
+        # record itself is held, so that `is` tells a new record from an old one (an id can
+        # be reused once its object is gone)
+        self._steps: list[tuple[dict, int]] = []
+        self._generation, self._stale = 0, False
 
-    def _document(self, meta: dict, scalars: dict) -> str:
-        """The checkpoint's JSON. The step records (meta["steps"], the run's summary so far)
-        are encoded once each, as they come, and joined: encoding all of them again at every
-        checkpoint was quadratic in the run's length (the drape's 146 checkpoints: 3.9 s of
-        json.dumps, 17 % of the run, measured)."""
-        if "steps" not in meta:
-            return json.dumps({"version": VERSION, "meta": meta, "scalars": scalars})
-        steps = meta["steps"]
+    def _steps_path(self, generation: int) -> Path:
+        return self.path.with_name(f"{STEPS_STEM}.{generation}.jsonl")
+
+    def _append_steps(self, steps: list[dict]) -> dict:
+        """Rank 0: the records not yet in the steps file appended (module doc); what the
+        checkpoint says of them."""
         kept = 0
         while kept < min(len(steps), len(self._steps)) and self._steps[kept][0] is steps[kept]:
             kept += 1
-        self._steps[kept:] = [(r, json.dumps(r)) for r in steps[kept:]]
-        rest = json.dumps({k: v for k, v in meta.items() if k != "steps"})
-        joined = ", ".join(text for _, text in self._steps)
-        meta_json = rest[:-1] + (", " if rest != "{}" else "") + f'"steps": [{joined}]}}'
-        return (f'{{"version": {json.dumps(VERSION)}, "meta": {meta_json}, '
-                f'"scalars": {json.dumps(scalars)}}}')
+        if kept < len(self._steps):                  # a record replaced: a new file
+            self._generation += 1
+            self._stale = True
+            self._steps, kept = [], 0
+        path = self._steps_path(self._generation)
+        end = self._steps[-1][1] if self._steps else 0
+        with open(path, "r+b" if path.exists() else "wb") as f:
+            f.truncate(end)             # what a stop during an append left, unreferenced
+            f.seek(end)
+            for record in steps[kept:]:
+                end += f.write((json.dumps(record) + "\n").encode())
+                self._steps.append((record, end))
+        return {"file": path.name, "count": len(self._steps), "bytes": end}
+
+    def _stale_steps_files(self) -> None:
+        """Rank 0: the steps files of earlier generations (after the checkpoint naming the
+        current one is in place)."""
+        if not self._stale:
+            return
+        self._stale = False
+        for old in self.path.parent.glob(f"{STEPS_STEM}.*.jsonl"):
+            if old.name != self._steps_path(self._generation).name:
+                old.unlink(missing_ok=True)
+
+    def resume(self, saved: Saved) -> None:
+        """A restart goes on appending to the saved run's steps file, from its records (the
+        very objects the restarted summary holds: ``RunReport.resume``)."""
+        reference = saved.steps_file
+        if reference is None or self.comm.rank != 0:
+            return
+        self._generation = int(reference["file"].split(".")[-2])
+        end, self._steps = 0, []
+        for record, length in zip(saved.meta["steps"], reference["lengths"], strict=True):
+            end += length
+            self._steps.append((record, end))
 
     def due(self, step: int) -> bool:
         return self.every > 0 and step % self.every == 0
@@ -151,6 +193,22 @@ class Checkpoints:
         if id(V) not in self._keys:
             self._keys[id(V)] = (V, block_keys(V))            # the space is kept alive too
         return self._keys[id(V)][1]
+
+    def _space_order(self, V: fem.FunctionSpace, arrays: dict, space: str) -> np.ndarray | None:
+        """Rank 0: the order that sorts the gathered blocks of V by key (collective, once per
+        space: keys and partition do not change during a run); the sorted keys saved."""
+        if id(V) not in self._order:
+            gathered = self.comm.gather(self.keys(V), root=0)
+            if self.comm.rank == 0:
+                keys = np.concatenate(gathered)
+                order = np.argsort(_rows(keys), kind="stable")
+                self._order[id(V)] = (keys[order], order)
+            else:
+                self._order[id(V)] = None
+        if self._order[id(V)] is None:
+            return None
+        arrays[f"{space}/keys"] = self._order[id(V)][0]
+        return self._order[id(V)][1]
 
     def write(self, problem, meta: dict, step: int) -> None:
         """Save problem.get_state() and `meta` (JSON-able: load path, summary, ...)."""
@@ -163,14 +221,9 @@ class Checkpoints:
                 scalars[name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
                 continue
             V, local = distributed
-            if id(V) not in spaces:                  # the keys once per space
-                gathered = comm.gather(self.keys(V), root=0)
-                space, order = f"space{len(spaces)}", None
-                if comm.rank == 0:
-                    keys = np.concatenate(gathered)
-                    order = np.argsort(_rows(keys), kind="stable")
-                    arrays[f"{space}/keys"] = keys[order]
-                spaces[id(V)] = (space, order)
+            if id(V) not in spaces:
+                space = f"space{len(spaces)}"
+                spaces[id(V)] = (space, self._space_order(V, arrays, space))
             space, order = spaces[id(V)]
             bs = V.dofmap.index_map_bs
             owned = np.asarray(local[:V.dofmap.index_map.size_local * bs]).reshape(-1, bs)
@@ -181,8 +234,13 @@ class Checkpoints:
         size = 0
         with agreed(comm, self.path):                     # a full disk: the old one stays
             if comm.rank == 0:
-                arrays["meta"] = np.frombuffer(self._document(meta, scalars).encode(),
-                                               dtype=np.uint8)
+                document = {k: v for k, v in meta.items() if k != "steps"}
+                if "steps" in meta:
+                    document["steps"] = reference = self._append_steps(meta["steps"])
+                    size += reference["bytes"]
+                arrays["meta"] = np.frombuffer(json.dumps(
+                    {"version": VERSION, "meta": document, "scalars": scalars}).encode(),
+                    dtype=np.uint8)
                 tmp = self.path.with_name(self.path.name + ".tmp")
                 buffer = io.BytesIO()
                 np.savez(buffer, **arrays)
@@ -192,7 +250,8 @@ class Checkpoints:
                 except OSError:
                     tmp.unlink(missing_ok=True)
                     raise
-                size = len(buffer.getvalue())
+                size += len(buffer.getvalue())
+                self._stale_steps_files()
         self.bytes = comm.bcast(size, root=0)
         self.written += 1
         self.step = step
@@ -203,10 +262,13 @@ class Checkpoints:
         keeps it until its own first checkpoint replaces it)."""
         if self.comm.rank == 0:
             self.path.unlink(missing_ok=True)
+            for old in self.path.parent.glob(f"{STEPS_STEM}.*.jsonl"):
+                old.unlink(missing_ok=True)
         self.comm.barrier()
 
     def cost(self) -> dict:
-        """What the checkpoints cost, for the summary."""
+        """What the checkpoints cost, for the summary (bytes: the last one's, its steps file
+        included)."""
         return {"file": str(self.path), "every": self.every, "written": self.written,
                 "last_step": self.step, "bytes": self.bytes, "seconds": self.seconds,
                 "seconds_per_checkpoint": self.seconds / self.written if self.written else 0.0}
@@ -215,14 +277,33 @@ class Checkpoints:
 # -- restart ---------------------------------------------------------------------------------------
 
 class Saved:
-    """A checkpoint read for a restart (the same on every rank)."""
+    """A checkpoint read for a restart (the same on every rank). `steps_file`: the file of its
+    step records, their count and each one's length in bytes (None: a meta without steps)."""
 
-    def __init__(self, path: Path, meta: dict, scalars: dict, arrays: dict):
+    def __init__(self, path: Path, meta: dict, scalars: dict, arrays: dict,
+                 steps_file: dict | None = None):
         self.path, self.meta, self.scalars, self.arrays = path, meta, scalars, arrays
+        self.steps_file = steps_file
 
     @property
     def load_path(self) -> dict:
         return self.meta["load_path"]
+
+
+def _read_steps(path: Path, reference: dict) -> tuple[list[dict], list[int]]:
+    """The step records a checkpoint names (module doc): the first `bytes` bytes of its steps
+    file, `count` lines; and each line's length. Raises ValueError when they are not there."""
+    file = path.with_name(reference["file"])
+    if not file.is_file():
+        raise ValueError(f"its step records, {file.name}, are missing")
+    with open(file, "rb") as f:
+        text = f.read(reference["bytes"])
+    lines = text.split(b"\n")
+    if len(text) != reference["bytes"] or lines[-1] != b"" or len(lines) - 1 != reference["count"]:
+        raise ValueError(f"{file.name} holds fewer step records than it names "
+                         f"({reference['count']} in {reference['bytes']} bytes)")
+    records = [json.loads(line) for line in lines[:-1]]
+    return records, [len(line) + 1 for line in lines[:-1]]
 
 
 def read(out_dir: Path, comm: MPI.Comm) -> Saved:
@@ -248,11 +329,21 @@ def read(out_dir: Path, comm: MPI.Comm) -> Saved:
         if document.get("version") != VERSION:
             raise SceneError("--restart", str(path), f"checkpoint version "
                              f"{document.get('version')}, this fibre_dolfinx reads {VERSION}")
-        return document, arrays
+        steps_file = None
+        if "steps" in document["meta"]:
+            reference = document["meta"]["steps"]
+            try:
+                document["meta"]["steps"], lengths = _read_steps(path, reference)
+            except (ValueError, OSError) as exc:   # json's errors are ValueErrors
+                raise SceneError("--restart", str(path), f"not a readable checkpoint "
+                                 f"({exc})") from None
+            steps_file = dict(reference, lengths=lengths)
+        return document, arrays, steps_file
 
-    document, arrays = agree(comm, lambda: load() if comm.rank == 0 else (None, None))
-    document, arrays = comm.bcast((document, arrays), root=0)
-    return Saved(path, document["meta"], document["scalars"], arrays)
+    document, arrays, steps_file = agree(
+        comm, lambda: load() if comm.rank == 0 else (None, None, None))
+    document, arrays, steps_file = comm.bcast((document, arrays, steps_file), root=0)
+    return Saved(path, document["meta"], document["scalars"], arrays, steps_file)
 
 
 def comparable(scene: dict) -> dict:
