@@ -119,8 +119,10 @@ class Simulation:
                                          self.warnings, out_dir, json_path, comm, quiet, verbose)
         self.summary = summary = report.summary
 
+        by_iterate = scene["output"]["iteration_probes"]
+
         def on_iteration(record: dict) -> None:
-            if probes:
+            if probes and by_iterate:
                 record["probes"] = probes.evaluate()
             report.iteration(record)
 

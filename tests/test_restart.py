@@ -443,3 +443,20 @@ def test_a_checkpoint_names_its_step_records_and_appends_each_once(tmp_path):
     checkpoints.write(_Scalars(), meta, 0)
     assert _normal(checkpoints_module.read(tmp_path, MPI.COMM_SELF).meta) == _normal(meta)
 
+
+def test_probes_at_converged_steps_only(shared_tmp):
+    """`output.iteration_probes = false` leaves the probes out of the iteration records and
+    changes nothing else: the same Newton records and step probes as the default run (the
+    probes read the state, they do not change it: equal bit for bit on the same ranks)."""
+    raw = _contact_scene()
+    every = Simulation(_scene(raw), COMM).run(shared_tmp / "every", quiet=True)
+    steps = Simulation(_scene(raw, ["output.iteration_probes=false"]), COMM).run(
+        shared_tmp / "steps", quiet=True)
+    assert every["status"] == steps["status"] == "completed"
+    assert len(every["steps"]) == len(steps["steps"]) >= 2
+    for a, b in zip(every["steps"], steps["steps"], strict=True):
+        assert a["probes"] == b["probes"] and (a["probes"] or not a["converged"])
+        assert all(it["probes"] for it in a["iterations"])
+        assert not any("probes" in it for it in b["iterations"])
+        assert [{k: v for k, v in it.items() if k != "probes"} for it in a["iterations"]] \
+            == b["iterations"]

@@ -37,6 +37,11 @@ OUTPUT_SPEC: Spec = {
                       "(probes can use them either way)"),
     "locking_angle": Key(positive, 60.0, "the fabric's locking angle [deg]: the field "
                          "locking_ratio = |shear angle| / locking angle (> 1: jammed yarns)"),
+    "iteration_probes": Key(boolean, True, "evaluate the probes at every Newton iterate too, "
+                            "into the step's iteration records (the thesis' tables C.1, D.2, "
+                            "E.1 follow a probe by iterate); false: at converged steps only "
+                            "(a probe costs an assembly or an expression's evaluation: the "
+                            "drape's 12 probes were a tenth of its run)"),
 }
 
 
