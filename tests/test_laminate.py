@@ -632,3 +632,25 @@ def test_partial_ply_in_planar_tension(shared_tmp):
     # the ghost part's current thickness: f h λ3 = f h λ^-1/2 (homogeneous: round-off and
     # Newton's tolerance)
     assert last["h2"] == pytest.approx(f * 0.5 / math.sqrt(stretch), rel=1e-9)
+
+
+def test_the_extrapolating_predictor_continues_a_remapped_slip(shared_tmp):
+    """A re-map sets the slips back to zero (the material moved on by s_k); the state before
+    is then −s_k in the new labels (Laminate.relabelled, CommittedState.keep), so that the
+    extrapolating predictor starts the next step from the last step's slip. Ply 2 of the
+    sliding strip is slid 15 mm in 3 equal steps: the prediction of a fourth equal step is
+    the 5 mm a step along x at every node (the converged slip, prescribed: round-off of the
+    secant's two subtractions, 1e-12 of 5 mm); with the slips predicted zero, as before, the
+    prediction was 0 and every step of a steadily sliding ply started from rest."""
+    raw = sliding_ply_scene(8, 2, 3, SLIDE, SLIDE_DURATION)
+    raw["steps"]["predictor"] = "extrapolate"
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    assert simulation.run(shared_tmp, quiet=True)["status"] == "completed"
+    problem = simulation.problem
+    slip = problem.sheet.plies[1].slip
+    assert np.all(slip.x.array == 0.0)                   # re-mapped: zero after the commit
+    problem.set_load_factor(problem.committed_load_factor + 1.0 / 3.0)
+    problem.predict()
+    predicted = slip.x.array.reshape(-1, 3)
+    error = np.abs(predicted - [SLIDE / 3.0, 0.0, 0.0]).max(initial=0.0)
+    assert COMM.allreduce(float(error), op=MPI.MAX) <= 1e-12 * SLIDE, error

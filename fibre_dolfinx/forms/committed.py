@@ -26,10 +26,18 @@ class CommittedState:
         """The bordered scalar at the converged iterate (before the parts commit)."""
         self.scalar_value = self._scalar()
 
-    def keep(self, load_factor: float) -> None:
+    def keep(self, load_factor: float, relabelled: list | None = None) -> None:
         """The current unknowns become the committed state at `load_factor` (after the parts
-        commit: a laminate's re-map sets its slips back to zero)."""
-        self.previous = (self.load_factor, self.values)
+        commit). `relabelled`: (unknown, δ) pairs that the commit took δ off (a laminate's
+        re-map sets its slips back to zero, Part.relabelled): the state before is kept in the
+        new labels, less δ too, so that the secant of `extrapolate` is the step's own (the
+        last step's slip again) and not −δ (the slips predicted zero at every step: the
+        re-mapped diaphragm's residual at its first iterate grew as its increments shrank)."""
+        before = list(self.values)
+        for unknown, delta in relabelled or ():
+            k = next(i for i, u in enumerate(self.unknowns) if u is unknown)
+            before[k] = before[k] - delta
+        self.previous = (self.load_factor, before)
         self.load_factor = load_factor
         self.values = [u.x.array.copy() for u in self.unknowns]
 

@@ -223,7 +223,9 @@ class MechanicsProblem:
         self.committed.keep_scalar()
         for part in self.parts:
             part.commit()
-        self.committed.keep(self.load_factor)     # after the parts: a laminate's re-map
+        # after the parts: a laminate's re-map, which relabels its slips
+        self.committed.keep(self.load_factor, [pair for part in self.parts
+                                               for pair in part.relabelled()])
 
     def start_from(self, displacement) -> None:
         """An initial state at rest other than the reference configuration: the displacement

@@ -203,6 +203,7 @@ class Laminate(Sheet):
         self.DG0 = _compat.scalar_space(msh, "DG", 0)       # the plies' thickness (module doc)
         self.remapper = Remapper(self) if self.spec["remap"] else None
         self.step_courant = 0.0              # the last admitted step's re-map Courant number
+        self._relabelled: list = []          # what the last commit's re-map took off the slips
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
                       for k, (spec, slip) in enumerate(zip(scene["ply"], slips, strict=True), 1)]
@@ -571,15 +572,25 @@ class Laminate(Sheet):
         from; with remap, the plies re-mapped onto the mesh first (their state convected, their
         slips zero). After the frames' update (forms/problem.py: the parts' order)."""
         super().commit()
+        self._relabelled = []
         if self.remapper is not None:
             for ply in self.plies[1:]:
                 ply.sync(self.u)
+                self._relabelled.append((ply.slip, ply.slip.x.array.copy()))
                 self.remapper.remap(ply)
             self.committed_factor = self.load_factor
         for ply in self.plies:
             ply.sync(self.u)
             ply.slip_n.x.array[:] = ply.slip.x.array
             ply.displacement_n.x.array[:] = ply.displacement.x.array
+
+    def relabelled(self) -> list[tuple[fem.Function, np.ndarray]]:
+        """The re-map of the last commit set every ply's slip s_k back to zero: the material
+        now at a mesh label came from s_k behind it, so the state before is −s_k in the new
+        labels (parts/base.py). A ply slipping steadily then starts the next step from the
+        last step's slip (with the extrapolating predictor), not from rest."""
+        pairs, self._relabelled = self._relabelled, []
+        return pairs
 
     def get_state(self) -> dict:
         """The committed state beside the unknowns (parts/base.py's protocol): the plies' laws'

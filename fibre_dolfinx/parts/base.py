@@ -33,8 +33,13 @@ line in ``forms/problem.py`` that builds it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import ufl
+
+if TYPE_CHECKING:            # annotations only
+    import numpy as np
+    from dolfinx import fem
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,13 @@ class Part:
 
     def commit(self) -> None:
         """The converged state becomes the committed one."""
+
+    def relabelled(self) -> list[tuple[fem.Function, np.ndarray]]:
+        """Unknowns that this commit expressed in new labels, each with the amount δ (a local
+        array) it took off them: a laminate's re-map sets its slips back to zero. The state
+        before is then written in the new labels too (less δ), so that the extrapolating
+        predictor continues the last step's rates instead of restarting them from zero."""
+        return []
 
     def restore(self) -> None:
         """Back to the committed state (a cut-back)."""
