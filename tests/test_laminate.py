@@ -452,6 +452,20 @@ def bump_peak(simulation) -> float:
     return COMM.allreduce(float(angle.max()) if n else -1.0, op=MPI.MAX)
 
 
+def bump_position(simulation) -> float:
+    """The distance [mm] of ply 2's largest misalignment from (25, 5), where a slide of 15 mm
+    takes the bump's centre (every rank)."""
+    problem = simulation.problem
+    remapper, n = problem.sheet.remapper, problem.sheet.remapper.num_owned_cells
+    vertices = problem.mesh.geometry.x[_compat.geometry_dofmap(problem.mesh)][:n]
+    G = problem.sheet.plies[1].G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n]
+    angle = np.arctan2(G[..., 1, 0], G[..., 0, 0])
+    local = (float(angle.max()), *vertices.reshape(-1, 3)[np.argmax(angle)]) if n else (
+        -1.0, 0.0, 0.0, 0.0)
+    _, x, y, _ = max(COMM.allgather(local))
+    return math.hypot(x - 25.0, y - 5.0)
+
+
 def test_remapped_ply_slides_several_elements(shared_tmp):
     """Two plies on a 40 x 10 mm strip of 5 mm elements, the top ply held, ply 2 slid rigidly
     by 15 mm (three elements) in 15 steps, re-mapped onto the mesh after each (Courant 0.68).
@@ -654,3 +668,41 @@ def test_the_extrapolating_predictor_continues_a_remapped_slip(shared_tmp):
     predicted = slip.x.array.reshape(-1, 3)
     error = np.abs(predicted - [SLIDE / 3.0, 0.0, 0.0]).max(initial=0.0)
     assert COMM.allreduce(float(error), op=MPI.MAX) <= 1e-12 * SLIDE, error
+
+
+def test_a_ply_remapped_once_its_slips_reach_a_courant_number(shared_tmp):
+    """`laminate.remap_courant = 0.5`: the slips accumulate until their Courant number reaches
+    0.5, then the ply is re-mapped. The bump slid 15 mm in 60 steps (0.17 a step) is re-mapped
+    at every third step: 20 re-maps of 0.51, each within the limit, not 60; the film's pull
+    force stays A τ(v) to 1e-9 at every step (the rate is the step's own slip, whatever has
+    accumulated before it); the bump arrives where the ply took it (within an element of (25,
+    5)) with a higher peak than the every-step re-map's (fewer re-maps diffuse less). A value
+    beyond 0.85 is a scene error naming the field."""
+    def slide(threshold: float):
+        raw = sliding_ply_scene(8, 2, 60, SLIDE, SLIDE_DURATION)
+        raw["laminate"]["remap_courant"] = threshold
+        simulation = Simulation(load_scene(None, raw=raw), COMM)
+        misalign_ply(simulation.problem, bump_angle)
+        summary = simulation.run(shared_tmp / f"slide{threshold}", quiet=True)
+        assert summary["status"] == "completed"
+        return simulation, summary
+
+    every, _ = slide(0.0)
+    sparse, summary = slide(0.5)
+    remapped = [r["courant"] for r in sparse.problem.sheet.remapper.history]
+    assert len(every.problem.sheet.remapper.history) == 60 and len(remapped) == 20, \
+        len(remapped)
+    assert all(0.5 <= c <= COURANT_LIMIT for c in remapped), remapped
+    forces = [p["force"] for p in probes(summary)]
+    assert np.allclose(forces, 40.0 * 10.0 * film_traction(SLIDE / SLIDE_DURATION), rtol=1e-9)
+    # fewer re-maps, less diffusion (measured: 0.257 against 0.241 of the bump's 0.3; at a
+    # Courant number of 0.17 the second-order scheme smears more per distance than at 0.51),
+    # and no overshoot
+    peaks = bump_peak(sparse), bump_peak(every)
+    assert peaks[1] < peaks[0] <= 0.3, peaks
+    assert bump_position(sparse) <= 5.0 and bump_position(every) <= 5.0
+    raw = sliding_ply_scene(8, 2, 60, SLIDE, SLIDE_DURATION)
+    raw["laminate"]["remap_courant"] = 0.9
+    with pytest.raises(SceneError) as caught:
+        load_scene(None, raw=raw)
+    assert caught.value.field == "laminate.remap_courant"

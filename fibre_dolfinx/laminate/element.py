@@ -204,6 +204,9 @@ class Laminate(Sheet):
         self.remapper = Remapper(self) if self.spec["remap"] else None
         self.step_courant = 0.0              # the last admitted step's re-map Courant number
         self._relabelled: list = []          # what the last commit's re-map took off the slips
+        # the slips' Courant number left by the last commit (0 after a re-map: always, with
+        # remap_courant 0) and how much its step added (increment_limit reads both)
+        self._courant_left, self._courant_grown = 0.0, 0.0
         slips = [fem.Function(W, name=f"slip_ply{k}") for k, W in enumerate(self.spaces, 1)]
         self.plies = [Ply(k, spec, self, slip)
                       for k, (spec, slip) in enumerate(zip(scene["ply"], slips, strict=True), 1)]
@@ -545,9 +548,9 @@ class Laminate(Sheet):
                 law.update(ply.kin)
 
     def admit(self) -> bool:
-        """With remap, a step's slips must stay within the convection's reach (COURANT_LIMIT,
-        section 4.2.2): a step whose re-map would exceed it fails and is cut back, on every
-        rank (the Courant number is reduced over the ranks)."""
+        """With remap, the slips since the last re-map must stay within the convection's reach
+        (COURANT_LIMIT, section 4.2.2): a step that takes them beyond it fails and is cut back,
+        on every rank (the Courant number is reduced over the ranks)."""
         if self.remapper is not None:
             for ply in self.plies[1:]:
                 ply.sync(self.u)
@@ -558,22 +561,35 @@ class Laminate(Sheet):
             self.step_courant = courant
         return super().admit()
 
+    def _remaps_now(self) -> bool:
+        """Whether this commit re-maps: after every step (remap_courant 0, section 4.2.2), or
+        once the slips since the last re-map reach remap_courant (their Courant number, the
+        one admit() measured)."""
+        return self.remapper is not None and self.step_courant >= self.spec["remap_courant"]
+
     def increment_limit(self, increment: float) -> float | None:
         """With remap: the next increment that keeps its re-map within COURANT_LIMIT if the
         plies slide as fast as in the step just converged (the Courant number grows with the
         increment), with COURANT_MARGIN: a run whose nominal step is too large for the re-map
         then steps below it instead of being refused every other step."""
-        if self.remapper is None or not self.step_courant > 0.0:
+        if self.remapper is None or not self._courant_grown > 0.0:
             return None
-        return increment * COURANT_MARGIN * COURANT_LIMIT / self.step_courant
+        headroom = COURANT_MARGIN * COURANT_LIMIT - self._courant_left
+        return increment * headroom / self._courant_grown
 
     def commit(self) -> None:
         """A converged step: the laws' state committed; the state the next step's rates start
         from; with remap, the plies re-mapped onto the mesh first (their state convected, their
-        slips zero). After the frames' update (forms/problem.py: the parts' order)."""
+        slips zero), at every step or once their slips reach remap_courant. After the frames'
+        update (forms/problem.py: the parts' order)."""
         super().commit()
         self._relabelled = []
-        if self.remapper is not None:
+        remaps = self._remaps_now()
+        if self.remapper is not None:    # the step's growth of the slips' Courant number, and
+            # what is left after this commit (increment_limit: the next step's headroom)
+            self._courant_grown = self.step_courant - self._courant_left
+            self._courant_left = 0.0 if remaps else self.step_courant
+        if remaps:
             for ply in self.plies[1:]:
                 ply.sync(self.u)
                 self._relabelled.append((ply.slip, ply.slip.x.array.copy()))
@@ -595,10 +611,13 @@ class Laminate(Sheet):
     def get_state(self) -> dict:
         """The committed state beside the unknowns (parts/base.py's protocol): the plies' laws'
         history (material[i].NAME, as a sheet's), and as laminate.NAME per ply its slip and
-        displacement at the last commit and, re-mapped, its reference map Ĝ; the load factor
+        displacement at the last commit and, re-mapped, its reference map Ĝ; the slips'
+        Courant number since the last re-map and its last step's growth; the load factor
         the re-mapped slips count from. (The slips and CMF strains are the problem's
         unknowns.)"""
-        state = {"laminate.committed_factor": self.committed_factor}
+        state = {"laminate.committed_factor": self.committed_factor,
+                 "laminate.courant_left": self._courant_left,
+                 "laminate.courant_grown": self._courant_grown}
         for ply in self.plies:
             state[f"laminate.ply{ply.index}.slip_previous"] = ply.slip_n
             state[f"laminate.ply{ply.index}.displacement_previous"] = ply.displacement_n
@@ -610,6 +629,8 @@ class Laminate(Sheet):
         super().set_state(values)
         values = {k[len("laminate."):]: v for k, v in values.items() if k.startswith("laminate.")}
         self.committed_factor = self.load_factor = float(values["committed_factor"])
+        self._courant_left = float(values["courant_left"])
+        self._courant_grown = float(values["courant_grown"])
         for ply in self.plies:
             pairs = [("slip_previous", ply.slip_n), ("displacement_previous", ply.displacement_n)]
             if ply.G is not None:

@@ -51,6 +51,7 @@ from ..core.spec import (
     Spec,
     array_of_tables,
     boolean,
+    described,
     non_negative,
     number,
     positive,
@@ -71,14 +72,32 @@ def _friction_table(path: str, value):
     return value
 
 
+# the largest remap_courant: the re-map refuses slips beyond COURANT_LIMIT = 0.95 and keeps the
+# increments below COURANT_MARGIN = 0.9 of it (laminate/remap.py): 0.855, less a margin
+REMAP_COURANT_MAX = 0.85
+
+
+@described({"type": "number", "minimum": 0, "maximum": REMAP_COURANT_MAX})
+def _remap_courant(path: str, value) -> float:
+    value = non_negative(path, value)
+    if value > REMAP_COURANT_MAX:
+        raise SceneError(path, value, f"must lie in [0, {REMAP_COURANT_MAX}] (the re-map's "
+                         "Courant limit is 0.95)")
+    return value
+
+
 LAMINATE_SPEC: Spec = {
     "friction": Key(_friction_table, {"law": "viscous_film"}, "inter-ply friction (eq. 4.3-4.6):"
                     " a law of fibre_dolfinx.friction (viscous_film: table 4.2 by default; "
                     'coulomb), or "none": the plies act independently'),
     "pressure": Key(non_negative, 0.0, "interface normal pressure p [MPa] for coulomb friction "
                     "(the membrane carries none through its thickness)"),
-    "remap": Key(boolean, False, "re-map the plies onto the mesh after every converged step "
-                 "and convect their state (section 4.2.2)"),
+    "remap": Key(boolean, False, "re-map the plies onto the mesh after converged steps (every "
+                 "one, or see remap_courant) and convect their state (section 4.2.2)"),
+    "remap_courant": Key(_remap_courant, 0.0, "with remap: re-map only once the slips since "
+                         "the last re-map reach this Courant number (0: after every converged "
+                         f"step, as section 4.2.2; at most {REMAP_COURANT_MAX}, below the "
+                         "convection's limit 0.95 with a tenth to spare)"),
     "reference_direction": Key(vector(length=(3,), nonzero=True), [1.0, 0.0, 0.0],
                                "E1: the first axis of the slip frames, projected on the sheet"),
     "stacked": Key(boolean, False, "the reference the element is measured against: every ply "
