@@ -31,8 +31,8 @@ class CommittedState:
         commit). `relabelled`: (unknown, δ) pairs that the commit took δ off (a laminate's
         re-map sets its slips back to zero, Part.relabelled): the state before is kept in the
         new labels, less δ too, so that the secant of `extrapolate` is the step's own (the
-        last step's slip again) and not −δ (the slips predicted zero at every step: the
-        re-mapped diaphragm's residual at its first iterate grew as its increments shrank)."""
+        last step's slip again), not that of two zeros (every re-mapped step's slips were
+        predicted zero)."""
         before = list(self.values)
         for unknown, delta in relabelled or ():
             k = next(i for i, u in enumerate(self.unknowns) if u is unknown)
