@@ -66,6 +66,11 @@ CASES = [
           "mesh.params.ny=5"], "hemisphere, quarter, 10 x 10 LTR, inertia, contact"),
     Case("dome", "demos/dome_forming.toml", [], ["mesh.params.elements=98"],
          "dome forming, lay-up A, 97 cells, ML_QTR_CMF, to closure"),
+    Case("dome_thesis", "demos/dome_forming.toml",
+         ["mesh.params.elements=392", "tool.1.penalty=5.0", "steps.max_cutbacks=10",
+          "solver.divergence=1e4"], ["mesh.params.elements=98"],
+         "dome forming, lay-up A, the thesis' mesh (392 target cells, 359 made), the mould's "
+         "kappa = 5 N/mm3 (docs/laminates.md, \"The thesis' mesh\"), to closure"),
 ]
 
 
