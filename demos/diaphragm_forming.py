@@ -182,7 +182,12 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # docs/laminates.md, "Limits"), and of mould + dome + d'Alembert for the press.
 #
 # At the demo's default size (100 cells on the blank: a 176-cell disc against the press' 97
-# cells; `--layups A`, 2 ranks), the diaphragms finish too:
+# cells; `--layups A`, 2 ranks) the diaphragms finished too when this table was measured;
+# measured again on 2026-12-25 (this code and the earlier landed `e73d317` alike) they give up
+# in the hold at load factor 0.8077 (t = 9.69 s of 12, the pressure at its 0.05 MPa,
+# DIVERGED_MAX_IT down to an increment of 2.6e-5), and with `laminate.remap = true` they finish
+# (docs/laminates.md, "Limits": the re-mapped results side by side). The table as measured
+# then:
 #
 # | | diaphragms | rubber press |
 # |---|---|---|

@@ -19,7 +19,7 @@ from fibre_dolfinx.core import _compat
 from fibre_dolfinx.core.errors import SceneError
 from fibre_dolfinx.geometry import convection as cv
 from fibre_dolfinx.laminate.ply_remap import serial_copy
-from fibre_dolfinx.laminate.remap import COURANT_LIMIT
+from fibre_dolfinx.laminate.remap import COURANT_LIMIT, GHOST_FRACTION
 from fibre_dolfinx.laminate.spec import field_names
 from fibre_dolfinx.runner import Simulation
 from fibre_dolfinx.scene import load_scene
@@ -580,6 +580,45 @@ def test_a_remapped_partial_ply_carries_its_edge(shared_tmp):
     falling = np.interp(-0.5, -thickness[peak:], x[peak:])
     assert abs(rising - 15.0) < 2.5 and abs(falling - 35.0) < 2.5, (rising, falling)
     assert thickness.max() > 0.9 and thickness[x > 37.0].max() < 0.25
+
+
+def test_a_remapped_partial_ply_slides_against_its_held_ghost(shared_tmp):
+    """The diaphragm's situation in the strip: ply 2 is partial (h where x < 20, 1e-3 h
+    beyond), pulled by 2 mm in 2 steps where x < 10 and its ghost held where x > 30 (as the
+    diaphragm holds its ghost plies to the upper diaphragm outside the blank), re-mapped after
+    every step. The held ghost's slips against the sliding ply's strain the cells between, and
+    the convection used to mix that strain into them re-map after re-map: the run gave up at
+    λ = 0.26 (Newton's residual NaN). Now the cells that hold more ghost than ply are reset
+    stress free in their current orientation at every re-map (remap.GHOST_FRACTION) and the
+    slide completes. After it (s = 0, the top ply held: F(u) = P0) the ply's deformation is
+    F_k = Ĝ⁻¹: in the ghost's cells Ĝ is the identity to round-off (the polar decomposition
+    of the identity, 1e-12), in the pulled part (moved rigidly, x < 10) too (sums of exact
+    identities and the convection's fluxes of them)."""
+    slide, steps = 2.0, 2
+    raw = sliding_ply_scene(8, 2, steps, slide, float(steps),
+                            partial={"where": "x < 20", "residual_thickness": 1e-3})
+    raw["bc"] = [raw["bc"][0],
+                 {"where": "x < 10.01", "ply": 2, "fix": ["y"], "displacement": {"x": slide}},
+                 {"where": "x > 29.99", "ply": 2, "fix": ["x", "y"]}]
+    raw["probe"] = []
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    summary = simulation.run(shared_tmp / "partial_held_ghost", quiet=True)
+    assert summary["status"] == "completed"
+    problem = simulation.problem
+    ply, remapper = problem.sheet.plies[1], problem.sheet.remapper
+    n = problem.num_owned_cells
+    G = ply.G.x.array.reshape(-1, 9)[remapper.dg1].reshape(-1, 3, 3, 3)[:n, :, :2, :2]
+    strain = np.abs(np.einsum("cvki,cvkj->cvij", G, G) - np.eye(2)).max(axis=(1, 2, 3))
+    thickness = ply.thickness.x.array[_compat.dofmap_array(ply.thickness.function_space)[:n, 0]]
+    ghost = thickness < GHOST_FRACTION * ply.spec["thickness"]
+    pulled = _compat.cell_midpoints(problem.mesh)[:n, 0] < 10.0
+
+    def largest(mask) -> float:
+        return COMM.allreduce(float(strain[mask].max()) if mask.any() else 0.0, op=MPI.MAX)
+
+    assert COMM.allreduce(int(ghost.sum()), op=MPI.SUM) >= 4     # x > 25: the ghost's cells
+    assert largest(ghost) < 1e-12 and largest(pulled) < 1e-12, (largest(ghost),
+                                                                 largest(pulled))
 
 
 def test_per_ply_fields_and_probe_names():

@@ -14,7 +14,9 @@ assumed strains. The ply then keeps a reference map G = ∂Y/∂X (Y: where the 
 from in its own reference), rebuilt as Ĝ = F̂_k⁻¹·F̂(u) from the convected F_k, so that its
 kinematics, F = F(u + s_k)·Ĝ⁻¹ (kinematics.kinematics(..., G=)), carry on from the convected
 deformation: fibre directions, strains, stresses and the viscous law's E_n move with the ply.
-Prescribed slips are then those of the step, g(λ) − g(λ_n).
+Prescribed slips are then those of the step, g(λ) − g(λ_n). A partial ply's thickness is
+convected too (its edge moves with its material), and the cells that then hold more of its
+ghost than of the ply (GHOST_FRACTION) are left stress free: the ghost carries no state.
 """
 
 from __future__ import annotations
@@ -44,6 +46,17 @@ VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])    # DG1 dofs: the ref
 # (Laminate.increment_limit: the slip rates change along a forming run, a tenth to spare)
 COURANT_LIMIT = 0.95
 COURANT_MARGIN = 0.9
+# a partial ply's cell whose convected thickness is below this fraction of the ply's holds more
+# of its ghost (the residual thickness outside `where`) than of the ply: its reference map is
+# reset at every re-map so that it is stress free in its current orientation (Remapper.remap).
+# The ghost's slips are held to its carrier while the ply's slide, so the slips' gradient
+# across the blank's edge strains the cells there, and the convection carried that strain on,
+# re-map after re-map: the shipped diaphragm re-mapped stalled at λ = 0.2656, its ghost's cells
+# beside the edge at fibre stresses up to 9e4 MPa, and every re-map left the converged state
+# out of balance by up to 100 x its internal force norm. Reset below 0.5 the run completes
+# (the commit's unbalance ≤ 6e2, ~20 at the end); below 0.01 (the pure ghost only) it gives up
+# at λ = 0.809 (docs/laminates.md, "Limits")
+GHOST_FRACTION = 0.5
 
 
 class Remapper:
@@ -133,6 +146,7 @@ class Remapper:
         self.pulled_back(ply)
         self.F.x.array.reshape(-1, 9)[self.dg1] = self._eval(self.plies[ply.index],
                                                              (9,)).reshape(-1, 3, 9)
+        partial = ply.spec["where"] is not None
         moved = {"deformation": self.remap_data(self.F, self.d)}
         for _, law in ply.laws:
             for i, state in enumerate(law.history()):
@@ -140,7 +154,7 @@ class Remapper:
             law.restore()                         # the convected history is the current one
         for law, e in ply.assumed_strain.items():
             moved[f"assumed_strain_{law.family}"] = self.remap_data(e, self.d)
-        if ply.spec["where"] is not None:    # a partial ply's edge moves with its material;
+        if partial:                          # a partial ply's edge moves with its material;
             # material entering through the mesh boundary is the ghost ply outside
             outside = ply.spec["residual_thickness"] * ply.spec["thickness"]
             moved["thickness"] = self.remap_data(ply.thickness, self.d, np.array([outside]))
@@ -152,6 +166,23 @@ class Remapper:
         n = self._eval(self._top()["n"], (3,))
         nN = np.einsum("cvi,cj->cvij", n, self.N)
         G_hat = np.linalg.solve(F_k + nN, F_mesh + nN)
+        if partial:      # the cells that hold more ghost than ply: stress free (GHOST_FRACTION)
+            ghost = self._ghost_cells(ply)
+            _, G_hat[ghost] = polar(F_mesh[ghost] + nN[ghost])
         G = G_hat - np.einsum("ci,cj->cij", self.N, self.N)[:, None]
         ply.G.x.array.reshape(-1, 9)[self.dg1] = G.reshape(-1, 3, 9)
         ply.slip.x.array[:] = 0.0
+
+    def _ghost_cells(self, ply: Ply) -> np.ndarray:
+        """The local cells (owned and ghost) of a partial ply that hold more of its ghost than
+        of the ply: thickness below GHOST_FRACTION of the ply's."""
+        dofs = _compat.dofmap_array(ply.thickness.function_space)[:, 0]
+        return ply.thickness.x.array[dofs] < GHOST_FRACTION * ply.spec["thickness"]
+
+
+def polar(F_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, U) of F̂ = R·U (..., 3, 3), the polar decomposition by the SVD F̂ = W·Σ·Vᵀ: R = W·Vᵀ,
+    U = V·Σ·Vᵀ (F̂ = F + n⊗N is invertible with a positive determinant on a ply that is not
+    folded flat or inverted)."""
+    W, stretches, Vt = np.linalg.svd(F_hat)
+    return W @ Vt, np.einsum("...ki,...k,...kj->...ij", Vt, stretches, Vt)
