@@ -621,6 +621,25 @@ def test_a_remapped_partial_ply_slides_against_its_held_ghost(shared_tmp):
                                                                  largest(pulled))
 
 
+def test_a_remapped_plys_contour_follows_its_material(shared_tmp):
+    """The slide with a contour probe on the strip's right edge (x = 40): ply 2 slides by
+    −6 mm in 3 steps, re-mapped after each, so its material from the edge is at x = 34 and
+    its slip is zero after every re-map. The contour of the top ply (held) stays at x = 40;
+    ply 2's follows the edge's material through the re-maps (Remapper.follow): x = 34 and
+    the edge's y unchanged, to round-off (the slide is uniform: every re-map moves the
+    labels by exactly the step's 2 mm; 1e-12). Before, it reported the labels' x = 40."""
+    raw = sliding_ply_scene(8, 2, 3, -6.0, 3.0,
+                            probes=({"name": "edge", "type": "contour", "tag": "right"},))
+    summary = Simulation(load_scene(None, raw=raw), COMM).run(shared_tmp / "contour_slide",
+                                                              quiet=True)
+    assert summary["status"] == "completed"
+    last = [s for s in summary["steps"] if s["converged"]][-1]["profiles"]["edge"]
+    top, ply2 = np.array(last["points_ply1"]), np.array(last["points_ply2"])
+    assert np.allclose(top[:, 0], 40.0, atol=1e-12)
+    assert np.allclose(ply2[:, 0], 34.0, atol=1e-12), ply2[:, 0]
+    assert np.allclose(np.sort(ply2[:, 1]), np.sort(top[:, 1]), atol=1e-12)
+
+
 def test_per_ply_fields_and_probe_names():
     """The fields a laminate writes (per ply _ply<k>, per interface) are exactly the names
     the probes accept as scalars, plus the vectors (fibre directions, slip, traction) that

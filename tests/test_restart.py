@@ -144,10 +144,19 @@ def _laminate_turning_scene() -> dict:
     return raw
 
 
+def _laminate_partial_scene() -> dict:
+    """The re-mapped slide with ply 2 a partial ply (h where x < 10, 1e-3 h beyond): its
+    thickness is convected with it (laminate/remap.py), so it is state a restart must keep."""
+    raw = _laminate_scene()
+    raw["ply"] = [{}, {"where": "x < 10", "residual_thickness": 1e-3}]
+    return raw
+
+
 SCENES = {"plastic_viscous_inertia": _history_scene, "sqtr_cmf": _sqtr_cmf_scene,
           "volume_control": _volume_scene, "contact_friction": _contact_scene,
           "force_control": _force_control_scene, "laminate_remap": _laminate_scene,
-          "laminate_turning": _laminate_turning_scene}
+          "laminate_turning": _laminate_turning_scene,
+          "laminate_remap_partial": _laminate_partial_scene}
 # the step files are checked for these only (parallel HDF5 writes are the slow part); SQTR's
 # quadratic displacement goes to VTK, the tools write contact.xdmf and a VTU of the tool per
 # step: every kind of series is continued
@@ -166,6 +175,7 @@ EXPECTED = {
     "force_control": ["scalar.stroke", "committed_scalar", "tool[1].contact.penalty"],
     "laminate_turning": ["element.block0.edge_normals", "element.block0.edge_tangents",
                          "element.block1.frame_T1", "laminate.ply2.slip_previous"],
+    "laminate_remap_partial": ["laminate.ply2.thickness", "laminate.ply2.reference_map"],
     "laminate_remap": ["laminate.committed_factor", "laminate.ply2.reference_map",
                        "laminate.ply2.slip_previous", "unknown[1]",
                        "material[5].displacement_last_converged"],
@@ -221,7 +231,7 @@ def _records(summary: dict) -> list[dict]:
 #   difference again), to RESIDUAL_0 of the scale.
 # - ε_u and ε_d are normalised; below ~1e-12 they are round-off themselves (ROUNDOFF = 1e-13
 #   is where the solver's stop calls increments round-off): an absolute floor of 1e-12.
-RESIDUAL_0 = {"laminate_remap": 1e-9, "laminate_turning": 1e-9}
+RESIDUAL_0 = {"laminate_remap": 1e-9, "laminate_turning": 1e-9, "laminate_remap_partial": 1e-9}
 AMPLIFIED = 1e-2
 EPS_FLOOR = 1e-12
 

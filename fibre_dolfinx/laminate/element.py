@@ -611,8 +611,9 @@ class Laminate(Sheet):
     def get_state(self) -> dict:
         """The committed state beside the unknowns (parts/base.py's protocol): the plies' laws'
         history (material[i].NAME, as a sheet's), and as laminate.NAME per ply its slip and
-        displacement at the last commit and, re-mapped, its reference map Ĝ; the slips'
-        Courant number since the last re-map and its last step's growth; the load factor
+        displacement at the last commit and, re-mapped, its reference map Ĝ (and a partial
+        ply's convected thickness, the labels of followed material points); the slips' Courant
+        number since the last re-map and its last step's growth; the load factor
         the re-mapped slips count from. (The slips and CMF strains are the problem's
         unknowns.)"""
         state = {"laminate.committed_factor": self.committed_factor,
@@ -623,6 +624,11 @@ class Laminate(Sheet):
             state[f"laminate.ply{ply.index}.displacement_previous"] = ply.displacement_n
             if ply.G is not None:
                 state[f"laminate.ply{ply.index}.reference_map"] = ply.G
+                if ply.spec["where"] is not None:     # convected with the ply (remap.py)
+                    state[f"laminate.ply{ply.index}.thickness"] = ply.thickness
+        if self.remapper is not None:                 # material points followed (contours)
+            for (index, name), labels in self.remapper.tracers.items():
+                state[f"laminate.ply{index}.tracers.{name}"] = labels
         return {**super().get_state(), **state}
 
     def set_state(self, values: dict) -> None:
@@ -635,9 +641,14 @@ class Laminate(Sheet):
             pairs = [("slip_previous", ply.slip_n), ("displacement_previous", ply.displacement_n)]
             if ply.G is not None:
                 pairs.append(("reference_map", ply.G))
+                if ply.spec["where"] is not None:
+                    pairs.append(("thickness", ply.thickness))
             for name, function in pairs:
                 function.x.array[:] = values[f"ply{ply.index}.{name}"]
                 function.x.scatter_forward()
+        if self.remapper is not None:
+            for (index, name), labels in self.remapper.tracers.items():
+                labels[:] = np.asarray(values[f"ply{index}.tracers.{name}"]).reshape(-1, 3)
 
     def current_thickness(self) -> ufl.core.expr.Expr:
         """Σ_k h_k · h/h0 of ply k: the laminate's current thickness [mm] (a ghost ply's

@@ -29,6 +29,7 @@ from dolfinx import fem
 from dolfinx import la as dla
 
 from ..core import _compat
+from ..spaces.point_values import values_at
 from .ply_remap import PlyRemap
 
 if TYPE_CHECKING:            # annotations only: element.py builds the Remapper
@@ -91,6 +92,29 @@ class Remapper:
         self.top = None                                            # compiled at first use
         self.plies: dict = {}
         self.history: list[dict] = []
+        self.tracers: dict[tuple[int, str], np.ndarray] = {}       # (ply, name) → labels
+
+    def follow(self, ply_index: int, name: str, points: np.ndarray) -> np.ndarray:
+        """Material points of ply `ply_index` to follow through its re-maps (a contour's edge
+        nodes): their current mesh labels (m, 3), starting at `points` (the same on every
+        rank); every re-map moves them with the convection (remap). Returns the array the
+        re-maps update in place (a second call with the same name returns the first's)."""
+        key = (ply_index, name)
+        if key not in self.tracers:
+            self.tracers[key] = np.array(points, dtype=np.float64).reshape(-1, 3)
+        return self.tracers[key]
+
+    def _move_tracers(self, ply: Ply) -> None:
+        """The material at the old label Y is at the new label X with X − d(X) = Y (self.d as
+        pulled back for this re-map): X by two fixed-point passes X ← Y + d(X) (second order
+        in the slip). A point whose X falls outside the mesh stays (collective)."""
+        for (index, _), labels in self.tracers.items():
+            if index != ply.index:
+                continue
+            moved = labels + values_at(self.d, labels)
+            moved = labels + values_at(self.d, np.where(np.isfinite(moved), moved, labels))
+            inside = np.isfinite(moved).all(axis=1)
+            labels[inside] = moved[inside]
 
     def reset(self, G: fem.Function) -> None:
         """G = P0 = I − N⊗N in every cell (the mesh itself)."""
@@ -144,6 +168,7 @@ class Remapper:
         if ply.index not in self.plies:
             self.plies[ply.index] = self._at_vertices(ply.kin.F)
         self.pulled_back(ply)
+        self._move_tracers(ply)
         self.F.x.array.reshape(-1, 9)[self.dg1] = self._eval(self.plies[ply.index],
                                                              (9,)).reshape(-1, 3, 9)
         partial = ply.spec["where"] is not None

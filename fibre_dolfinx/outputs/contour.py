@@ -10,7 +10,10 @@ Two circles, both centred on the axis:
     laminate's contour and measures the cross-ply's against it: its "approximately 6 mm"),
     ``NAME_reference_deviation_mm`` = max |r − R|.
 For a laminate each ply's contour (its nodes moved by u + s_k) gets the suffix ``_ply<k>``;
-the points themselves go into the step record's ``profiles`` at every converged step.
+the points themselves go into the step record's ``profiles`` at every converged step. A
+re-mapped ply's material leaves the mesh labels it started on (every re-map convects it and
+sets its slip to zero), so its contour follows the edge's material points instead: their
+labels, moved by every re-map (``Remapper.follow``), at u + s_k there.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import _compat
+from ..spaces.point_values import locate, values_at
 
 
 def circle_measures(points: np.ndarray, reference: float | None = None) -> dict[str, float]:
@@ -50,6 +54,15 @@ class Contour:
         owned = V.dofmap.index_map.size_local
         self.nodes = np.unique(dofs[dofs < owned])
         self.reference_points = V.tabulate_dof_coordinates()[self.nodes]
+        # the re-mapped plies' edge material: all the edge's nodes, followed by the re-maps
+        remapper = getattr(sheet, "remapper", None)
+        self.followed = {}
+        if remapper is not None:
+            edge = np.concatenate(self.comm.allgather(self.reference_points))
+            edge = edge[np.argsort(np.arctan2(edge[:, 1], edge[:, 0]), kind="stable")]
+            self.followed = {ply.index: remapper.follow(ply.index, self.name, edge)
+                             for ply in plies[1:]}
+        self.located: dict = {}          # ply → (the labels located, where they are)
 
     def points(self) -> dict[str, np.ndarray]:
         """Suffix → (n, 3) current positions of the edge's nodes, sorted by polar angle, the
@@ -58,9 +71,16 @@ class Contour:
             for ply in self.problem.sheet.plies:
                 ply.sync(self.problem.u)
         out = {}
-        for suffix, u in self.layers:
-            local = self.reference_points + u.x.array.reshape(-1, 3)[self.nodes]
-            points = np.concatenate(self.comm.allgather(local))
+        for k, (suffix, u) in enumerate(self.layers, start=1):
+            labels = self.followed.get(k)
+            if labels is not None:
+                known = self.located.get(k)
+                if known is None or not np.array_equal(known[0], labels):   # re-mapped
+                    known = self.located[k] = (labels.copy(), locate(self.problem.mesh, labels))
+                points = labels + values_at(u, known[1])
+            else:
+                local = self.reference_points + u.x.array.reshape(-1, 3)[self.nodes]
+                points = np.concatenate(self.comm.allgather(local))
             out[suffix] = points[np.argsort(np.arctan2(points[:, 1], points[:, 0]))]
         return out
 
