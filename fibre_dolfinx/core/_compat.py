@@ -79,6 +79,17 @@ def geometry_dofmap(msh: dmesh.Mesh) -> np.ndarray:
     return msh.geometry.dofmap.array.reshape(n, msh.geometry.cmap.create_dof_layout().num_dofs)
 
 
+def boundary_segments(msh: dmesh.Mesh) -> np.ndarray:
+    """(n, 2, 3) end points of this rank's owned exterior facets of a triangle mesh (0.5.2:
+    cpp.mesh.entities_to_geometry; 0.8+: dolfinx.mesh.entities_to_geometry)."""
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim - 1, tdim)
+    facets = dmesh.exterior_facet_indices(msh.topology)
+    facets = facets[facets < msh.topology.index_map(tdim - 1).size_local].astype(np.int32)
+    nodes = _cpp.mesh.entities_to_geometry(msh, tdim - 1, facets, False)
+    return msh.geometry.x[nodes].reshape(len(facets), 2, 3)
+
+
 def ufl_domain(expr):
     """The mesh (ufl domain) of an expression (newer UFL: ufl.domain.extract_unique_domain)."""
     return expr.ufl_domain()

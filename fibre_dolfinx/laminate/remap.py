@@ -27,9 +27,10 @@ import numpy as np
 import ufl
 from dolfinx import fem
 from dolfinx import la as dla
+from mpi4py import MPI
 
 from ..core import _compat
-from ..spaces.point_values import values_at
+from ..spaces.point_values import locate, values_at
 from .ply_remap import PlyRemap
 
 if TYPE_CHECKING:            # annotations only: element.py builds the Remapper
@@ -93,6 +94,7 @@ class Remapper:
         self.plies: dict = {}
         self.history: list[dict] = []
         self.tracers: dict[tuple[int, str], np.ndarray] = {}       # (ply, name) → labels
+        self._segments = None                                      # the boundary, at first use
 
     def follow(self, ply_index: int, name: str, points: np.ndarray) -> np.ndarray:
         """Material points of ply `ply_index` to follow through its re-maps (a contour's edge
@@ -107,14 +109,47 @@ class Remapper:
     def _move_tracers(self, ply: Ply) -> None:
         """The material at the old label Y is at the new label X with X − d(X) = Y (self.d as
         pulled back for this re-map): X by two fixed-point passes X ← Y + d(X) (second order
-        in the slip). A point whose X falls outside the mesh stays (collective)."""
+        in the slip), d's part along the reference normal left out (a slip's normal part,
+        round-off or the tool's, would lift the labels off the mesh). A point whose X falls
+        outside the mesh stays (collective)."""
         for (index, _), labels in self.tracers.items():
             if index != ply.index:
                 continue
-            moved = labels + values_at(self.d, labels)
-            moved = labels + values_at(self.d, np.where(np.isfinite(moved), moved, labels))
-            inside = np.isfinite(moved).all(axis=1)
+            moved = labels + self._tangential_slip(labels)
+            again = labels + self._tangential_slip(np.where(np.isfinite(moved), moved, labels))
+            moved = np.where(np.isfinite(again), again, moved)
+            outside = ~np.isfinite(moved).all(axis=1)
+            if outside.any():     # off the mesh across its boundary (a point on a symmetry
+                # edge nudged out by round-off): back to the boundary's closest point
+                first = labels[outside] + self._tangential_slip(labels[outside])
+                moved[outside] = self._onto_boundary(np.where(np.isfinite(first), first,
+                                                              labels[outside]))
+            inside = np.isfinite(self._tangential_slip(moved)).all(axis=1)
             labels[inside] = moved[inside]
+
+    def _onto_boundary(self, points: np.ndarray) -> np.ndarray:
+        """The closest points of the mesh's boundary edges to `points` (m, 3)."""
+        if self._segments is None:
+            self._segments = np.concatenate(self.comm.allgather(
+                _compat.boundary_segments(self.laminate.mesh)))
+        a, b = self._segments[:, 0], self._segments[:, 1]
+        ab = b - a
+        t = np.einsum("msi,si->ms", points[:, None, :] - a[None], ab) / np.einsum(
+            "si,si->s", ab, ab)
+        closest = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+        nearest = np.argmin(np.linalg.norm(closest - points[:, None, :], axis=2), axis=1)
+        return closest[np.arange(len(points)), nearest]
+
+    def _tangential_slip(self, points: np.ndarray) -> np.ndarray:
+        """d at the points (m, 3) less its part along the reference normal of the cell each
+        lies in (NaN outside the mesh; collective)."""
+        located = locate(self.laminate.mesh, points)
+        d = values_at(self.d, located)
+        normal = np.zeros_like(points)
+        if located.mine.any():
+            normal[located.mine] = self.N[located.cells[located.mine]]
+        normal = self.comm.allreduce(normal, op=MPI.SUM)
+        return d - np.einsum("mi,mi->m", d, normal)[:, None] * normal
 
     def reset(self, G: fem.Function) -> None:
         """G = P0 = I − N⊗N in every cell (the mesh itself)."""
