@@ -640,6 +640,22 @@ def test_a_remapped_plys_contour_follows_its_material(shared_tmp):
     assert np.allclose(np.sort(ply2[:, 1]), np.sort(top[:, 1]), atol=1e-12)
 
 
+def test_followed_points_stay_on_the_mesh():
+    """A re-map moves followed material points by its slip d, tangentially: on the strip (flat,
+    normal z) d = (−1, −1e-9, 1e-3) mm moves a point on the bottom edge (20, 0) and one inside
+    (20, 5) by −1 mm along x; d's normal part is left out (it would lift them off the mesh)
+    and the edge point, which the −1e-9 would push off the mesh, is put back on the edge:
+    (19, 0, 0), and (19, 5 − 1e-9, 0) inside, to round-off (1e-12: sums of a uniform d)."""
+    raw = sliding_ply_scene(8, 2, 1, 1.0, 1.0)
+    problem = Simulation(load_scene(None, raw=raw), COMM).problem
+    remapper, ply = problem.sheet.remapper, problem.sheet.plies[1]
+    labels = remapper.follow(ply.index, "test", np.array([[20.0, 0.0, 0.0], [20.0, 5.0, 0.0]]))
+    remapper.d.x.array.reshape(-1, 3)[:] = [-1.0, -1e-9, 1e-3]
+    remapper._move_tracers(ply)                         # noqa: SLF001 (the re-map's step)
+    expected = [[19.0, 0.0, 0.0], [19.0, 5.0 - 1e-9, 0.0]]     # inside, d's y part is its own
+    assert np.allclose(labels, expected, rtol=0, atol=1e-12), labels - expected
+
+
 def test_per_ply_fields_and_probe_names():
     """The fields a laminate writes (per ply _ply<k>, per interface) are exactly the names
     the probes accept as scalars, plus the vectors (fibre directions, slip, traction) that

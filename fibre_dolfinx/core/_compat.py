@@ -80,14 +80,24 @@ def geometry_dofmap(msh: dmesh.Mesh) -> np.ndarray:
 
 
 def boundary_segments(msh: dmesh.Mesh) -> np.ndarray:
-    """(n, 2, 3) end points of this rank's owned exterior facets of a triangle mesh (0.5.2:
-    cpp.mesh.entities_to_geometry; 0.8+: dolfinx.mesh.entities_to_geometry)."""
+    """(n, 2, 3) end points of this rank's owned exterior facets of a mesh of straight
+    triangles: each facet's cell's other two nodes (facet i of a triangle is opposite its
+    vertex i, and P1 geometry nodes are in vertex order; cpp.mesh.entities_to_geometry does it
+    in general but takes the C++ mesh, which Debian's 0.5.2 wraps as `_mesh`)."""
     tdim = msh.topology.dim
     msh.topology.create_connectivity(tdim - 1, tdim)
+    msh.topology.create_connectivity(tdim, tdim - 1)
     facets = dmesh.exterior_facet_indices(msh.topology)
-    facets = facets[facets < msh.topology.index_map(tdim - 1).size_local].astype(np.int32)
-    nodes = _cpp.mesh.entities_to_geometry(msh, tdim - 1, facets, False)
-    return msh.geometry.x[nodes].reshape(len(facets), 2, 3)
+    facets = facets[facets < msh.topology.index_map(tdim - 1).size_local]
+    f2c, c2f = msh.topology.connectivity(tdim - 1, tdim), msh.topology.connectivity(tdim,
+                                                                                    tdim - 1)
+    nodes = geometry_dofmap(msh)
+    segments = np.zeros((len(facets), 2, 3))
+    for row, facet in enumerate(facets):
+        cell = f2c.links(facet)[0]
+        local = int(np.flatnonzero(c2f.links(cell) == facet)[0])
+        segments[row] = msh.geometry.x[np.delete(nodes[cell], local)]
+    return segments
 
 
 def ufl_domain(expr):

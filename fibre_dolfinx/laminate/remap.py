@@ -118,12 +118,11 @@ class Remapper:
             moved = labels + self._tangential_slip(labels)
             again = labels + self._tangential_slip(np.where(np.isfinite(moved), moved, labels))
             moved = np.where(np.isfinite(again), again, moved)
-            outside = ~np.isfinite(moved).all(axis=1)
-            if outside.any():     # off the mesh across its boundary (a point on a symmetry
+            moved = np.where(np.isfinite(moved), moved, labels)
+            off = ~np.isfinite(self._tangential_slip(moved)).all(axis=1)
+            if off.any():         # off the mesh across its boundary (a point on a symmetry
                 # edge nudged out by round-off): back to the boundary's closest point
-                first = labels[outside] + self._tangential_slip(labels[outside])
-                moved[outside] = self._onto_boundary(np.where(np.isfinite(first), first,
-                                                              labels[outside]))
+                moved[off] = self._onto_boundary(moved[off])
             inside = np.isfinite(self._tangential_slip(moved)).all(axis=1)
             labels[inside] = moved[inside]
 
