@@ -27,6 +27,7 @@ SIGTERM ends the process at once, even inside a long C call (the shell shows 130
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import signal
 from collections.abc import Iterator
@@ -52,6 +53,18 @@ def _children(pid: int | str) -> list[int]:
         except (OSError, ValueError):
             continue
     return out
+
+
+# the form compilers log an exception that passes through their code before they re-raise it
+# (FFCx: "ERROR:ffcx:Error in CStatement string formatting." when the stop arrives while it
+# spells a kernel; seen once in a fresh clone's suite, 2026-12-25): a set-up's stop ends the
+# run with its one line, so their loggers are silenced when it is raised
+COMPILER_LOGGERS = ("ffcx", "UFL", "ufl")
+
+
+def _quiet_compilers() -> None:
+    for name in COMPILER_LOGGERS:
+        logging.getLogger(name).disabled = True
 
 
 def _end_children(signal_number: int) -> None:
@@ -96,6 +109,7 @@ class StopRequests:
         self.received = self.received or signal_number
         if self.set_up:
             _end_children(signal_number)
+            _quiet_compilers()
             self.set_up_stop = SetUpInterrupted(signal_number,
                                                 signal.Signals(signal_number).name, self.set_up)
             raise self.set_up_stop
