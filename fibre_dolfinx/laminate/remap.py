@@ -30,7 +30,8 @@ from dolfinx import la as dla
 from mpi4py import MPI
 
 from ..core import _compat
-from ..spaces.point_values import locate, values_at
+from ..mesh.locations import locate
+from ..spaces.point_values import values_at
 from .ply_remap import PlyRemap
 
 if TYPE_CHECKING:            # annotations only: element.py builds the Remapper
@@ -119,12 +120,12 @@ class Remapper:
             again = labels + self._tangential_slip(np.where(np.isfinite(moved), moved, labels))
             moved = np.where(np.isfinite(again), again, moved)
             moved = np.where(np.isfinite(moved), moved, labels)
-            off = ~np.isfinite(self._tangential_slip(moved)).all(axis=1)
+            off = locate(self.laminate.mesh, moved).missing
             if off.any():         # off the mesh across its boundary (a point on a symmetry
                 # edge nudged out by round-off): back to the boundary's closest point
                 moved[off] = self._onto_boundary(moved[off])
-            inside = np.isfinite(self._tangential_slip(moved)).all(axis=1)
-            labels[inside] = moved[inside]
+                off[off] = locate(self.laminate.mesh, moved[off]).missing
+            labels[~off] = moved[~off]
 
     def _onto_boundary(self, points: np.ndarray) -> np.ndarray:
         """The closest points of the mesh's boundary edges to `points` (m, 3)."""

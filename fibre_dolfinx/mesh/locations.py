@@ -8,6 +8,7 @@ see :mod:`fibre_dolfinx.expressions`) or `point` (the node nearest to it).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from dolfinx import fem
@@ -72,16 +73,41 @@ def polyline_samples(vertices: list[list[float]], samples: int) -> tuple[np.ndar
     return s, points
 
 
-def locate_points(path: str, mesh, points: np.ndarray) -> np.ndarray:
-    """The owned cell of this rank containing each point (−1 elsewhere); a point in no cell of
-    any rank is a SceneError naming it (checked before any function space exists)."""
+NOWHERE = np.iinfo(np.int64).max
+
+
+@dataclass
+class Located:
+    """Points of the reference mesh and where they are evaluated: each in one owned cell of
+    one rank, the containing cell of lowest input index (as ``_compat.owned_cells_at`` chooses
+    within a rank), so that what is evaluated there does not depend on the partition."""
+
+    points: np.ndarray          # (n, 3)
+    cells: np.ndarray           # (n,) this rank's owned cell containing the point, or −1
+    mine: np.ndarray            # (n,) this rank evaluates the point
+    missing: np.ndarray         # (n,) in no cell of any rank
+
+
+def locate(mesh, points: np.ndarray) -> Located:
+    """Where `points` (n, 3), the same on every rank, are evaluated; collective."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     cells = _compat.owned_cells_at(mesh, points)
-    found = mesh.comm.allreduce((cells >= 0).astype(np.int32), op=MPI.SUM)
-    if np.any(found == 0):
-        missing = points[int(np.argmin(found))]
+    original = np.asarray(_compat.original_cell_index(mesh), dtype=np.int64)
+    claim = np.where(cells >= 0, original[np.maximum(cells, 0)], NOWHERE).astype(np.int64)
+    first = np.empty_like(claim)
+    mesh.comm.Allreduce(claim, first, op=MPI.MIN)      # elementwise (buffer) reduction
+    return Located(points, cells, (cells >= 0) & (first == claim), first == NOWHERE)
+
+
+def locate_points(path: str, mesh, points: np.ndarray) -> Located:
+    """`locate`, and a point in no cell of any rank is a SceneError naming it (checked before
+    any function space exists)."""
+    located = locate(mesh, points)
+    if located.missing.any():
+        missing = located.points[int(np.argmax(located.missing))]
         raise SceneError(path, missing.round(6).tolist(), "a sample of the "
                          "profile lies outside the (reference) blank")
-    return cells
+    return located
 
 
 def validate_locations(scene: dict, mesh_data: MeshData,

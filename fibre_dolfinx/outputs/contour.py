@@ -21,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import _compat
-from ..spaces.point_values import locate, values_at
+from ..mesh.locations import locate
+from ..spaces.point_values import values_at
 
 
 def circle_measures(points: np.ndarray, reference: float | None = None) -> dict[str, float]:
