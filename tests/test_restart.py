@@ -149,6 +149,10 @@ def _laminate_partial_scene() -> dict:
     thickness is convected with it (laminate/remap.py), so it is state a restart must keep."""
     raw = _laminate_scene()
     raw["ply"] = [{}, {"where": "x < 10", "residual_thickness": 1e-3}]
+    # 1.5 mm, not 6: every step at its nominal size (no cut-back), so no increment is set by the
+    # re-map's Courant limit, whose value carries the slips' round-off (on 2 ranks a restart
+    # then stepped to a load factor one ulp off)
+    raw["bc"][1]["displacement"] = {"x": 1.5}
     return raw
 
 
