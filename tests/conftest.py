@@ -7,6 +7,13 @@
   the test call and for its fixtures (set-up and tear-down: a module fixture may run many
   simulations).
 * After every test: garbage collection (PETSc objects are destroyed collectively) and a barrier.
+  What survives a test's collection is then frozen (gc.freeze: moved out of the collector's
+  generations), so that the next test's collection traverses only what that test made: a full
+  collection of the session's objects after every test cost 49 ms a test on three test files
+  and about 0.16 s a test over the suite (102 s of rank 0's 555 in a profiled warm run;
+  the three files 16.7-19.3 s before, 12.8 s after). At the end of every test file the
+  frozen objects are unfrozen and collected with the rest (its module fixtures' objects, a
+  cache a test emptied), so nothing a file leaves outlives the next file's first test.
 * `@pytest.mark.serial` tests run only on a single rank. With more ranks they are skipped, and
   rank 0 writes their node ids to the file named by $FIBRE_DOLFINX_SERIAL_IDS (if set), for
   .ci/setup's serial pass to run exactly those on one rank.
@@ -115,6 +122,17 @@ def pytest_runtest_teardown(item):
 def _collect_and_synchronise():
     yield
     gc.collect()
+    gc.freeze()
+    wait_for_all()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _collect_everything_after_each_file():
+    # set up before, so torn down after, the file's other module fixtures (autouse first)
+    yield
+    gc.unfreeze()
+    gc.collect()
+    gc.freeze()
     wait_for_all()
 
 
