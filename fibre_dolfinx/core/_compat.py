@@ -127,6 +127,43 @@ def order_constants_by_creation() -> None:
 order_constants_by_creation()
 
 
+def load_cached_kernels_by_path() -> None:
+    """FFCx 0.5's look-up of a compiled kernel (codegeneration/jit.get_cached_module) makes a
+    FileFinder of the cache directory and invalidates its caches at every hit, so each hit
+    lists the whole directory (four files a kernel): 2 ms a hit in a cache of some 720
+    kernels, 5368 hits and 10.5 s of rank 0's 555 s in a profiled warm suite, and more in a
+    user's cache that has grown over months. A kernel the cache holds (its .c.cached marker
+    written after the module) is loaded here from its file, by the extension loader that
+    FileFinder would choose; anything else (a miss, a compile another process has not
+    finished) goes to FFCx's own function as before. Idempotent (0.6+: check upstream)."""
+    import importlib.machinery
+    import importlib.util
+    from pathlib import Path
+
+    import ffcx.codegeneration.jit as ffcx_jit
+    original = ffcx_jit.get_cached_module
+    if getattr(original, "_by_path", False):
+        return
+
+    def get_cached_module(module_name, object_names, cache_dir, timeout):
+        cache_dir = Path(cache_dir)
+        if (cache_dir / f"{module_name}.c.cached").exists():
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                path = cache_dir / f"{module_name}{suffix}"
+                if path.exists():
+                    spec = importlib.util.spec_from_file_location(module_name, path)
+                    module = importlib.util.module_from_spec(spec)
+                    spec.loader.exec_module(module)
+                    return [getattr(module.lib, name) for name in object_names], module
+        return original(module_name, object_names, cache_dir, timeout)
+
+    get_cached_module._by_path = True
+    ffcx_jit.get_cached_module = get_cached_module
+
+
+load_cached_kernels_by_path()
+
+
 def _module_name(expr, p_ffcx: dict, p_jit: dict) -> str:
     """The cache module FFCx 0.5 compiles a form, or an (expression, points) pair, into
     (ffcx.codegeneration.jit.compile_forms, compile_expressions)."""
