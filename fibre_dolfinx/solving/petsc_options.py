@@ -16,6 +16,7 @@ petsc4py 3.18 does not wrap: the library is called through ctypes).
 from __future__ import annotations
 
 import ctypes
+import functools
 import itertools
 
 import numpy as np
@@ -107,8 +108,11 @@ def check_options(base: dict[str, str], user: dict[str, str], fields: dict[str, 
     agree(comm, check)
 
 
+@functools.cache
 def _library() -> ctypes.CDLL | None:
-    """The PETSc library this process has loaded (petsc4py's), or None if not found."""
+    """The PETSc library this process has loaded (petsc4py's), or None if not found. Looked
+    up once a process: reading /proc/self/maps took 8 ms a call (3.1 s of rank 0's 555 s in a
+    profiled warm suite, at every solver set-up)."""
     try:
         with open("/proc/self/maps") as maps:
             path = next((line.split()[-1] for line in maps if "libpetsc" in line), None)
