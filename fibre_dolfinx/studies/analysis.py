@@ -15,7 +15,11 @@ from ..outputs.plots import deformed_cell_corners
 def assemble_matrix(problem, tangent: str) -> PETSc.Mat:
     """The displacement-block Jacobian of the problem's current state, without any boundary
     conditions, for tangent "ufl", "thesis" or "symmetric"."""
-    forms = _compat.forms_by_rule(problem.tangent_form(tangent), problem.jit_options)
+    return _assemble(problem.tangent_form(tangent), problem.jit_options)
+
+
+def _assemble(expr, jit_options: dict | None) -> PETSc.Mat:
+    forms = _compat.forms_by_rule(expr, jit_options)
     A = _compat.create_matrix(forms[0])
     for form in forms:
         _compat.assemble_matrix_into(A, form, [])
@@ -75,7 +79,12 @@ def relative_difference(A: PETSc.Mat, B: PETSc.Mat) -> float:
 
 def tangent_agreement(problem, tangent: str = "thesis") -> float:
     """||K_ufl − K_tangent|| / ||K_ufl|| at the problem's current state."""
-    K_ufl, K = assemble_matrix(problem, "ufl"), assemble_matrix(problem, tangent)
+    expressions = [problem.tangent_form(t) for t in ("ufl", tangent)]
+    # the two tangents' cold kernels shared out over the ranks (one after the other, rank 0
+    # compiled both while the others waited: 5.2 s against 0 s in the rate law's test, cold)
+    _compat.compile_ahead(problem.V.mesh.comm, _compat.ufl_forms_by_rule(
+        expressions, problem.jit_options), problem.jit_options)
+    K_ufl, K = (_assemble(e, problem.jit_options) for e in expressions)
     value = relative_difference(K_ufl, K)
     K_ufl.destroy()
     K.destroy()
