@@ -186,8 +186,11 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # measured again on 2026-12-25 (this code and the earlier landed `e73d317` alike) they give up
 # in the hold at load factor 0.8077 (t = 9.69 s of 12, the pressure at its 0.05 MPa,
 # DIVERGED_MAX_IT down to an increment of 2.6e-5), and with `laminate.remap = true` they finish
-# (docs/laminates.md, "Limits": the re-mapped results side by side). The table as measured
-# then:
+# (docs/laminates.md, "Limits": the re-mapped results side by side). The stop came with the
+# contact faces that follow the stack's current thickness: with the dome's offset fixed at
+# the reference half-thickness they pass it and stop at load factor 0.9885, as the code
+# before that change did (docs/laminates.md, "Why the unre-mapped run gives up"). The table
+# as measured then:
 #
 # | | diaphragms | rubber press |
 # |---|---|---|
