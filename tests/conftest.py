@@ -13,7 +13,8 @@
   and about 0.16 s a test over the suite (102 s of rank 0's 555 in a profiled warm run;
   the three files 16.7-19.3 s before, 12.8 s after). At the end of every test file the
   frozen objects are unfrozen and collected with the rest (its module fixtures' objects, a
-  cache a test emptied), so nothing a file leaves outlives the next file's first test.
+  cache a test emptied): cyclic garbage of frozen objects waits for its file's end, not for
+  the session's.
 * `@pytest.mark.serial` tests run only on a single rank. With more ranks they are skipped, and
   rank 0 writes their node ids to the file named by $FIBRE_DOLFINX_SERIAL_IDS (if set), for
   .ci/setup's serial pass to run exactly those on one rank.
