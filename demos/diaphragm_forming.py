@@ -188,9 +188,10 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # DIVERGED_MAX_IT down to an increment of 2.6e-5), and with `laminate.remap = true` they finish
 # (docs/laminates.md, "Limits": the re-mapped results side by side). The stop came with the
 # contact faces that follow the stack's current thickness: with the dome's offset fixed at
-# the reference half-thickness they pass it and stop at load factor 0.9885, as the code
-# before that change did (docs/laminates.md, "Why the unre-mapped run gives up"). The table
-# as measured then:
+# the reference half-thickness they pass it and stop at load factor 0.9885, which came with
+# the condensed assumed strains; with both undone (the dome's `offset = 1.475`,
+# `element.assumed_strain = "iterated"`) today's code finishes with the table below to its
+# digits (docs/laminates.md, "Why the unre-mapped run gives up"). The table as measured then:
 #
 # | | diaphragms | rubber press |
 # |---|---|---|
