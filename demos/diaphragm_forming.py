@@ -191,9 +191,9 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # the reference half-thickness they pass it and stop at load factor 0.9885, which came with
 # the condensed assumed strains; with both undone (the dome's `offset = 1.475`,
 # `element.assumed_strain = "iterated"`) today's code finishes with the table's dynamic
-# share, balance and S2 min (57 of 3527 N, 2.8e-15, −0.992 MPa; the contour deviation 7.98 mm,
-# its measure has changed since) (docs/laminates.md, "Why the unre-mapped run gives up"). The
-# table as measured then:
+# share, balance and S2 min (57 of 3527 N, 2.8e-15, −0.992 MPa; the contour deviation is
+# 7.98 mm against 8.17, not traced) (docs/laminates.md, "Why the unre-mapped run gives up").
+# The table as measured then:
 #
 # | | diaphragms | rubber press |
 # |---|---|---|
