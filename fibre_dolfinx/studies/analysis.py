@@ -82,7 +82,7 @@ def tangent_agreement(problem, tangent: str = "thesis") -> float:
     expressions = [problem.tangent_form(t) for t in ("ufl", tangent)]
     # the two tangents' cold kernels shared out over the ranks (one after the other, rank 0
     # compiled both while the others waited: 5.2 s against 0 s in the rate law's test, cold)
-    _compat.compile_ahead(problem.V.mesh.comm, _compat.ufl_forms_by_rule(
+    _compat.compile_ahead(problem.comm, _compat.ufl_forms_by_rule(
         expressions, problem.jit_options), problem.jit_options)
     K_ufl, K = (_assemble(e, problem.jit_options) for e in expressions)
     value = relative_difference(K_ufl, K)
