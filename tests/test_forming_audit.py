@@ -3,6 +3,7 @@ the fibre stress of a multi-field element is its assumed strain's, not the large
 value of a distorted cell; a laminate without inter-ply friction writes its fields; the
 multi-field element's assumed strains condensed cell by cell converge quadratically."""
 
+import copy
 import math
 
 import numpy as np
@@ -116,6 +117,51 @@ def test_condensed_assumed_strains_converge_quadratically(tmp_path_factory):
     powers = [math.log(b) / math.log(a) for a, b in zip(eps, eps[1:], strict=False)
               if a < 1e-3 and b > 1e-13]
     assert summary["status"] == "completed" and eps[-1] <= 1e-12
+    assert powers and min(powers) >= 1.8, eps
+
+
+def test_the_diaphragm_scenes_element_converges_quadratically_in_a_sliding_laminate(
+        tmp_path_factory):
+    """The element of demos/diaphragm_forming.toml, resolved as that scene resolves it (it has
+    tools: `auto` condenses), on a 10 x 10 mm strip of two glass/PPS plies (0/45, table 4.1)
+    with the film of table 4.2 between them: both clamped at y = 0, the top ply pulled 0.5 mm
+    along y in one step, so that the film drags the second ply along and its slip takes
+    large Newton steps. ε_u falls at every iterate and the power n of eq. C.23 is ≥ 1.8 once
+    ε_u < 1e-3. With the strains condensed it was not (measured, 1 rank: ε_u 9.2e-3, 4.8e-4,
+    2.9e-3, 2.3e-5, 1.0e-5, 4.2e-8, 2.0e-11, 7.4e-16; powers 0.77-1.47), the Newton that gave
+    up on the default-size diaphragm near its end (docs/laminates.md, "Why the default-size
+    diaphragm gave up"); iterated 2.9e-3, 3.5e-5, 4.3e-9, 2.1e-14."""
+    from util import demo_raw
+
+    from fibre_dolfinx.studies.laminate_tables import FILM, GLASS_PPS
+
+    scene = demo_raw("diaphragm_forming.toml")
+    assert scene["tool"], "the rule below is auto's with tools"
+    element = dict(scene["element"])
+    if element.get("assumed_strain", "auto") == "auto":
+        element["assumed_strain"] = "condensed"           # auto with tools (spaces/elements)
+    out = tmp_path_factory.mktemp("sliding") if COMM.rank == 0 else None
+    out = COMM.bcast(None if out is None else str(out), root=0)
+    raw = {"mesh": {"geometry": "rectangle", "params": {"width": 10.0, "height": 10.0,
+                                                         "nx": 2, "ny": 2}},
+           "kinematics": {"kind": "membrane", "thickness": 0.475},
+           "element": element, "material": copy.deepcopy(GLASS_PPS),
+           "laminate": {"friction": FILM}, "ply": [{"angle": 0.0}, {"angle": 45.0}],
+           "bc": [{"where": "z < 1", "fix": ["z"]}, {"tag": "bottom", "fix": ["x", "y"]},
+                  {"tag": "top", "fix": ["x"], "displacement": {"y": 0.5}},
+                  {"tag": "bottom", "ply": [2], "fix": ["x", "y"]}],
+           "steps": {"count": 1, "duration": 1.0},
+           "solver": {"eps_u": 1e-13, "eps_d": 1e-13}, "output": QUIET}
+    summary = run_raw(raw, out)
+    assert summary["status"] == "completed"
+    eps = [it["eps_u"] for it in summary["steps"][-1]["iterations"][1:]]
+    # monotone down to 1e-12 (below it the 72 GPa fibres' forces cancel to round-off: the
+    # floor is 2e-16 here, and ε_u ~1e-14 already sits in its reach)
+    above = [e for e in eps if e > 1e-12]
+    assert all(b < a for a, b in zip(above, above[1:], strict=False)), eps
+    # the pairs that end above 1e-10 (a millionfold above the floor), once ε_u < 1e-3
+    powers = [math.log(b) / math.log(a) for a, b in zip(eps, eps[1:], strict=False)
+              if a < 1e-3 and b > 1e-10]
     assert powers and min(powers) >= 1.8, eps
 
 
