@@ -160,55 +160,46 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # 2 ranks, 40 cells on the blank's area (the diaphragms' disc 69 cells, the rubber press 37
 # cells; `main(out, layups="AD", blank_cells=40)`); values at the end of each load path; the
 # shear along the 45° line of the quarter, the mirror of the thesis' 135° line; the plies are the
-# laminate's (the top ply is the laminate's top ply, under the upper diaphragm). Lay-up A:
+# laminate's (the top ply is the laminate's top ply, under the upper diaphragm). Lay-up A,
+# measured 2026-12-25 with the scene's iterated assumed strains:
 #
 # | lay-up A | diaphragms (0.05 MPa, held to rest) | rubber press (closed) |
 # |---|---|---|
-# | dynamic share: d'Alembert + damping at the end / p·A | 32.6 of 3516 N (0.93 %) | — (closure) |
-# | vertical balance, worst step (see below) | 4.0e-15 | 1.0e-13 |
-# | end forces (whole blank): dome / frame | 2139 / 1345 N | |
-# | deviation (range), top / inner [mm] | 8.60 (17.1) / 8.84 (17.5) | 8.62 (17.2) / 8.08 (15.2) |
-# | mean contour radius (draw-in of 108.75) | 93.1 mm | 93.8 mm |
-# | S2 min over the run, over the plies | −0.29 MPa | −11.9 MPa |
-# | S2 < 0 at the end (cells of the blank), per ply | 0 / 3 / 3 / 0 % | 100 / 78 / 76 / 73 % |
-# | max fibre stress | 29.0 MPa | 68.2 MPa |
-# | top ply shear: min / bias line min, mean | −44.1° / −41.1°, −21.6° | −38.9° / −33.3°, −19.8° |
-# | largest slip of a laminate ply against the top ply, rim | 38.4 mm (1.7 elements) | 2.9 mm |
-# | increments, Newton iterations each | 202, 3.9 | 36, 8.2 |
-# | wall (2 ranks) | 47–50 s | 7.6–8.1 s |
+# | dynamic share: d'Alembert + damping at the end / p·A | 30.8 of 3516 N (0.88 %) | — (closure) |
+# | vertical balance, worst step (see below) | 4.0e-15 | 1.4e-13 |
+# | end forces (whole blank): dome / frame | 2128 / 1358 N | |
+# | deviation (range), top / inner [mm] | 8.63 (16.8) / 8.71 (17.2) | 8.86 (17.1) / 7.93 (15.7) |
+# | mean contour radius (draw-in of 108.75) | 93.0 mm | 94.4 mm (top), 94.8 (inner) |
+# | S2 min over the run, over the plies | −0.30 MPa | −13.8 MPa |
+# | S2 < 0 at the end (cells of the blank), per ply | 0 / 3 / 3 / 0 % | 100 / 95 / 76 / 68 % |
+# | max fibre stress | 25.0 MPa | 59.9 MPa |
+# | top ply shear: min / bias line min, mean | −44.5° / −41.3°, −21.6° | −39.1° / −33.7°, −19.7° |
+# | largest slip of a laminate ply against the top ply, rim | 38.3 mm (1.7 elements) | 2.6 mm |
+# | increments, Newton iterations each | 202, 4.0 | 31, 7.8 |
+# | wall (2 ranks) | 45 s | 6.9 s |
 #
 # The vertical balance is that of supports + dome + d'Alembert + damping against p·A for the
 # diaphragms (with the frame's tag alone instead of every support: 2.9e-4, see
-# docs/laminates.md, "Limits"), and of mould + dome + d'Alembert for the press.
+# docs/laminates.md, "Limits"), and of mould + dome + d'Alembert for the press. Lay-up D's
+# diaphragms stall in the hold on this mesh (λ = 0.6336, t = 7.60 s; docs/laminates.md, "Lay-up
+# D at 0.05 MPa"); its press closes (S2 min −14.7 MPa, max fibre stress 60.7 MPa).
 #
 # At the demo's default size (100 cells on the blank: a 176-cell disc against the press' 97
-# cells; `--layups A`, 2 ranks) the diaphragms finished too when this table was measured;
-# measured again on 2026-12-25 (this code and the earlier landed `e73d317` alike) they give up
-# in the hold at load factor 0.8077 (t = 9.69 s of 12, the pressure at its 0.05 MPa,
-# DIVERGED_MAX_IT down to an increment of 2.6e-5), and with `laminate.remap = true` they finish
-# (docs/laminates.md, "Limits": the re-mapped results side by side). The stop came with the
-# contact faces that follow the stack's current thickness: with the dome's offset fixed at
-# the reference half-thickness they pass it and stop at load factor 0.9885, which came with
-# the condensed assumed strains; with both undone (the dome's `offset = 1.475`,
-# `element.assumed_strain = "iterated"`) today's code finishes with the table's dynamic
-# share, balance and S2 min (57 of 3527 N, 2.8e-15, −0.992 MPa; the contour deviation is
-# 7.98 mm against 8.17, not traced) (docs/laminates.md, "Why the unre-mapped run gives up").
-# The table as measured then:
-#
-# | | diaphragms | rubber press |
-# |---|---|---|
-# | dynamic share at the end | 1.62 % (57 of 3527 N) | — |
-# | balance | 2.8e-15 | — |
-# | wall | 110 s | 12.5 s |
-# | S2 min | −0.99 MPa | −35.4 MPa |
-# | S2 < 0 | 15–17 % of the blank | 78–86 % |
-# | contour deviation, top ply | 8.17 mm | 11.16 mm |
-# | mean contour radius | 95.2 mm | 93.2 mm |
-# | largest slip at the rim | 27.1 mm (1.9 elements) | 2.2 mm |
+# cells; `--layups A`, 2 ranks) the diaphragms finish: 205 increments of 5.1 Newton iterations,
+# 105 s; d'Alembert + damping 44.1 of 3527 N (1.25 %), balance 2.8e-15, S2 min −0.37 MPa (S2 < 0
+# in 9 % of the blank's cells), the top laminate ply's contour deviation 8.03 mm, largest fibre
+# stress 25.8 MPa; lay-up D (`--layups D`) 202 increments, 137 s, 0.57 %, S2 min −1.73 MPa. Until
+# the scene iterated its assumed strains (`element.assumed_strain = "iterated"`; before, `auto`
+# condensed them because the scene has tools) lay-up A gave up in the hold at load factor
+# 0.8077, the condensed strains' Newton failing down to an increment of 2.6e-5; what the
+# condensation does to a laminate whose film drags a ply, measured on this run and on a strip of
+# two plies: docs/laminates.md, "Why the default-size diaphragm gave up". The two processes
+# side by side at this size, re-mapped and not: docs/laminates.md, "Limits" (measured with the
+# strains condensed).
 #
 # **Against the expectation** (diaphragm forming wrinkles less): at the same draw-in, the
-# diaphragms' laminate is almost free of compression. S2 min is −0.29 against −11.9 MPa, and
-# S2 < 0 covers 3 % of the blank against 73–100 %. The shear and the contour are much the same
+# diaphragms' laminate is almost free of compression. S2 min is −0.30 against −13.8 MPa, and
+# S2 < 0 covers 3 % of the blank against 68–100 %. The shear and the contour are much the same
 # as in the press. The diaphragms' tension carries the laminate over the dome instead of a mould
 # pressing it. Both are quasi-static formed states, so the comparison is of the processes, not of
 # their dynamics. Near the rim the diaphragms' contours and strains are qualitative: the slips
