@@ -1,7 +1,8 @@
 """The forming results a user reads, audited (docs/forming.md, "What the forming results mean"):
 the fibre stress of a multi-field element is its assumed strain's, not the largest Gauss-point
 value of a distorted cell; a laminate without inter-ply friction writes its fields; the
-multi-field element's assumed strains condensed cell by cell converge quadratically."""
+multi-field element's assumed strains condensed cell by cell converge quadratically, and the
+diaphragm scene's element does in a laminate whose film drags a ply along."""
 
 import copy
 import math
