@@ -621,6 +621,51 @@ def test_a_remapped_partial_ply_slides_against_its_held_ghost(shared_tmp):
                                                                  largest(pulled))
 
 
+def test_a_partial_plys_field_probes_read_the_cells_its_material_holds():
+    """A re-map moves a partial ply's edge over the mesh (its thickness is convected), so a
+    probe's `where` in mesh coordinates no longer finds the ply: the re-mapped diaphragm's
+    largest fibre stress "within the blank" was its ghost's, 520 MPa on the 200-cell blank
+    at λ = 0.8, where the laminate's own cells held 18 MPa. The strip's ply 2 (partial:
+    x < 20) is given the thickness of a ply whose edge has drawn in to x = 12 (as a re-map
+    leaves it: h beyond, 1e-3 h) and a slip s_x = α x² (fibre strain 2αx, largest in the
+    ghost); its fibre stress probes (all cells, and where x < 20) are the largest over the
+    cells whose midpoint lies at x < 12, evaluated here directly (the same expression: to
+    round-off, equal), and below the largest over all cells (the ghost's)."""
+    probes = ({"name": "all", "type": "field_max", "field": "fibre_stress_1_ply2"},
+              {"name": "blank", "type": "field_max", "field": "fibre_stress_1_ply2",
+               "where": "x < 20"},
+              {"name": "median", "type": "field_median", "field": "fibre_stress_1_ply2"})
+    raw = sliding_ply_scene(8, 2, 1, 0.0, 1.0, probes=probes,
+                            partial={"where": "x < 20", "residual_thickness": 1e-3})
+    raw["probe"] = list(probes)             # (the scene's pull force needs a solved step)
+    simulation = Simulation(load_scene(None, raw=raw), COMM)
+    problem = simulation.problem
+    ply = problem.sheet.plies[1]
+    n = problem.num_owned_cells
+    middle = _compat.cell_midpoints(problem.mesh)
+    dofs = _compat.dofmap_array(ply.thickness.function_space)[:, 0]
+    h = ply.spec["thickness"]
+    ply.thickness.x.array[dofs] = np.where(middle[:len(dofs), 0] < 12.0, h, 1e-3 * h)
+    x = ply.slip.function_space.tabulate_dof_coordinates()[:, 0]
+    slip = ply.slip.x.array.reshape(len(x), -1)
+    slip[:, 0] = 1e-5 * x ** 2
+    problem.sheet.before_assembly()                     # the plies' displacements u + s
+    values = simulation.probes.evaluate()
+    expression = problem.field_expression("fibre_stress_1_ply2")
+    cells = np.arange(n, dtype=np.int32)
+    held = cells[middle[:n, 0] < 12.0]
+
+    def largest(chosen) -> float:
+        local = float(expression.eval(chosen).max()) if len(chosen) else -np.inf
+        return COMM.allreduce(local, op=MPI.MAX)
+
+    expected, everywhere = largest(held), largest(cells)
+    assert everywhere > 1.5 * expected > 0.0, (everywhere, expected)
+    assert values["all"] == pytest.approx(expected, rel=1e-12), (values, expected)
+    assert values["blank"] == pytest.approx(expected, rel=1e-12), (values, expected)
+    assert values["median"] <= expected
+
+
 def test_a_remapped_plys_contour_follows_its_material(shared_tmp):
     """The slide with a contour probe on the strip's right edge (x = 40): ply 2 slides by
     −6 mm in 3 steps, re-mapped after each, so its material from the edge is at x = 34 and

@@ -57,6 +57,8 @@ with the same friction.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import ufl
 from dolfinx import fem
@@ -75,11 +77,14 @@ from ..physics.materials import Setting, create_laws
 from ..spaces.cell_average import CellAverage
 from ..spaces.semi_quadratic import SemiQuadratic
 from .frames import Prolongations, SlipFrames
-from .remap import COURANT_LIMIT, COURANT_MARGIN, Remapper
+from .remap import COURANT_LIMIT, COURANT_MARGIN, Remapper, ghost_cells
 
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
 FUSED_PLIES = True            # plies built alike share compiled forms (module doc)
+
+PLY_FIELD = re.compile(r"_ply(\d+)$")      # a ply's output field (fields())
+UNMASKED_FIELDS = ("slip_", "interface_", "thickness_")   # present_cells: all cells
 
 
 # -- the laminate -----------------------------------------------------------------------------
@@ -654,6 +659,21 @@ class Laminate(Sheet):
         """Σ_k h_k · h/h0 of ply k: the laminate's current thickness [mm] (a ghost ply's
         residual part included)."""
         return sum(ply.kin.h0 * ply.kin.thickness_ratio for ply in self.plies)
+
+    def present_cells(self, field: str, cells: np.ndarray) -> np.ndarray:
+        """A field of partial ply k (suffix _ply<k>, ply.where): the cells that hold more of the
+        ply than of its ghost (remap.ghost_cells: the re-maps move the ply's edge over the
+        mesh, so a probe's `where` in mesh coordinates no longer finds the blank; outside it the
+        ghost, 1e-6 of the ply, is strained by what holds it, at stresses that carry no
+        force); every other field (an interface's slip_ and interface_ fields, and the ply's
+        thickness, which tells where ply and ghost are): all `cells`."""
+        match = PLY_FIELD.search(field)
+        if match is None or field.startswith(UNMASKED_FIELDS):
+            return cells
+        ply = self.plies[int(match.group(1)) - 1]
+        if ply.spec["where"] is None:
+            return cells
+        return cells[~ghost_cells(ply)[cells]]
 
     def stiffness_scale(self) -> float:
         """Σ_k h_k Σ_i ν_i E_i [N/mm]: the laminate's membrane stiffness scale."""

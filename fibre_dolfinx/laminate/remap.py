@@ -234,10 +234,14 @@ class Remapper:
         ply.slip.x.array[:] = 0.0
 
     def _ghost_cells(self, ply: Ply) -> np.ndarray:
-        """The local cells (owned and ghost) of a partial ply that hold more of its ghost than
-        of the ply: thickness below GHOST_FRACTION of the ply's."""
-        dofs = _compat.dofmap_array(ply.thickness.function_space)[:, 0]
-        return ply.thickness.x.array[dofs] < GHOST_FRACTION * ply.spec["thickness"]
+        return ghost_cells(ply)
+
+
+def ghost_cells(ply: Ply) -> np.ndarray:
+    """Per local cell (owned and ghost), does it hold more of a partial ply's ghost than of
+    the ply: its thickness (convected by the re-maps) below GHOST_FRACTION of the ply's?"""
+    dofs = _compat.dofmap_array(ply.thickness.function_space)[:, 0]
+    return ply.thickness.x.array[dofs] < GHOST_FRACTION * ply.spec["thickness"]
 
 
 def polar(F_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -419,16 +419,18 @@ class Probes:
     def _field(self, name: str, reduce, op, where: str | None = None):
         """Extreme value (reduce: np.max, np.min; None: the median) over the quadrature points
         of the field's fraction (with `where`: of the cells whose reference midpoint satisfies
-        it); compiled at the first evaluation, so that probe locations are all checked before
-        any JIT."""
-        cells = np.arange(self.problem.num_owned_cells, dtype=np.int32)
+        it), in the cells that hold the field's material now (Sheet.present_cells: a re-mapped
+        partial ply's edge moves over the mesh); compiled at the first evaluation, so that
+        probe locations are all checked before any JIT."""
+        chosen = np.arange(self.problem.num_owned_cells, dtype=np.int32)
         if where is not None:
-            middle = _compat.cell_midpoints(self.problem.mesh)[cells]
-            cells = cells[CoordinatePredicate(where, "probe.where")(middle.T)]
+            middle = _compat.cell_midpoints(self.problem.mesh)[chosen]
+            chosen = chosen[CoordinatePredicate(where, "probe.where")(middle.T)]
         empty = -np.inf if op == MPI.MAX else np.inf
         compiled = []
 
         def evaluate() -> float:
+            cells = self.problem.sheet.present_cells(name, chosen)
             if not compiled:
                 compiled.append(self.problem.field_expression(name))
             if reduce is None:                   # the median: every rank's values gathered

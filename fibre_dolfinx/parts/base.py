@@ -171,6 +171,11 @@ class Sheet(Part):
         (None: the reference thickness stays)."""
         return None
 
+    def present_cells(self, field: str, cells: np.ndarray) -> np.ndarray:
+        """Of the local `cells`, those that hold the material an output field describes (a
+        field probe's extremes and medians are over them): every cell of a single sheet."""
+        return cells
+
     def go_to(self, step: LoadStep) -> None:
         for _, law in self.laws:
             law.set_time(step.time, step.dt)

@@ -136,13 +136,15 @@ def diagonal_asymmetry(points: np.ndarray) -> float:
 
 
 def negative_s2_fraction(simulation: Simulation, ply: int, radius: float) -> float:
-    """The area-unweighted fraction of the blank's cells (midpoint within `radius`) with S2 < 0
-    in ply `ply` (1 = top)."""
+    """The area-unweighted fraction of the blank's cells (midpoint within `radius`, holding the
+    ply's material: Sheet.present_cells) with S2 < 0 in ply `ply` (1 = top)."""
     problem = simulation.problem
+    field = f"principal_stress_2_ply{ply}"
     cells = np.arange(problem.num_owned_cells, dtype=np.int32)
     middle = _compat.cell_midpoints(problem.mesh)[cells]
-    cells = cells[np.hypot(middle[:, 0], middle[:, 1]) < radius]
-    values = problem.field_expression(f"principal_stress_2_ply{ply}").eval(cells).mean(axis=1)
+    cells = problem.sheet.present_cells(field, cells[np.hypot(middle[:, 0], middle[:, 1])
+                                                     < radius])
+    values = problem.field_expression(field).eval(cells).mean(axis=1)
     comm = problem.comm
     negative = comm.allreduce(int(np.count_nonzero(values < 0.0)))
     return negative / comm.allreduce(int(values.size))
