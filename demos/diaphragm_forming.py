@@ -193,9 +193,10 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # condensed them because the scene has tools) lay-up A gave up in the hold at load factor
 # 0.8077, the condensed strains' Newton failing down to an increment of 2.6e-5; what the
 # condensation does to a laminate whose film drags a ply, measured on this run and on a strip of
-# two plies: docs/laminates.md, "Why the default-size diaphragm gave up". The two processes
-# side by side at this size, re-mapped and not: docs/laminates.md, "Limits" (measured with the
-# strains condensed).
+# two plies: docs/laminates.md, "Why the default-size diaphragm gave up". Re-mapped and not,
+# side by side on 40, 100 and 200 cells: docs/laminates.md, "Limits" (the re-mapped run is the
+# one that converges with the mesh: from 100 cells on, set `laminate.remap = true` for
+# results past λ ≈ 0.4; its cap is a third as taut, 8.6 against 24 MPa).
 #
 # **Against the expectation** (diaphragm forming wrinkles less): at the same draw-in, the
 # diaphragms' laminate is almost free of compression. S2 min is −0.30 against −13.8 MPa, and
