@@ -76,8 +76,8 @@ PROBE_SPEC: Spec = {
                    "polyline"),
     "tag": Key(tag, None, "reaction probe: physical tag"),
     "where": Key(predicate, None, "reaction probe: coordinate predicate (its nodes); "
-                 "field_max/min: only the cells whose reference midpoint satisfies it (e.g. "
-                 "a partial ply's region)"),
+                 "field_max/min: only the cells whose reference midpoint satisfies it (a "
+                 "partial ply's fields: of those, the cells that hold the ply, not its ghost)"),
     "field": Key(string, None, "field_max/min, profile, formed_point, section: output field "
                  "name, e.g. fibre_strain_1, fibre_stress_2, shear_angle, thickness"),
     "ply": Key(integer(2), None, "reaction probe of a multi-layer element: the force that holds "
