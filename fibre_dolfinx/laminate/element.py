@@ -57,8 +57,6 @@ with the same friction.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import ufl
 from dolfinx import fem
@@ -78,12 +76,12 @@ from ..spaces.cell_average import CellAverage
 from ..spaces.semi_quadratic import SemiQuadratic
 from .frames import Prolongations, SlipFrames
 from .remap import COURANT_LIMIT, COURANT_MARGIN, Remapper, ghost_cells
+from .spec import PLY_SUFFIX
 
 INTERFACE_DEGREE = 5          # the 7-point rule of fig. 4.4 (basix's degree-5 rule)
 RATE_FLOOR = 1e-50            # film shear rate floor [1/s], as friction.RATE_FLOOR
 FUSED_PLIES = True            # plies built alike share compiled forms (module doc)
 
-PLY_FIELD = re.compile(r"_ply(\d+)$")      # a ply's output field (fields())
 UNMASKED_FIELDS = ("slip_", "interface_", "thickness_")   # present_cells: all cells
 
 
@@ -667,7 +665,7 @@ class Laminate(Sheet):
         ghost, 1e-6 of the ply, is strained by what holds it, at stresses that carry no
         force); every other field (an interface's slip_ and interface_ fields, and the ply's
         thickness, which tells where ply and ghost are): all `cells`."""
-        match = PLY_FIELD.search(field)
+        match = PLY_SUFFIX.search(field)
         if match is None or field.startswith(UNMASKED_FIELDS):
             return cells
         ply = self.plies[int(match.group(1)) - 1]

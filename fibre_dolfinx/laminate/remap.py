@@ -227,14 +227,11 @@ class Remapper:
         nN = np.einsum("cvi,cj->cvij", n, self.N)
         G_hat = np.linalg.solve(F_k + nN, F_mesh + nN)
         if partial:      # the cells that hold more ghost than ply: stress free (GHOST_FRACTION)
-            ghost = self._ghost_cells(ply)
+            ghost = ghost_cells(ply)
             _, G_hat[ghost] = polar(F_mesh[ghost] + nN[ghost])
         G = G_hat - np.einsum("ci,cj->cij", self.N, self.N)[:, None]
         ply.G.x.array.reshape(-1, 9)[self.dg1] = G.reshape(-1, 3, 9)
         ply.slip.x.array[:] = 0.0
-
-    def _ghost_cells(self, ply: Ply) -> np.ndarray:
-        return ghost_cells(ply)
 
 
 def ghost_cells(ply: Ply) -> np.ndarray:

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 from ..core.errors import SceneError
 from ..core.expressions import CoordinatePredicate
@@ -215,6 +216,9 @@ def validate_laminate(scene: dict) -> None:
                 raise SceneError(f"bc[{i}].ply", k, f"a ply support acts on the slip of ply "
                                  f"2...{len(out)} (ply 1, the top ply, is the displacement "
                                  "itself)")
+
+
+PLY_SUFFIX = re.compile(r"_ply(\d+)$")   # a ply's (or interface's) field: name_ply<k>
 
 
 def field_names(scene: dict) -> list[str]:

@@ -11,7 +11,6 @@ same as the midpoint value for one-point rules).
 
 from __future__ import annotations
 
-import re
 import time
 from pathlib import Path
 
@@ -22,11 +21,11 @@ from mpi4py import MPI
 
 from ..core import _compat
 from ..core.spec import Key, Spec, boolean, integer, positive
+from ..laminate.spec import PLY_SUFFIX
 from ..spaces.elements import quadrature_points, reference_midpoint
 from .step_files import StepSeries, read_steps, step_times
 from .tool_output import ToolOutput
 
-PLY_SUFFIX = re.compile(r"_ply(\d+)$")        # a laminate's per-ply (and interface) fields
 INDICATORS = ("principal_stress_2", "principal_stretch_2", "locking_ratio")
 OUTPUT_SPEC: Spec = {
     "fields": Key(boolean, True, "write XDMF/VTK fields for ParaView"),
