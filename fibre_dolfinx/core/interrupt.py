@@ -70,22 +70,33 @@ def _quiet_compilers() -> None:
 def _end_children(signal_number: int) -> None:
     """Pass a set-up's stop on to this process's children (the C compiler of a JIT) and
     theirs, by their ids: they would compile on, and complain about the C file FFCx takes
-    away. The tree is listed first (a pass whose driver has died is no longer ours), the
-    drivers are signalled before their passes (cc1, as: a driver that saw its pass killed
-    would report it; with its own signal pending it exits first, quietly). Only signals: a
-    child may be an MPI singleton's daemon, which prints what it forwards of a SIGSTOP/CONT.
-    Before, only the drivers were signalled, and a pass forked just before the signal but
-    not yet reading its C file printed "No such file or directory" and "compilation
-    terminated." (seen once in five suites)."""
+    away. The drivers' passes (cc1, as) are frozen first (SIGSTOP), the tree listed again
+    until no driver has a pass that is not frozen (a driver waiting on a frozen pass forks
+    no next one); then the drivers are signalled (gcc's driver deletes its temporary files
+    and exits, quietly: no pass of its has died yet), and last the passes, continued with
+    the signal pending, so that they end before they run again (a pass that ran on after its
+    driver had deleted its input printed "Assembler messages: Error: can't open
+    /tmp/cc….s for reading", seen once in a fresh clone's suite, 2026-12-25). The drivers
+    themselves get signals only: a child may be an MPI singleton's daemon, which prints
+    what it forwards of a SIGSTOP/CONT. Before that, only the drivers were signalled, and a
+    pass forked just before the signal printed "No such file or directory" and
+    "compilation terminated." (seen once in five suites)."""
     drivers = _children("self")
-    passes, todo = [], list(drivers)
+    passes: list[int] = []
+    todo = [p for d in drivers for p in _children(d)]
     while todo:
-        found = _children(todo.pop())
-        passes += found
-        todo += found
-    for pid in drivers + passes:
+        for pid in todo:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGSTOP)
+        passes += todo
+        todo = [p for pid in drivers + passes for p in _children(pid) if p not in passes]
+    for pid in drivers:
         with contextlib.suppress(OSError):
             os.kill(pid, signal_number)
+    for pid in passes:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal_number)
+            os.kill(pid, signal.SIGCONT)
 
 
 class StopRequests:
