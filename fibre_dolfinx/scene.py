@@ -221,6 +221,7 @@ def validate_scene(raw: dict, base_dir: Path) -> dict:
     bending_part.check_bending_element(scene)
     scene["bc"] = [supports.validate_bc(f"bc[{i}]", t, dim) for i, t in enumerate(scene["bc"])]
     laminate_spec.validate_laminate(scene)
+    bending_part.check_laminate_bending(scene)         # (on the validated plies)
     _check_predictor(scene)
     scene["load"] = [loads.validate_load(f"load[{i}]", t, kind, dim)
                      for i, t in enumerate(scene["load"])]

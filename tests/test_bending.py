@@ -265,18 +265,134 @@ def test_bad_bending_input_is_one_line_and_status_2(name, shared_tmp, capsys, no
     assert no_jit == []
 
 
-def test_bending_on_the_multi_layer_element_is_refused():
-    """The multi-layer elements' top ply is linear out of its plane: no curvature inside a cell,
-    so bending is refused naming the element (the laminate's model is not implemented)."""
+def test_bending_on_a_top_ply_linear_out_of_its_plane_is_refused():
+    """ML_QTR's and ML_SQTR's top ply is linear out of its plane (and QUAD has no second
+    derivatives): no curvature inside a cell, so bending is refused naming the element (the
+    laminate's bending element is ML_P2)."""
     from fibre_dolfinx.core.errors import SceneError
     from fibre_dolfinx.parts.bending import check_bending_element
     for name in ("ML_QTR", "ML_SQTR", "QUAD"):
         scene = {"bending": {"rigidity": 1.0}, "kinematics": {"kind": "membrane"},
                  "element": {"type": name}, "load": []}
-        with pytest.raises(SceneError, match="bending on this element not supported") as err:
+        with pytest.raises(SceneError, match="ML_P2, ML_P2_SRI, ML_P2_CMF carry it") as err:
             check_bending_element(scene)
         assert err.value.field == "element.type" and err.value.value == name
     scene = {"kinematics": {"kind": "membrane"}, "element": {"type": "QTR"},
              "load": [{"type": "edge_moment"}]}
     with pytest.raises(SceneError, match="add \\[bending\\]"):
         check_bending_element(scene)
+
+
+# -- a laminate's bending (ML_P2: the plies' rigidities on the top ply's curvature) ------------
+
+def laminate_strip(length: float, width: float, nx: int, plies: int, loads: list,
+                   steps: int = 4) -> dict:
+    """The clamped strip of `strip` as an ML_P2 laminate of `plies` plies of h/plies,
+    frictionless (laminate.friction = "none"), every ply's slip held at the clamp."""
+    raw = strip(length, width, nx, 2, loads=loads, steps=steps)
+    raw["element"] = {"type": "ML_P2"}
+    raw["ply"] = [{"thickness": 0.1 / plies} for _ in range(plies)]
+    raw["laminate"] = {"friction": "none"}
+    if plies > 1:
+        raw["bc"].append({"tag": "left", "ply": list(range(2, plies + 1)),
+                          "fix": ["x", "y", "z"]})
+    return raw
+
+
+def test_a_laminate_bends_as_its_plies_together(shared_tmp):
+    """ML_P2 (the top ply fully quadratic) with [bending]: n plies of D bend about their own
+    mid-surfaces with the top ply's curvature, n D in all (parts/bending.py).
+
+    * One ply is QTR's sheet (the same P2 space, through the free variant of the
+      prolongation): rolled by an end moment to a quarter circle (40 x 2 cells) every node
+      where QTR's is, to 1e-7 of the deflection (both stop at ε_u 1e-9; measured 2e-9).
+    * Two frictionless plies under m = 2 D φ/L, small rotation φ = 1e-3: the circle of
+      R = 2 D/m, nodes and end rotation to 1e-7 of the deflection as the one-ply patch test
+      above (measured 2.9e-9): the two rigidities act, and together.
+    * Two plies to the quarter circle (40 x 2): Newton converges quadratically in every
+      step: from ε_u < 1e-2 to below 1e-9 in at most 5 iterations (a linear rate would have
+      to be 0.04 or less; measured 3, 3, 3, 4). Its constants ε_k+1/ε_k² are not as steady
+      as one ply's (0.7–4800: the frictionless slip, driven by the top ply's stretch, settles
+      an iteration after it, so ε_u may rise once, 3.1e-3 → 9.8e-3 → 7.6e-5 in the last
+      step); the Jacobian agrees with central differences of the residual to O(h²) (4.3e-8
+      at h = 1e-5, measured at a random state of this strip). On the circle to 1e-3 R (measured
+      2.8e-4: the bending energy's pull D κ²/(E h) on the mid-surface is the top ply's
+      membrane's alone, so the frictionless second ply slips by 8.1e-4 mm and the top ply
+      stretches; one QTR ply: 3.7e-5; docs/bending.md, "Laminates")."""
+    length, width = 10.0, 1.0
+    phi = math.pi / 2
+    moment = [{"type": "edge_moment", "tag": "right", "moment": D * phi / length}]
+    qtr, _ = solve(strip(length, width, 40, 2, loads=moment), shared_tmp / "lam_qtr")
+    ml, _ = solve(laminate_strip(length, width, 40, 1, moment), shared_tmp / "lam_one")
+    R = length / phi
+    deflection = R * (1.0 - math.cos(phi))
+    # the two runs' nodes (all ranks' owned ones), matched by their reference positions
+    nodes = []
+    for sim in (qtr, ml):
+        X, x = (np.concatenate(COMM.allgather(a)) for a in deformed_nodes(sim))
+        order = np.lexsort(np.round(X, 9).T[::-1])
+        nodes.append((X[order], x[order]))
+    assert np.allclose(nodes[0][0], nodes[1][0], rtol=0.0, atol=1e-12)
+    apart = float(np.max(np.abs(nodes[0][1] - nodes[1][1])))
+    assert apart < 1e-7 * deflection, apart / deflection
+
+    for phi, tol in ((1e-3, 1e-7), (math.pi / 2, 1e-3)):
+        moment = [{"type": "edge_moment", "tag": "right", "moment": 2 * D * phi / length}]
+        nx = 10 if phi < 1.0 else 40
+        sim, summary = solve(laminate_strip(length, width, nx, 2, moment),
+                             shared_tmp / f"lam_two_{phi:.3f}")
+        R = length / phi
+        deflection = R * (1.0 - math.cos(phi))
+        X, x = deformed_nodes(sim)
+        r = np.hypot(x[:, 0], x[:, 2] - R)
+        error = COMM.allreduce(float(np.max(np.abs(r - R), initial=0.0)), op=MPI.MAX)
+        tip = tip_mean(sim, length) + [length, 0.0, 0.0]
+        turned = 2.0 * math.atan2(tip[2], tip[0])
+        assert error < tol * deflection, (phi, error / deflection)
+        assert abs(turned - phi) < tol * phi, (phi, turned)
+        for step in summary["steps"] if phi > 1.0 else []:    # (φ = 1e-3: nearly linear)
+            eps = [it["eps_u"] for it in step["iterations"] if it["eps_u"] is not None]
+            close = next(k for k, e in enumerate(eps) if e < 1e-2)
+            converged = next(k for k, e in enumerate(eps) if e < 1e-9)
+            assert converged - close <= 5, eps
+
+
+LAMINATE_TOML = STRIP_TOML.replace('type = "QTR"', 'type = "ML_P2"') + """
+[[ply]]
+thickness = 0.05
+[[ply]]
+thickness = 0.05
+[laminate]
+friction = "none"
+"""
+
+# --set overrides of LAMINATE_TOML → (the field named, text of the value)
+BAD_LAMINATE = {
+    "top_ply_linear_out_of_plane": (["element.type=ML_QTR"], "element.type", "'ML_QTR'"),
+    "per_direction_on_plies": (['bending={rigidity_1 = 1.0, rigidity_2 = 0.5}'],
+                               "bending.rigidity_1", "1.0"),
+    "partial_ply": (['ply=[{thickness = 0.05}, {thickness = 0.05, where = "x < 5"}]'],
+                    "ply[1].where", "'x < 5'"),
+    "stacked": (["laminate.stacked=true"], "laminate.stacked", "True"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_LAMINATE))
+def test_bad_laminate_bending_is_one_line_and_status_2(name, shared_tmp, capsys, no_jit):
+    """A laminate's bending outside its model (parts/bending.py: one isotropic rigidity,
+    whole plies, not stacked; a top ply quadratic out of its plane): exit 2 on every rank,
+    one line naming the field and value, before any JIT."""
+    from fibre_dolfinx.cli import main
+    sets, field, text = BAD_LAMINATE[name]
+    path = shared_tmp / "laminate_bad.toml"
+    if COMM.rank == 0:
+        path.write_text(LAMINATE_TOML)
+    COMM.barrier()
+    status = main(["check", str(path)] + [x for s in sets for x in ("--set", s)])
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln and not ln.startswith("INFO")]
+    everyone = COMM.allgather(lines)
+    assert COMM.allgather(status) == [2] * COMM.size, everyone
+    assert len(everyone[0]) == 1 and not any(everyone[1:]), everyone
+    assert everyone[0][0].startswith(f"fibre-dolfinx: scene error: {field} = "), everyone[0]
+    assert text in everyone[0][0], everyone[0]
+    assert no_jit == []

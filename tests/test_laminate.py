@@ -67,13 +67,14 @@ def strip(element: str, thickness: float) -> dict:
 
 
 @pytest.mark.parametrize(("element", "single"), [("ML_SQTR_SRI", "SQTR_SRI"),
-                                                  ("ML_QTR_SRI", "QTR_SRI")])
+                                                  ("ML_QTR_SRI", "QTR_SRI"),
+                                                  ("ML_P2_SRI", "QTR_SRI")])
 def test_equal_bonded_plies_are_one_ply(element, single, shared_tmp):
     """Two equal plies of 0.5 mm, held together at the clamps (their slip fixed there), under
     the film of table 4.2, give the single-layer element of 1 mm (an independent element:
     SQTR_SRI, and QTR_SRI, which equals the top ply's quadratic in-plane / linear out-of-plane
-    space on a flat sheet held in its plane): the slip stays zero and the clamp forces and
-    displacements agree to round-off (1e-12 relative: Newton converged to 1e-12, and the two
+    space on a flat sheet held in its plane, and ML_P2's fully quadratic one): the slip stays
+    zero and the clamp forces and displacements agree to round-off (1e-12 relative: Newton converged to 1e-12, and the two
     runs assemble the same sums in a different order). With the semi-quadratic top ply the
     slips are semi-quadratic too (laminate.SlipFrames): with full mid-edge slips the bonded
     plies relax into the richer space, measured 21 % softer."""

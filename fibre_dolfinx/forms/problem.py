@@ -18,7 +18,7 @@ from ..core import _compat
 from ..laminate.element import Laminate
 from ..mesh.build import MeshData
 from ..parts.base import LoadStep, Part
-from ..parts.bending import Bending
+from ..parts.bending import Bending, bending_plies
 from ..parts.contact import ToolContacts
 from ..parts.drape_baseline import KinematicBaseline
 from ..parts.dynamics import Inertia
@@ -64,16 +64,17 @@ class MechanicsProblem:
                       else SingleSheet(scene, self.u, self.kin, self.technology, measures))
         # SQTR: Newton works on increments in the semi-quadratic space, u = u_n + T·Δq
         self.prolongation = self.sheet.prolongation(SemiQuadratic(
-            self.V, self.technology.mid_edge_tangential) if self.technology.semi_quadratic
-            else None)
+            self.V, self.technology.mid_edge_tangential, self.technology.mid_edge_free)
+            if self.technology.semi_quadratic else None)
         self.supports = Supports(scene["bc"], self.V, mesh_data)
         if self.supports.rigid_links:        # (not with SQTR or volume control: validated)
             self.prolongation = RigidLinks(self.V, self.supports.rigid_links)
         self.point_loads = PointLoads(scene["load"], self.V)
         self.nodal_loads = self.point_loads.subtract_from      # (the solver's NewtonProblem)
         self.pressures = Pressures(scene["load"], self.kin, mesh_data)
-        # the ply's bending stiffness (C0-IP), and the dead loads of bending tests
-        self.bending = (Bending(scene["bending"], self.u, mesh_data)
+        # the ply's bending stiffness (C0-IP; a laminate's: every ply's on the top ply's
+        # displacement), and the dead loads of bending tests
+        self.bending = (Bending(scene["bending"], self.u, mesh_data, bending_plies(scene))
                         if scene.get("bending") else None)
         self.sheet_loads = SheetLoads(scene["load"], self.u, mesh_data,
                                       self.bending.model if self.bending else None) or None
@@ -136,8 +137,13 @@ class MechanicsProblem:
         dv = ufl.TrialFunction(self.V)
         n = len(self.residuals)
         self.residuals[0] = _compat.FormSum([self.residuals[0], self.bending.residual(w)])
+        tangent = self.bending.tangent(w, dv)
+        if isinstance(self.jacobian, _compat.BlockSum):     # a laminate's sparse block parts
+            self.jacobian = _compat.BlockSum([*self.jacobian, {(0, 0): tangent}],
+                                             self.jacobian.n)
+            return
         block = [[None] * n for _ in range(n)]
-        block[0][0] = self.bending.tangent(w, dv)
+        block[0][0] = tangent
         self.jacobian = _compat.FormSum([self.jacobian, block])
 
     def _parts_tangent(self, w, tangent: str) -> ufl.Form | None:

@@ -317,7 +317,8 @@ class Laminate(Sheet):
         quadratic slips with a semi-quadratic top ply, ML_SQTR)."""
         self.top = top
         if self.spec["stacked"]:        # every ply the top ply's element, 3D, of its own
-            self.frames = [SemiQuadratic(W, top.tangential) for W in self.spaces[1:]]
+            self.frames = [SemiQuadratic(W, top.tangential, top.free)
+                           for W in self.spaces[1:]]
             for frames in self.frames:
                 frames.norm_with_block0 = True
             return Prolongations([top, *self.frames], self._combinations())

@@ -4,9 +4,26 @@ docs/bending.md). Its residual is the energy's derivative, its tangent UFL's sec
 derivative (also for the thesis' tangent path: the membrane law's tangent is the thesis', the
 bending term has no hand-derived one).
 
-Which elements carry it: the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF on membranes.
-The semi-quadratic and the multi-layer elements hold their mid-edge nodes on the chord out of
-the plane (no curvature inside a cell), linear triangles and quadrilaterals have none either.
+Which elements carry it: the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF on membranes,
+and the multi-layer ML_P2 (_SRI, _CMF), whose top ply is fully quadratic. The semi-quadratic
+element and the other multi-layer ones (ML_QTR, ML_SQTR) hold their mid-edge nodes on the chord
+out of the plane (no curvature inside a cell), linear triangles and quadrilaterals have none.
+
+A laminate (ML_P2): every ply bends about its own mid-surface with the top ply's curvature (the
+plies stay parallel, sliding in its tangent planes: no ply's bending stretches another, no
+parallel-axis term), so n plies of rigidity D are one energy of n D on the top ply's
+displacement u. Not each ply's energy on its own displacement u + s_k: its slip, in-plane at
+the nodes, turns with the nodal frames inside a cell, and a slip of element-scale waves then
+changes the ply's curvature (measured, a two-ply frictionless strip rolled to a quarter circle,
+E h = 1e3 N/mm, D = 1 N·mm: off the circle by 1.3e-3 / 2.9e-3 / 4.5e-3 of the deflection on
+20 / 40 / 80 cells, growing; n D on u: 1.4e-4 / 2.8e-4 / 3.0e-4; one QTR ply 3.7e-5 on 40).
+What n D on u leaves: the curvature energy's pull on the mid-surface it is measured on (a
+stretch of order D κ²/(E h)) is carried by the top ply's membrane alone, so frictionless plies
+slip by about L D κ²/(E h) (8.1e-4 mm there; 8.4e-6 mm at E h = 1e5: as 1/(E h)),
+docs/bending.md, "Laminates". One rigidity for every ply and
+isotropic (per-direction rigidities would have to turn with each ply's angle; [bending] has
+one direction), the plies whole (a partial ply's rigidity would vary from cell to cell), not
+stacked (each stacked ply is a membrane of its own). docs/bending.md, "Laminates".
 """
 
 from __future__ import annotations
@@ -40,9 +57,35 @@ def check_bending_element(scene: dict) -> None:
         raise SceneError("kinematics.kind", kind, "bending needs membrane kinematics")
     name = scene["element"]["type"]
     tech = TECHNOLOGIES.get(name)
-    if tech is None or tech.degree != 2 or tech.semi_quadratic or tech.multi_layer:
+    if tech is None or tech.degree != 2 or (tech.semi_quadratic and not tech.mid_edge_free):
         raise SceneError("element.type", name, "bending on this element not supported (only "
-                         "the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF carry it)")
+                         "the quadratic triangles QTR, QTR_SRI, QTR_CMF, QTR_TMF and the "
+                         "laminate's ML_P2, ML_P2_SRI, ML_P2_CMF carry it)")
+
+
+def check_laminate_bending(scene: dict) -> None:
+    """A laminate's bending (module doc): one isotropic rigidity, whole plies, not stacked
+    (after [[ply]] and [laminate] are validated)."""
+    spec = scene.get("bending")
+    if spec is None or not TECHNOLOGIES[scene["element"]["type"]].multi_layer:
+        return
+    if spec["rigidity"] is None:
+        raise SceneError("bending.rigidity_1", spec["rigidity_1"], "a laminate's plies bend "
+                         "each in the frame of its own angle: give one isotropic "
+                         "bending.rigidity per ply")
+    partial = [k for k, ply in enumerate(scene["ply"]) if ply["where"] is not None]
+    if partial:
+        raise SceneError(f"ply[{partial[0]}].where", scene["ply"][partial[0]]["where"],
+                         "bending of a laminate of partial plies is not supported (its "
+                         "rigidity would vary from cell to cell)")
+    if scene["laminate"]["stacked"]:
+        raise SceneError("laminate.stacked", True, "bending acts on the top ply's "
+                         "displacement; stacked plies are membranes of their own")
+
+
+def bending_plies(scene: dict) -> int:
+    """How many plies bend with the displacement's curvature: a laminate's all, a sheet's."""
+    return len(scene.get("ply") or []) or 1
 
 
 def check_ghosted_facets(msh: dmesh.Mesh) -> None:
@@ -62,9 +105,10 @@ def check_ghosted_facets(msh: dmesh.Mesh) -> None:
 
 
 class Bending(Part):
-    """The bending energy Π_b of the scene's [bending] table on the displacement u."""
+    """The bending energy Π_b of the scene's [bending] table on the displacement u, of
+    `plies` plies bending with its curvature (a laminate, module doc: rigidity plies × D)."""
 
-    def __init__(self, spec: dict, u: fem.Function, mesh_data: MeshData):
+    def __init__(self, spec: dict, u: fem.Function, mesh_data: MeshData, plies: int = 1):
         msh = mesh_data.mesh
         _compat.allow_manifold_hessians()          # before any form with grad(grad(u)) compiles
         check_ghosted_facets(msh)
@@ -84,8 +128,11 @@ class Bending(Part):
         clamped = ufl.Measure("ds", domain=msh, subdomain_data=self.clamped_tags,
                               metadata={"quadrature_degree": 2})(1)
         self.u = u
-        self.model = BendingEnergy(u, msh, spec["rigidities"], spec["direction"],
-                                   spec["penalty"], clamped)
+        self.plies = plies
+        # the sum as a Constant's value (physics/bending.py): the kernels of one ply's
+        rigidities = tuple(plies * d for d in spec["rigidities"])
+        self.model = BendingEnergy(u, msh, rigidities, spec["direction"], spec["penalty"],
+                                   clamped)
         self.energy = self.model.energy()
 
     def residual(self, w) -> _compat.FormSum:

@@ -21,9 +21,11 @@ locking of chapter 3:
   ML_    the multi-layer element (section 4.2, :mod:`fibre_dolfinx.laminate`): the plies of
          [[ply]] in one element through the thickness. ML_QTR: the thesis' top ply, quadratic
          in-plane and linear out-of-plane (15 unknowns per triangle: the in-plane variant of
-         the semi-quadratic prolongation); ML_SQTR: the top ply semi-quadratic (12). Every
-         other ply slides in the top ply's tangent plane (12 unknowns per triangle). _SRI and
-         _CMF per ply, as above. Membranes only.
+         the semi-quadratic prolongation); ML_SQTR: the top ply semi-quadratic (12); ML_P2:
+         the top ply fully quadratic (18: its mid-edge nodes out of its plane too, as the
+         laminate's [bending] needs; not in the thesis). Every other ply slides in the top
+         ply's tangent plane (12 unknowns per triangle). _SRI and _CMF per ply, as above.
+         Membranes only.
 
 Quadrature degrees are always set through measure metadata: FFCx 0.5 ignores form-level
 quadrature options. Degree 1 is the one-point rule on triangles (centroid) and on
@@ -82,14 +84,15 @@ class Technology:
     kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
     multi_layer: bool = False             # ML_: the plies of [[ply]] in one element
     mid_edge_tangential: bool = False     # ML_QTR: mid-edge nodes also move along the edge
+    mid_edge_free: bool = False           # ML_P2: mid-edge nodes move freely (vector P2)
 
     @property
     def contact_nodes(self) -> int:
         """The degree of the Lagrange nodes that are contact nodes: every node of the
         displacement, but a semi-quadratic element's mid-edge nodes, which lie on the chord of
         their corners out of the plane and would cut a convex tool by h²/8R
-        (docs/forming.md, "Contact nodes")."""
-        return 1 if self.semi_quadratic else self.degree
+        (docs/forming.md, "Contact nodes"); ML_P2's carry the curved surface."""
+        return 1 if self.semi_quadratic and not self.mid_edge_free else self.degree
 
     def measure(self, mesh, kind: str, degree: int | None = None, state: bool = False,
                 rule: tuple | None = None):
@@ -138,6 +141,10 @@ TECHNOLOGIES: dict[str, Technology] = {t.name: t for t in (
     *_family("ML_SQTR", "triangle", 2, 2, "multi-layer, top ply semi-quadratic (12 unknowns), "
              "the other plies in-plane slips (12 each), three points", semi_quadratic=True,
              multi_layer=True, kinds=("membrane",)),
+    *_family("ML_P2", "triangle", 2, 2, "multi-layer, top ply fully quadratic (18 unknowns: "
+             "out of its plane too, for [bending]), the other plies in-plane slips (12 each), "
+             "three points", semi_quadratic=True, multi_layer=True, mid_edge_tangential=True,
+             mid_edge_free=True, kinds=("membrane",)),
     Technology("TET4", "tetrahedron", 1, 1, "linear tetrahedron, one point", kinds=("solid",)),
     Technology("TET10", "tetrahedron", 2, 2, "quadratic 10-node tetrahedron, four points",
                kinds=("solid",)),

@@ -35,6 +35,15 @@ motion along the edge too:
 t_e the unit edge tangent (corner i to corner j): quadratic in the element plane, still linear
 out of it (the QTR membrane of fig. 3.7b before its tangential mid-edge motion is suppressed).
 
+The free variant (``free=True``, the top ply of ML_P2: a laminate with [bending], whose
+curvature needs the mid-edge nodes out of the plane too, 18 unknowns per triangle) admits every
+mid-edge motion, along the global axes e_c:
+
+    u_mid(e) = ½ (q_i + q_j) + a_e,        a_e = u_mid − ½ (u_i + u_j),
+
+which is vector P2 itself in hierarchical form (T is invertible). Its directions do not follow
+the deformation, and a support fixing component c of a mid-edge node fixes a_e,c alone.
+
 Large rotations. Like the thesis' element, whose mid-edge displacement is defined in the
 current element plane, n_e follows the deformation: the problem calls update(u) after every
 converged step, which rebuilds n_e, T and L at the corners' current positions, and the solver
@@ -65,14 +74,17 @@ def _unit(v: np.ndarray) -> np.ndarray:
 class SemiQuadratic:
     """Prolongation T (full P2 ← reduced SQTR unknowns) and its left inverse L for vector P2 on
     triangles, in the plane (bs = 2) or on a membrane in 3D (bs = 3); `tangential`: the
-    in-plane variant (α_e, β_e per mid-edge node, see the module doc)."""
+    in-plane variant (α_e, β_e per mid-edge node), `free`: the free variant (a_e, bs per
+    mid-edge node; it is `tangential` too: in-plane motion admitted), see the module doc."""
 
-    def __init__(self, V: fem.FunctionSpace, tangential: bool = False):
+    def __init__(self, V: fem.FunctionSpace, tangential: bool = False, free: bool = False):
         msh = V.mesh
         self.V, self.comm = V, msh.comm
-        self.tangential = tangential
-        self.k = 2 if tangential else 1              # reduced unknowns per mid-edge node
+        self.tangential = tangential or free
+        self.free = free
         bs = self.bs = V.dofmap.index_map_bs
+        # reduced unknowns per mid-edge node
+        self.k = bs if free else 2 if tangential else 1
         imap = V.dofmap.index_map
         n_owned, n_local = imap.size_local, imap.size_local + imap.num_ghosts
         cells = _compat.dofmap_array(V)                          # (cells, 6) P2 node blocks
@@ -188,15 +200,18 @@ class SemiQuadratic:
         corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
         i, j = self.ends[mid].T
         rows, cols, vals = [], [], []
+        directions = self.directions(mid)                       # (m, bs, k)
         for c in range(bs):
-            rows += [corner * bs + c] + [mid * bs + c] * 3
-            cols += [start[corner] + c, start[i] + c, start[j] + c, start[mid]]
-            vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5),
-                     self.normal[mid, c]]
-            if self.tangential:
-                rows.append(mid * bs + c)
-                cols.append(start[mid] + 1)
-                vals.append(self.tangent[mid, c])
+            rows += [corner * bs + c] + [mid * bs + c] * 2
+            cols += [start[corner] + c, start[i] + c, start[j] + c]
+            vals += [np.ones(len(corner)), np.full(len(mid), 0.5), np.full(len(mid), 0.5)]
+            for d in range(self.k):
+                weight = directions[:, c, d]
+                # the free variant's axes: one each (the others keep the pattern of any n_e)
+                keep = weight != 0.0 if self.free else np.ones(len(mid), dtype=bool)
+                rows.append(mid[keep] * bs + c)
+                cols.append(start[mid[keep]] + d)
+                vals.append(weight[keep])
         return csr_matrix(self.comm, (self.n_owned * bs, self.size),
                           *(np.concatenate(a) for a in (rows, cols, vals)))
 
@@ -207,15 +222,18 @@ class SemiQuadratic:
         corner, mid = blocks[self.corner[blocks]], blocks[~self.corner[blocks]]
         i, j = self.ends[mid].T
         rows, cols, vals = [], [], []
-        directions = [self.normal] + ([self.tangent] if self.tangential else [])
+        directions = self.directions(mid)                       # (m, bs, k)
         for c in range(bs):
             rows.append(first[corner] + c)
             cols.append(g[corner] * bs + c)
             vals.append(np.ones(len(corner)))
-            for d, direction in enumerate(directions):
-                n = direction[mid, c]
-                rows += [first[mid] + d] * 3
-                cols += [g[mid] * bs + c, g[i] * bs + c, g[j] * bs + c]
+            for d in range(self.k):
+                keep = (directions[:, c, d] != 0.0 if self.free
+                        else np.ones(len(mid), dtype=bool))
+                n = directions[keep, c, d]
+                mid_d, i_d, j_d = mid[keep], i[keep], j[keep]
+                rows += [first[mid_d] + d] * 3
+                cols += [g[mid_d] * bs + c, g[i_d] * bs + c, g[j_d] * bs + c]
                 vals += [n, -0.5 * n, -0.5 * n]
         return csr_matrix(self.comm, (self.size, self.n_owned * bs),
                           *(np.concatenate(a) for a in (rows, cols, vals)))
@@ -226,6 +244,8 @@ class SemiQuadratic:
 
     def directions(self, blocks: np.ndarray) -> np.ndarray:
         """(m, bs, k): the directions of the reduced mid-edge unknowns of these node blocks."""
+        if self.free:
+            return np.broadcast_to(np.eye(self.bs), (len(blocks), self.bs, self.bs))
         if self.tangential:
             return np.stack([self.normal[blocks], self.tangent[blocks]], axis=2)
         return self.normal[blocks][:, :, None]
