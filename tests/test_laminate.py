@@ -74,10 +74,10 @@ def test_equal_bonded_plies_are_one_ply(element, single, shared_tmp):
     the film of table 4.2, give the single-layer element of 1 mm (an independent element:
     SQTR_SRI, and QTR_SRI, which equals the top ply's quadratic in-plane / linear out-of-plane
     space on a flat sheet held in its plane, and ML_P2's fully quadratic one): the slip stays
-    zero and the clamp forces and displacements agree to round-off (1e-12 relative: Newton converged to 1e-12, and the two
-    runs assemble the same sums in a different order). With the semi-quadratic top ply the
-    slips are semi-quadratic too (laminate.SlipFrames): with full mid-edge slips the bonded
-    plies relax into the richer space, measured 21 % softer."""
+    zero and the clamp forces and displacements agree to round-off (1e-12 relative: Newton
+    converged to 1e-12, and the two runs assemble the same sums in a different order). With
+    the semi-quadratic top ply the slips are semi-quadratic too (laminate.SlipFrames): with
+    full mid-edge slips the bonded plies relax into the richer space, measured 21 % softer."""
     one = run_raw(strip(single, 1.0), shared_tmp / "single")
     raw = strip(element, 0.5)
     raw["ply"] = [{}, {}]
