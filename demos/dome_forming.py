@@ -24,8 +24,10 @@
 # distance to closure, JSON. `fibre_dolfinx/studies/dome.py` does the measuring.
 #
 # Run: `python3 demos/dome_forming.py [--out DIR] [--short] [--layups ABCD] [--elements N]
-# [--element ML_QTR_SRI]` (or under `mpirun -n 2`). `--short`: lay-up A on the coarse mesh
-# (40 cells).
+# [--element ML_QTR_SRI] [--bending D]` (or under `mpirun -n 2`). `--short`: lay-up A on the
+# coarse mesh (40 cells). `--bending D`: every ply bends with the rigidity D [N·mm]
+# (ML_P2_CMF, the slope held across the symmetry planes, mass scaling 1e2: "With bending"
+# below).
 
 # %%
 from __future__ import annotations
@@ -111,14 +113,36 @@ def report(r: dict) -> None:
         f"(max {max(its)}), {r['wall_s']:.1f} s; z balance {r['z_balance_relative']:.1e}, "
         f"penetration mould {r['mould_penetration_max_mm']:.3f} mm, dome "
         f"{r['dome_penetration_max_mm']:.4f} mm")
+    folds = "; ".join(
+        f"{f['distance_mm']:.1f} mm: {f['count_blank']:g} (highest "
+        f"{max(f['heights_mm'], default=0.0):.2f} mm)"
+        for f in r["rim_folds_before_closure"].values())
+    say(f"{r['layup']} rim folds higher than {r['fold_threshold_mm']:.2f} mm, whole blank, "
+        f"before closure: {folds}")
+
+
+BENDING_MASS_SCALING = 1.0e2     # with bending: the issue's "no crutch" (the scene's: 1e4)
+
+
+def with_bending(raw: dict, rigidity: float) -> None:
+    """The scene with every ply's bending rigidity D [N·mm] (docs/bending.md, "Laminates"): the
+    multi-layer element with a fully quadratic top ply, the slope held across the symmetry
+    planes (a mirror-symmetric sheet crosses them at right angles), and inertia at mass scaling
+    1e2 instead of the membrane's 1e4."""
+    raw["element"]["type"] = "ML_P2_CMF"
+    raw["bending"] = {"rigidity": rigidity, "clamped": ["x_axis", "y_axis"]}
+    raw["dynamics"]["mass_scaling"] = BENDING_MASS_SCALING
 
 
 def main(out: Path, short: bool = False, layups: str | None = None,
-         elements: int | None = None, element: str | None = None) -> dict:
+         elements: int | None = None, element: str | None = None,
+         bending: float | None = None) -> dict:
     out = Path(out)
     raw = read_toml(SCENE)
     if elements is not None:
         raw["mesh"]["params"]["elements"] = elements
+    if bending is not None:
+        with_bending(raw, bending)
     if element is not None:                         # e.g. ML_QTR_SRI, or ML_QTR (locking)
         raw["element"]["type"] = element
     layups = layups or ("A" if short else "ABCD")
@@ -140,6 +164,8 @@ def main(out: Path, short: bool = False, layups: str | None = None,
             failed[layup] = r
             say(f"{layup} {r['name']}: not closed, stopped at a stroke of {r['stroke_mm']:.2f} "
                 f"mm after {r['wall_s']:.0f} s: {r['failed']}")
+            if "measured" in r:                # its converged steps, to where it stopped
+                report(r["measured"])
     results = {layup: results[layup] for layup in sorted(results)}
 
     # %% [markdown]
@@ -221,6 +247,46 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # So neither compression-free fibres nor a stiffness for the element's intra-cell modes make the
 # late peak converge; they move it. What remains is the membrane's: folds at the element's
 # scale, which only a bending stiffness can widen into wrinkles (the thesis' own conclusion).
+#
+# ### With bending (`--bending 0.5`)
+#
+# Every ply bends with D = 0.5 N·mm (assumed: the drape's value, a molten 8H satin ply's is
+# not measured here; docs/bending.md), the top ply fully quadratic (ML_P2_CMF), the slope held
+# across the symmetry planes, and the inertia at mass scaling 1e2, a hundredth of the
+# membrane's (2 ranks, 97 cells, measured 2026-12-25). The rim folds are `dome.rim_folds`: the
+# top ply's rim height less its smooth, mirror-symmetric part, folds at least the laminate's
+# 0.95 mm high, counted in the whole blank (distance to closure: count, highest):
+#
+# | run | stops at | rim folds 10 / 5 / 0 mm | mould indent. |
+# |---|---|---|---|
+# | A, membrane, 1e4 (the scene) | closes | 20 (9.7 mm) / 20 (6.6) / 12 (1.9) | ≤ 1.0 mm |
+# | A, D = 0.5, 1e2 | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 mm | ≤ 6.5 mm |
+# | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
+# | D, membrane, 1e4 | closes | 16 (11.2) / 16 (5.9) / 10 (3.4) | ≤ 1.6 mm |
+# | D, D = 0.5, 1e2 | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
+#
+# The d'Alembert force against the mould's, from λ = 0.5 to the stop: A with bending at 1e2
+# median 0.4 %, ≤ 2 % in 82 % of the increments (before λ = 0.5 the mould force is a few N
+# and sets the blank moving at 100 mm/s from rest: the share is large there in every run); A,
+# membrane at 1e2: median 1.6 %, 55 % of the increments ≤ 2 %.
+#
+# What it shows. Bending keeps the press sound at a hundredth of the inertia: the membrane at
+# 1e2 (one change from the scene) stops 0.93 mm before closure with fibres at 5.1 GPa and S2
+# at −958 MPa; with bending the cross-ply gets to 0.59 mm, its top ply's fibre stress below
+# 120 MPa but in the last two steps (397 MPa at the stop; 763 MPa the largest of all plies and
+# families). The folds it forms are stiff: they stand in the compliant mould (κ = 1 N/mm³) by
+# up to 6.5 mm where the membrane's folds, ironed flat, stood by 1.0 mm, and the QI lay-up's
+# stall it 7.5 mm before closure (10 mm into the rubber): more severe wrinkling for D than
+# for A, as in the thesis' experiments (fig. 4.13), by how far each gets, not yet by a count.
+# Not reproduced: the cross-ply's smooth, fold-free part (our A folds as often as D: 10–20 rim
+# folds in every run, with and without bending), and closure with bending. On the thesis' mesh
+# (359 cells, κ = 5, lay-up A) a fold snaps through 6 mm before closure (λ = 0.812: the
+# d'Alembert force jumps to 270–545 N of the quarter's 700–940 N mould force, the fibre stress
+# to 3.4 GPa for a step) and the increments fall to 1e-4 (stopped by hand after 4 minutes at
+# λ = 0.817). Open: a mesh that resolves the folds (the thesis: the element at most a third of
+# the smallest wrinkle; our rim folds are 30–40 mm apart on 10 mm elements), the rigidity of
+# the molten laminate, and a press that passes the snap (quasi-static continuation rather
+# than inertia).
 #
 # ### Side by side with the thesis
 #
@@ -341,6 +407,8 @@ if __name__ == "__main__":
     parser.add_argument("--layups", default=None, help="e.g. AD (default: ABCD, short: A)")
     parser.add_argument("--elements", type=int, default=None, help="cells of the quarter")
     parser.add_argument("--element", default=None, help="element type (default ML_QTR_CMF)")
+    parser.add_argument("--bending", type=float, default=None,
+                        help="every ply's bending rigidity D [N mm] (ML_P2_CMF, mass scaling 1e2)")
     args = parser.parse_args()
     quiet_jit()
-    main(args.out, args.short, args.layups, args.elements, args.element)
+    main(args.out, args.short, args.layups, args.elements, args.element, args.bending)

@@ -6,6 +6,7 @@ circle (fig. 4.14), S2 finite."""
 
 import math
 
+import numpy as np
 import structural
 from util import COMM, load_demo
 
@@ -109,3 +110,28 @@ def test_default_scene_is_the_short_dome_forming():
         raw.pop("title"), raw.pop("description")
     assert packaged == demo
     assert load_scene(None)["mesh"]["params"]["elements"] == dome.SHORT_MESH
+
+
+def test_rim_folds_count_and_height():
+    """dome.rim_folds on rims of a closed form: z = z0 + 3 cos 4θ (the smooth, mirror-
+    symmetric draw-in its fit removes) + a cos 4nθ, n folds per quarter (n − 1 inside, half a
+    fold on each symmetry plane: 4 n in the blank), each a peak to valley of 2a (cos 4nθ, n ≥
+    2, is orthogonal on a quarter to the fit's 1, cos 2θ, cos 4θ). Folds lower than the
+    threshold do not count; a smooth rim has none."""
+    theta = np.linspace(0.0, 0.5 * np.pi, 91)
+
+    def rim(n: int, a: float) -> np.ndarray:
+        z = -10.0 + 3.0 * np.cos(4 * theta) + a * np.cos(4 * n * theta)
+        return np.column_stack([100.0 * np.cos(theta), 100.0 * np.sin(theta), z])
+
+    for n, a in ((2, 0.8), (5, 1.5), (7, 0.6)):
+        folds = dome.rim_folds(rim(n, a)[::-1], threshold=0.95)       # (any point order)
+        assert folds["count_blank"] == 4 * n, (n, folds)
+        # peak to valley 2a within 3 %: on the 91 samples the least-squares fit is not exactly
+        # orthogonal to cos 4nθ (it takes 0.2–1.8 % of a fold's height, measured); the peaks
+        # at multiples of 90°/n within the 1° sample spacing
+        assert np.allclose(folds["heights_mm"], 2 * a, rtol=0.03), folds
+        angles = sorted(folds["angles_deg"])
+        assert np.allclose(angles, np.linspace(0.0, 90.0, n + 1), atol=1.0), angles
+    assert dome.rim_folds(rim(5, 0.4), threshold=0.95)["count_blank"] == 0    # 0.8 mm < 0.95
+    assert dome.rim_folds(rim(3, 0.0), threshold=0.95)["count_blank"] == 0

@@ -23,6 +23,9 @@ of the same element size for both processes), :func:`run_layup` runs it and retu
 * the minimum second principal stress S2 (section 4.5) of every ply against the distance to
   closure (rubber press; diaphragms: per step, with the pressure and the frame's travel),
   fig. 4.19, and where S2 < 0 at the end (the fraction of the blank's cells per ply);
+* the folds of the top laminate ply's rim (:func:`rim_folds`: their count in the blank, their
+  heights and angles; at 10, 5 and 0 mm before closure and at the end), the thesis' wrinkles,
+  which start in the flange (section 4.4.4);
 * the largest fibre stress, the z-balance of the tools' and the d'Alembert forces (rubber
   press; diaphragms: the frame's, the dome's, the d'Alembert and damping forces against the
   pressure's resultant p·A, and the share of the last two at the end: a quasi-static state
@@ -33,6 +36,7 @@ of the same element size for both processes), :func:`run_layup` runs it and retu
 from __future__ import annotations
 
 import copy
+import json
 import math
 import time
 from pathlib import Path
@@ -135,6 +139,44 @@ def diagonal_asymmetry(points: np.ndarray) -> float:
     return float(np.abs(r - np.interp(90.0 - theta, theta, r)).max())
 
 
+def rim_folds(points: np.ndarray, threshold: float) -> dict:
+    """The folds (wrinkles) of a quarter's deformed rim, its points (m, 3) in angle order: the
+    rim's height z(θ) less its smooth part (the least-squares fit of 1, cos 2θ, cos 4θ: what is
+    mirror-symmetric about both axes, as the quarter's draw-in is), and of that the local
+    maxima whose prominence (the drop to the higher of the lowest points between it and the
+    next higher point on either side, or the signal's ends) is at least `threshold` [mm]. The
+    signal is mirrored at 0° and 90° (the symmetry planes) before the search, so that a fold
+    on a plane is found, and counts half: the mirrored quarter holds its other half. Returns
+    the count in the whole blank (4 × the quarter's), the folds' heights [mm] and angles [°]
+    (the quarter's), largest first."""
+    theta = np.arctan2(points[:, 1], points[:, 0])
+    order = np.argsort(theta)
+    theta, z = theta[order], points[order, 2]
+    basis = np.column_stack([np.ones_like(theta), np.cos(2 * theta), np.cos(4 * theta)])
+    w = z - basis @ np.linalg.lstsq(basis, z, rcond=None)[0]
+    m = len(w)
+    extended = np.concatenate([w[:0:-1], w, w[-2::-1]])      # θ from −90° to 180°
+    folds = []
+    for i in range(m - 1, 2 * m - 1):                       # the quarter itself (θ = 0..90°)
+        if not (extended[i] >= extended[i - 1] and extended[i] >= extended[i + 1]):
+            continue
+        bases = []
+        for step in (-1, 1):
+            j, lowest = i, extended[i]
+            while 0 <= j + step < len(extended) and extended[j + step] <= extended[i]:
+                j += step
+                lowest = min(lowest, extended[j])
+            bases.append(lowest)
+        height = float(extended[i] - max(bases))
+        if height >= threshold:
+            k = i - (m - 1)
+            edge = k in (0, m - 1)
+            folds.append((height, math.degrees(theta[k]), 0.5 if edge else 1.0))
+    folds.sort(reverse=True)
+    return {"count_blank": 4.0 * sum(f[2] for f in folds),
+            "heights_mm": [f[0] for f in folds], "angles_deg": [f[1] for f in folds]}
+
+
 def negative_s2_fraction(simulation: Simulation, ply: int, radius: float) -> float:
     """The area-unweighted fraction of the blank's cells (midpoint within `radius`, holding the
     ply's material: Sheet.present_cells) with S2 < 0 in ply `ply` (1 = top)."""
@@ -187,8 +229,10 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
               if press else None)
     t0 = time.perf_counter()
     simulation = Simulation(load_scene(scene_path, raw=raw))
+    folder = Path(out) / (name or f"layup_{layup}")
+    failed = None
     try:
-        summary = simulation.run(Path(out) / (name or f"layup_{layup}"), quiet=True)
+        summary = simulation.run(folder, quiet=True)
     except StepFailure as exc:           # a lay-up that does not close is a result, not a crash
         failed = {"layup": layup, "name": LAYUP_NAMES[layup], "closed": False,
                   "failed": str(exc), "load_factor": exc.load_factor,
@@ -198,7 +242,12 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         else:
             failed["frame_mm"], failed["pressure_MPa"] = frame_and_pressure(raw,
                                                                             exc.load_factor)
-        return failed
+        # its converged steps are measured as a closed run's, under "measured" (the summary
+        # the run wrote on giving up; the problem holds the last converged state)
+        simulation.problem.comm.barrier()
+        summary = json.loads((folder / "summary.json").read_text())
+        if not any(s["converged"] for s in summary["steps"]):
+            return failed
     wall = time.perf_counter() - t0
     steps = [s for s in summary["steps"] if s["converged"]]
     probes = [s["probes"] for s in steps]
@@ -218,6 +267,14 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
                  + (("reference_deviation_mm",) if reference_radius is not None else ())}
                 for k in plies]
     rims = [np.asarray(steps[-1]["profiles"][name_of][f"points_ply{k}"]) for k in plies]
+    # a fold of the rim counts if it stands out by the laminate's thickness (rim_folds)
+    laminate = simulation.problem.sheet.plies
+    fold_height = math.fsum(laminate[k - 1].spec["thickness"] for k in plies)
+
+    def folds_at(i: int) -> dict:
+        """rim_folds of the top laminate ply's rim at converged step i."""
+        rim = np.asarray(steps[i]["profiles"][name_of][f"points_ply{plies[0]}"])
+        return rim_folds(rim, fold_height)
     iterations = [max(len(s["iterations"]) - 1, 0) for s in summary["steps"]]
     profile = steps[-1]["profiles"]["shear_135"]
     result = {
@@ -240,6 +297,8 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "rim_slip_max_mm": rim_slip(simulation, plies, radius),
         "element_size_mm": float(simulation.mesh_data.element_size()),
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
+        "fold_threshold_mm": fold_height,
+        "rim_folds_end": folds_at(len(steps) - 1),
         "shear_s_mm": profile["s"],
         "shear_135_deg": [None if v is None or not math.isfinite(v) else v
                           for v in profile["values"]],
@@ -263,6 +322,11 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
             "fibre_stress_before_closure": {
                 f"{d:g}": {"distance_mm": distance[i], "max_MPa": fibre_max[i],
                            "median_MPa": fibre_median[i]}
+                for d in (10.0, 5.0, 0.0)
+                for i in [int(np.argmin(np.abs(np.asarray(distance) - d)))]},
+            # the top ply's rim folds there too (the thesis' wrinkles start in the flange)
+            "rim_folds_before_closure": {
+                f"{d:g}": {"distance_mm": distance[i], **folds_at(i)}
                 for d in (10.0, 5.0, 0.0)
                 for i in [int(np.argmin(np.abs(np.asarray(distance) - d)))]}})
     else:
@@ -289,4 +353,6 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
                        "z_balance_relative": (max(abs(c - v) for c, v in zip(carried, load,
                                                                            strict=True)) / end
                                               if end > 0 else 0.0)})
+    if failed is not None:          # where and why it stopped; what its converged steps show
+        return {**failed, "measured": result}
     return result
