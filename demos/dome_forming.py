@@ -262,6 +262,8 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # | A, membrane, 1e4 (the scene) | closes | 20 (9.7 mm) / 20 (6.6) / 12 (1.9) | ≤ 1.0 mm |
 # | A, D = 0.5, 1e2 | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 mm | ≤ 6.5 mm |
 # | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
+# | A, D = 0.5, 1e2, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
+# | A, D = 0.1, 1e2 | 3.1 mm before | (one change: a fifth of the rigidity) | ≤ 13.3 mm |
 # | D, membrane, 1e4 | closes | 16 (11.2) / 16 (5.9) / 10 (3.4) | ≤ 1.6 mm |
 # | D, D = 0.5, 1e2 | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
 #
