@@ -80,7 +80,9 @@ class Technology:
     # the assumed strain within an element: "constant" (CMF) or "transverse" (TMF: constant
     # along the fibre, linear across it; two DG0 unknowns per family and element)
     assumed_strain_variation: str = "constant"
-    semi_quadratic: bool = False          # SQTR: mid-edge nodes move normal to the edge only
+    # SQTR: mid-edge nodes move normal to the edge only; with mid_edge_tangential and
+    # mid_edge_free the variants of the same prolongation (spaces/semi_quadratic.py)
+    semi_quadratic: bool = False
     kinds: tuple[str, ...] = PLANE_AND_MEMBRANE
     multi_layer: bool = False             # ML_: the plies of [[ply]] in one element
     mid_edge_tangential: bool = False     # ML_QTR: mid-edge nodes also move along the edge
