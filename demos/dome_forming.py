@@ -264,6 +264,10 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
 # | A, D = 0.5, 1e2, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
 # | A, D = 0.1, 1e2 | 3.1 mm before | (one change: a fifth of the rigidity) | ≤ 13.3 mm |
+# | A, D = 0.5, 1e2, 158 cells | 2.0 mm before | 20 (11.9) / 22 (6.6) / 24 (3.9) at 2 | ≤ 11.1 mm |
+# | B, D = 0.5, 1e2 | 13.6 mm before | 22 (14.7) at 13.6 mm | ≤ 0.9 mm |
+# | B, membrane, 1e2 | 28 mm before | (a slip frame the symmetry support no longer fits) | — |
+# | C, D = 0.5, 1e2 | 17.7 mm before | 10 (18.2) at 17.7 mm | ≤ 0.6 mm |
 # | D, membrane, 1e4 | closes | 16 (11.2) / 16 (5.9) / 10 (3.4) | ≤ 1.6 mm |
 # | D, D = 0.5, 1e2 | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
 #
@@ -279,9 +283,13 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # families). The folds it forms are stiff: they stand in the compliant mould (κ = 1 N/mm³) by
 # up to 6.5 mm where the membrane's folds, ironed flat, stood by 1.0 mm, and the QI lay-up's
 # stall it 7.5 mm before closure (10 mm into the rubber): more severe wrinkling for D than
-# for A, as in the thesis' experiments (fig. 4.13), by how far each gets, not yet by a count.
-# Not reproduced: the cross-ply's smooth, fold-free part (our A folds as often as D: 10–20 rim
-# folds in every run, with and without bending), and closure with bending. On the thesis' mesh
+# for A, as in the thesis' experiments (fig. 4.13), by how far each gets, not yet by a count;
+# but B and C stop earlier still (13.6 and 17.7 mm before closure: the quarter with symmetry
+# planes is an approximation for these two, and its held slopes too; the membrane B at the
+# same inertia stops at 28 mm). Not reproduced: the cross-ply's smooth, fold-free part (our A
+# folds as often as D: 10–24 rim folds in every run, with and without bending), and closure
+# with bending. On 158 cells (`--elements 187`) A stops 2.0 mm before closure with 20–24
+# folds (97 cells: 16–18): the count is not converged in the mesh. On the thesis' mesh
 # (359 cells, κ = 5, lay-up A) a fold snaps through 6 mm before closure (λ = 0.812: the
 # d'Alembert force jumps to 270–545 N of the quarter's 700–940 N mould force, the fibre stress
 # to 3.4 GPa for a step) and the increments fall to 1e-4 (stopped by hand after 4 minutes at
