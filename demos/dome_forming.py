@@ -119,19 +119,28 @@ def report(r: dict) -> None:
         for f in r["rim_folds_before_closure"].values())
     say(f"{r['layup']} rim folds higher than {r['fold_threshold_mm']:.2f} mm, whole blank, "
         f"before closure: {folds}")
+    late = [v for v, d in zip(r["dynamic_share"], r["distance_to_closure_mm"], strict=True)
+            if d <= 5.0 and v is not None]
+    if late:
+        say(f"{r['layup']} d'Alembert and damping forces against the mould's in the last 5 mm: "
+            f"median {100 * float(np.median(late)):.2f} %, largest {100 * max(late):.2f} %")
 
 
-BENDING_MASS_SCALING = 1.0e2     # with bending: the issue's "no crutch" (the scene's: 1e4)
+BENDING_MASS_SCALING = 1.0e2     # with bending: a hundredth of the membrane's 1e4
+BENDING_DAMPING = 100.0          # 1/s: mass-proportional, the diaphragm scene's ("With bending")
 
 
 def with_bending(raw: dict, rigidity: float) -> None:
     """The scene with every ply's bending rigidity D [N·mm] (docs/bending.md, "Laminates"): the
     multi-layer element with a fully quadratic top ply, the slope held across the symmetry
-    planes (a mirror-symmetric sheet crosses them at right angles), and inertia at mass scaling
-    1e2 instead of the membrane's 1e4."""
+    planes (a mirror-symmetric sheet crosses them at right angles), inertia at mass scaling 1e2
+    instead of the membrane's 1e4, and mass-proportional damping, whose force is probed (the
+    folds snap through near closure: "With bending")."""
     raw["element"]["type"] = "ML_P2_CMF"
     raw["bending"] = {"rigidity": rigidity, "clamped": ["x_axis", "y_axis"]}
     raw["dynamics"]["mass_scaling"] = BENDING_MASS_SCALING
+    raw["dynamics"]["damping"] = BENDING_DAMPING
+    raw["probe"].append({"name": "damping_z_N", "type": "damping_force", "component": "z"})
 
 
 def main(out: Path, short: bool = False, layups: str | None = None,
@@ -252,51 +261,53 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 #
 # Every ply bends with D = 0.5 N·mm (assumed: the drape's value, a molten 8H satin ply's is
 # not measured here; docs/bending.md), the top ply fully quadratic (ML_P2_CMF), the slope held
-# across the symmetry planes, and the inertia at mass scaling 1e2, a hundredth of the
-# membrane's (2 ranks, 97 cells, measured 2026-12-25). The rim folds are `dome.rim_folds`: the
-# top ply's rim height less its smooth, mirror-symmetric part, folds at least the laminate's
-# 0.95 mm high, counted in the whole blank (distance to closure: count, highest):
+# across the symmetry planes, the inertia at mass scaling 1e2 (a hundredth of the membrane's)
+# and mass-proportional damping c = 100 1/s (the diaphragm scene's), its force probed (2
+# ranks, 97 cells, measured 2026-12-25). The rim folds are `dome.rim_folds`: the top ply's rim
+# height less its smooth, mirror-symmetric part, folds at least the laminate's 0.95 mm high,
+# counted in the whole blank (at the distance to closure: count, highest):
 #
 # | run | stops at | rim folds 10 / 5 / 0 mm | mould indent. |
 # |---|---|---|---|
 # | A, membrane, 1e4 (the scene) | closes | 20 (9.7 mm) / 20 (6.6) / 12 (1.9) | ≤ 1.0 mm |
-# | A, D = 0.5, 1e2 | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 mm | ≤ 6.5 mm |
+# | **A, `--bending 0.5`** | **closes** | 10 (10.7) / 24 (6.1) / **0** | ≤ 3.2 mm |
+# | A, the same, no damping | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 | ≤ 6.5 mm |
+# | A, no damping, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
+# | A, no damping, D = 0.1 | 3.1 mm before | (a fifth of the rigidity) | ≤ 13.3 mm |
 # | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
-# | A, D = 0.5, 1e2, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
-# | A, D = 0.1, 1e2 | 3.1 mm before | (one change: a fifth of the rigidity) | ≤ 13.3 mm |
-# | A, D = 0.5, 1e2, 158 cells | 2.0 mm before | 20 (11.9) / 22 (6.6) / 24 (3.9) at 2 | ≤ 11.1 mm |
-# | B, D = 0.5, 1e2 | 13.6 mm before | 22 (14.7) at 13.6 mm | ≤ 0.9 mm |
+# | A, no damping, 158 cells | 2.0 mm before | 20 (11.9) / 22 (6.6) / 24 (3.9) at 2 | ≤ 11.1 mm |
+# | B, no damping | 13.6 mm before | 22 (14.7) at 13.6 mm | ≤ 0.9 mm |
 # | B, membrane, 1e2 | 28 mm before | (a slip frame the symmetry support no longer fits) | — |
-# | C, D = 0.5, 1e2 | 17.7 mm before | 10 (18.2) at 17.7 mm | ≤ 0.6 mm |
+# | C, no damping | 17.7 mm before | 10 (18.2) at 17.7 mm | ≤ 0.6 mm |
 # | D, membrane, 1e4 | closes | 16 (11.2) / 16 (5.9) / 10 (3.4) | ≤ 1.6 mm |
-# | D, D = 0.5, 1e2 | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
+# | D, `--bending 0.5` | 16.5 mm before | 10 (13.7) (the slip frame, as B's membrane) | ≤ 1.3 mm |
+# | D, no damping | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
 #
-# The d'Alembert force against the mould's, from λ = 0.5 to the stop: A with bending at 1e2
-# median 0.4 %, ≤ 2 % in 82 % of the increments (before λ = 0.5 the mould force is a few N
-# and sets the blank moving at 100 mm/s from rest: the share is large there in every run); A,
-# membrane at 1e2: median 1.6 %, 55 % of the increments ≤ 2 %.
+# The cross-ply with bending closes fold-free, the thesis' experiment (fig. 4.13: "formed
+# without wrinkles"), where the membrane leaves 12 folds of up to 1.9 mm pressed into the
+# rubber; its fibre stress at 10 / 5 / 0 mm before closure is 18.6 / 33.4 / 48.4 MPa (largest
+# cell) and 1.0 / 4.7 / 4.5 MPa (top ply's median; the thesis: ~5 MPa for the CP), 78 MPa the
+# largest of the run (the membrane's: 78); S2 min −22 MPa (membrane −37), contour deviation
+# 10.1 mm (11.5), mould force at closure 5906 N (whole blank), 129 increments, 81 s. The
+# d'Alembert and damping forces against the mould's: in the last 5 mm median 0.14 %, at most
+# 0.77 % (quasi-static); from 25 to 5 mm median 10 %, at most 33 % (the damping carries the
+# blank moving at ~100 mm/s: a crutch there); in the first 25 mm about 60 % (a few N of mould
+# force set the blank moving from rest). So bending with damping, not inertia, is what closes
+# the cross-ply at a hundredth of the inertia: without damping the folds snap through near
+# closure (the thesis' mesh, 359 cells, κ = 5: at λ = 0.812 the d'Alembert force jumps to
+# 270–545 N of the quarter's 700–940 N mould force, the fibre stress to 3.4 GPa for a step,
+# and the increments fall to 1e-4; stopped by hand at λ = 0.817 after 4 minutes).
 #
-# What it shows. Bending keeps the press sound at a hundredth of the inertia: the membrane at
-# 1e2 (one change from the scene) stops 0.93 mm before closure with fibres at 5.1 GPa and S2
-# at −958 MPa; with bending the cross-ply gets to 0.59 mm, its top ply's fibre stress below
-# 120 MPa but in the last two steps (397 MPa at the stop; 763 MPa the largest of all plies and
-# families). The folds it forms are stiff: they stand in the compliant mould (κ = 1 N/mm³) by
-# up to 6.5 mm where the membrane's folds, ironed flat, stood by 1.0 mm, and the QI lay-up's
-# stall it 7.5 mm before closure (10 mm into the rubber): more severe wrinkling for D than
-# for A, as in the thesis' experiments (fig. 4.13), by how far each gets, not yet by a count;
-# but B and C stop earlier still (13.6 and 17.7 mm before closure: the quarter with symmetry
-# planes is an approximation for these two, and its held slopes too; the membrane B at the
-# same inertia stops at 28 mm). Not reproduced: the cross-ply's smooth, fold-free part (our A
-# folds as often as D: 10–24 rim folds in every run, with and without bending), and closure
-# with bending. On 158 cells (`--elements 187`) A stops 2.0 mm before closure with 20–24
-# folds (97 cells: 16–18): the count is not converged in the mesh. On the thesis' mesh
-# (359 cells, κ = 5, lay-up A) a fold snaps through 6 mm before closure (λ = 0.812: the
-# d'Alembert force jumps to 270–545 N of the quarter's 700–940 N mould force, the fibre stress
-# to 3.4 GPa for a step) and the increments fall to 1e-4 (stopped by hand after 4 minutes at
-# λ = 0.817). Open: a mesh that resolves the folds (the thesis: the element at most a third of
-# the smallest wrinkle; our rim folds are 30–40 mm apart on 10 mm elements), the rigidity of
-# the molten laminate, and a press that passes the snap (quasi-static continuation rather
-# than inertia).
+# Not reproduced: the other lay-ups. D (the QI, the thesis' severe wrinkles) stops 16.5 mm
+# before closure with damping (at a node of the symmetry edge the plies' slip frame no longer
+# fits the support: SLIP_FRAME_UNFIT; letting the frame lock down to |n × e_c| = 1e-3 instead
+# of 0.1 moves the stop to 15.1 mm, DIVERGED_MAX_IT, not kept), 7.5 mm without, with its folds
+# 10 mm deep in the rubber; B and C stop 13.6 and 17.7 mm before closure (the quarter with
+# symmetry planes is an approximation for these two, and so are its held slopes). The fold
+# count is not converged in the mesh (A without damping: 16–18 folds on 97 cells, 20–24 on
+# 158). Open: a mesh that resolves the folds (the thesis: the element at most a third of the
+# smallest wrinkle; these folds are 30–40 mm apart on 10 mm elements), the whole blank for B
+# and C, the rigidity of the molten laminate, and a path through the snaps with less damping.
 #
 # ### Side by side with the thesis
 #

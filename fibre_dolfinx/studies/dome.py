@@ -310,13 +310,18 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
     if press:
         stroke = mould_stroke(raw)
         distance = [stroke - travel.displacement(s["load_factor"] * duration) for s in steps]
-        z = [p["mould_z_N"] + p["dome_z_N"] + p["inertia_z_N"] for p in probes]
+        dynamic = [p["inertia_z_N"] + p.get("damping_z_N", 0.0) for p in probes]
+        z = [p["mould_z_N"] + p["dome_z_N"] + f for p, f in zip(probes, dynamic, strict=True)]
         scale = max(max(abs(p["mould_z_N"]), abs(p["dome_z_N"])) for p in probes)
         result.update({
             "stroke_mm": stroke - distance[-1], "distance_to_closure_mm": distance,
             "mould_force_z_N": [4.0 * p["mould_z_N"] for p in probes],     # the whole blank
             "z_balance_relative": float(max(abs(v) for v in z) / scale) if scale > 0 else 0.0,
             "mould_penetration_max_mm": float(max(p["mould_penetration_mm"] for p in probes)),
+            # |d'Alembert + damping (if probed)| against the mould's force: quasi-static when
+            # small (the blank starts from rest under a mould at 100 mm/s: large at first)
+            "dynamic_share": [abs(f) / abs(p["mould_z_N"]) if p["mould_z_N"] else None
+                              for p, f in zip(probes, dynamic, strict=True)],
             # the fibre stresses the thesis quotes (5 MPa CP to 50 MPa QI) where its figures
             # look (fig. 4.17: 10 and 5 mm before closure) and at closure
             "fibre_stress_before_closure": {
