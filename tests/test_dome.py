@@ -2,7 +2,8 @@
 A, four plies of table 4.1 with the film of table 4.2, on the coarse quarter (40 cells), pressed
 to closure. Checked: closure, the z-balance of the tools and the d'Alembert force, the
 penetrations, the contour's mirror symmetry about the diagonal and where it deviates from a
-circle (fig. 4.14), S2 finite."""
+circle (fig. 4.14), S2 finite; the same with bending (closure, balance, the dynamic forces'
+share, no rim fold at closure); the rim-fold measure against closed-form rims."""
 
 import math
 
@@ -110,6 +111,28 @@ def test_default_scene_is_the_short_dome_forming():
         raw.pop("title"), raw.pop("description")
     assert packaged == demo
     assert load_scene(None)["mesh"]["params"]["elements"] == dome.SHORT_MESH
+
+
+def test_dome_with_bending_closes_quasi_statically_and_fold_free(shared_tmp):
+    """`demos/dome_forming.py --short --bending 0.5`: the cross-ply with every ply's bending
+    (ML_P2_CMF, D = 0.5 N·mm) at a hundredth of the membrane's inertia, with mass-proportional
+    damping, closes (50 mm, the closed form above); the z-forces of mould, dome, d'Alembert and
+    damping balance to Newton's residual (1e-8, measured 7.9e-12); in the last 5 mm the dynamic
+    forces are below 2 % of the mould's (issue 24's quasi-static bound; measured at most 0.92
+    %); the rim has no fold at closure (the thesis' cross-ply, fig. 4.13: "formed without
+    wrinkles"; measured: its largest waviness 0.026 mm against the 0.95 mm a fold must stand,
+    where the membrane's short run leaves folds of up to 1.9 mm on 97 cells)."""
+    results = load_demo("dome_forming").main(shared_tmp / "dome_bending", short=True,
+                                             bending=0.5)
+    assert "A" in results["layups"], results["failed"]
+    r = results["layups"]["A"]
+    assert r["closed"] and abs(r["distance_to_closure_mm"][-1]) < 1e-4
+    assert r["z_balance_relative"] < 1e-8
+    late = [v for v, d in zip(r["dynamic_share"], r["distance_to_closure_mm"], strict=True)
+            if d <= 5.0]
+    assert late and max(late) < 0.02, late
+    assert r["rim_folds_end"]["count_blank"] == 0, r["rim_folds_end"]
+    assert r["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1.0 + 1e-9)
 
 
 def test_rim_folds_count_and_height():
