@@ -272,6 +272,7 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # | A, membrane, 1e4 (the scene) | closes | 20 (9.7 mm) / 20 (6.6) / 12 (1.9) | ≤ 1.0 mm |
 # | **A, `--bending 0.5`** | **closes** | 10 (10.7) / 24 (6.1) / **0** | ≤ 3.2 mm |
 # | A, the same, no damping | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 | ≤ 6.5 mm |
+# | A, damping 30 1/s | 0.56 mm before | (the drape's quasi-static c: docs/bending.md) | — |
 # | A, no damping, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
 # | A, no damping, D = 0.1 | 3.1 mm before | (a fifth of the rigidity) | ≤ 13.3 mm |
 # | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
