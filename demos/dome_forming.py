@@ -265,7 +265,9 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # and mass-proportional damping c = 100 1/s (the diaphragm scene's), its force probed (2
 # ranks, 97 cells, measured 2026-12-25). The rim folds are `dome.rim_folds`: the top ply's rim
 # height less its smooth, mirror-symmetric part, folds at least the laminate's 0.95 mm high,
-# counted in the whole blank (at the distance to closure: count, highest):
+# counted in the whole blank (at the distance to closure: count, highest); every lay-up's
+# folder also has `height_above_dome_map.png`, the laminate's lower face above the dome per
+# cell at the last converged step (at closure the cross-ply's is within 0.34 mm on 37 cells):
 #
 # | run | stops at | rim folds 10 / 5 / 0 mm | mould indent. |
 # |---|---|---|---|

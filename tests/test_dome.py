@@ -132,6 +132,10 @@ def test_dome_with_bending_closes_quasi_statically_and_fold_free(shared_tmp):
             if d <= 5.0]
     assert late and max(late) < 0.02, late
     assert r["rim_folds_end"]["count_blank"] == 0, r["rim_folds_end"]
+    # and nowhere a fold stands on the dome: the lower face within less than the laminate's
+    # thickness of it (measured 0.34 mm, one cell bridging the fillet), its map drawn
+    assert r["height_above_dome_max_mm"] < 0.95, r["height_above_dome_max_mm"]
+    assert (shared_tmp / "dome_bending" / "layup_A" / "height_above_dome_map.png").exists()
     assert r["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1.0 + 1e-9)
 
 

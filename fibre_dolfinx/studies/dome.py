@@ -25,7 +25,8 @@ of the same element size for both processes), :func:`run_layup` runs it and retu
   fig. 4.19, and where S2 < 0 at the end (the fraction of the blank's cells per ply);
 * the folds of the top laminate ply's rim (:func:`rim_folds`: their count in the blank, their
   heights and angles; at 10, 5 and 0 mm before closure and at the end), the thesis' wrinkles,
-  which start in the flange (section 4.4.4);
+  which start in the flange (section 4.4.4), and the map of the laminate's height above the
+  dome at the end (:func:`height_above_dome`, a top view PNG in the lay-up's folder);
 * the largest fibre stress, the z-balance of the tools' and the d'Alembert forces (rubber
   press; diaphragms: the frame's, the dome's, the d'Alembert and damping forces against the
   pressure's resultant p·A, and the share of the last two at the end: a quasi-static state
@@ -47,6 +48,7 @@ from mpi4py import MPI
 from ..core import _compat
 from ..core.curves import amplitude
 from ..core.errors import SceneError, StepFailure
+from ..outputs.plots import plot_field_map
 from ..parts.tools import Motion
 from ..runner import Simulation
 from ..scene import load_scene
@@ -192,6 +194,23 @@ def negative_s2_fraction(simulation: Simulation, ply: int, radius: float) -> flo
     return negative / comm.allreduce(int(values.size))
 
 
+def height_above_dome(simulation: Simulation, path: Path, title: str) -> float | None:
+    """The wrinkle-height map of the last converged state: per cell, the highest of its contact
+    nodes' gaps to the dome (the laminate's lower face above the dome's surface [mm]: 0 where
+    it lies on the dome, a fold's height at its crest), drawn on the deformed top view
+    (`path`, a PNG); returns its largest value on every rank, or None without a dome."""
+    problem = simulation.problem
+    contact = problem.contacts.by_name.get("dome") if problem.contacts else None
+    if contact is None:
+        return None
+    problem.set_load_factor(problem.committed_load_factor)   # the tools where it converged
+    contact.update()                        # the gaps at that state (not a failed iterate's)
+    dofs = _compat.dofmap_array(contact.gap_k.function_space)[: problem.num_owned_cells]
+    values = contact.gap_k.x.array[dofs].max(axis=1)
+    plot_field_map(problem, values, "lower face above the dome [mm]", path, title)
+    return problem.comm.allreduce(float(values.max(initial=-math.inf)), op=MPI.MAX)
+
+
 def frame_and_pressure(raw: dict, lam: float) -> tuple[float, float]:
     """Diaphragm forming at load factor λ: the frame's travel [mm] (the ramped z displacement
     of the clamp on the rim) and the pressure difference [MPa] (the pressure load)."""
@@ -298,6 +317,9 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         "element_size_mm": float(simulation.mesh_data.element_size()),
         "contour_diagonal_asymmetry_mm": [diagonal_asymmetry(rim) for rim in rims],
         "fold_threshold_mm": fold_height,
+        "height_above_dome_max_mm": height_above_dome(
+            simulation, folder / "height_above_dome_map.png",
+            f"{LAYUP_NAMES[layup]}: height above the dome, last converged step"),
         "rim_folds_end": folds_at(len(steps) - 1),
         "shear_s_mm": profile["s"],
         "shear_135_deg": [None if v is None or not math.isfinite(v) else v
