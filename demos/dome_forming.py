@@ -273,44 +273,51 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # |---|---|---|---|
 # | A, membrane, 1e4 (the scene) | closes | 20 (9.7 mm) / 20 (6.6) / 12 (1.9) | ≤ 1.0 mm |
 # | **A, `--bending 0.5`** | **closes** | 10 (10.7) / 24 (6.1) / **0** | ≤ 3.2 mm |
+# | A, the same, 158 cells | 0.83 mm before | 18 (9.9) / 24 (5.5) / 14 (6.3) at 0.8 | ≤ 12.9 mm |
 # | A, the same, no damping | 0.59 mm before | 16 (10.1) / 18 (8.3) / 10 (3.3) at 0.6 | ≤ 6.5 mm |
 # | A, damping 30 1/s | 0.56 mm before | (the drape's quasi-static c: docs/bending.md) | — |
 # | A, no damping, κ = 5 | 0.62 mm before | (+ 10 cut-backs: bench `dome_thesis`'s) | ≤ 4.5 mm |
 # | A, no damping, D = 0.1 | 3.1 mm before | (a fifth of the rigidity) | ≤ 13.3 mm |
 # | A, membrane, 1e2 | 0.93 mm before | (fibres at 5.1 GPa) | ≤ 4.5 mm |
 # | A, no damping, 158 cells | 2.0 mm before | 20 (11.9) / 22 (6.6) / 24 (3.9) at 2 | ≤ 11.1 mm |
+# | B, `--bending 0.5` | 15.2 mm before | 12 (14.8) at 15.2 mm (the slip frame, below) | ≤ 0.5 mm |
 # | B, no damping | 13.6 mm before | 22 (14.7) at 13.6 mm | ≤ 0.9 mm |
 # | B, membrane, 1e2 | 28 mm before | (a slip frame the symmetry support no longer fits) | — |
+# | C, `--bending 0.5` | 15.0 mm before | 10 (13.8) at 15.0 mm (the slip frame) | ≤ 1.4 mm |
 # | C, no damping | 17.7 mm before | 10 (18.2) at 17.7 mm | ≤ 0.6 mm |
 # | D, membrane, 1e4 | closes | 16 (11.2) / 16 (5.9) / 10 (3.4) | ≤ 1.6 mm |
 # | D, `--bending 0.5` | 16.5 mm before | 10 (13.7) (the slip frame, as B's membrane) | ≤ 1.3 mm |
 # | D, no damping | 7.5 mm before | 14 (10.5) at 9.9 mm, 10 (8.8) at 7.5 mm | ≤ 10.3 mm |
 #
-# The cross-ply with bending closes fold-free, the thesis' experiment (fig. 4.13: "formed
-# without wrinkles"), where the membrane leaves 12 folds of up to 1.9 mm pressed into the
-# rubber; its fibre stress at 10 / 5 / 0 mm before closure is 18.6 / 33.4 / 48.4 MPa (largest
-# cell) and 1.0 / 4.7 / 4.5 MPa (top ply's median; the thesis: ~5 MPa for the CP), 78 MPa the
-# largest of the run (the membrane's: 78); S2 min −22 MPa (membrane −37), contour deviation
-# 10.1 mm (11.5), mould force at closure 5906 N (whole blank), 129 increments, 81 s. The
-# d'Alembert and damping forces against the mould's: in the last 5 mm median 0.14 %, at most
-# 0.77 % (quasi-static); from 25 to 5 mm median 10 %, at most 33 % (the damping carries the
-# blank moving at ~100 mm/s: a crutch there); in the first 25 mm about 60 % (a few N of mould
-# force set the blank moving from rest). So bending with damping, not inertia, is what closes
-# the cross-ply at a hundredth of the inertia: without damping the folds snap through near
-# closure (the thesis' mesh, 359 cells, κ = 5: at λ = 0.812 the d'Alembert force jumps to
-# 270–545 N of the quarter's 700–940 N mould force, the fibre stress to 3.4 GPa for a step,
-# and the increments fall to 1e-4; stopped by hand at λ = 0.817 after 4 minutes).
+# On 97 cells the cross-ply with bending closes fold-free, the thesis' experiment (fig. 4.13:
+# "formed without wrinkles"), where the membrane leaves 12 folds of up to 1.9 mm pressed into the
+# rubber. That is not converged in the mesh: on 158 cells the same run stops 0.83 mm before
+# closure with 14 folds of up to 6.3 mm, the mould indented 12.9 mm (5 mm before closure both
+# meshes count 24 folds, 6.1 / 5.5 mm high). On 97 cells its fibre stress at 10 / 5 / 0 mm before
+# closure is 18.6 / 33.4 / 48.4 MPa (largest cell) and 1.0 / 4.7 / 4.5 MPa (top ply's median; the
+# thesis: ~5 MPa for the CP), 78 MPa the largest of the run (the membrane's: 78); S2 min −22 MPa
+# (membrane −37), contour deviation 10.1 mm (11.5), mould force at closure 5906 N (whole blank),
+# 129 increments, 81 s. The d'Alembert and damping forces against the mould's: in the last 5 mm
+# median 0.14 %, at most 0.77 % (quasi-static); from 25 to 5 mm median 10 %, at most 33 % (the
+# damping carries the blank moving at ~100 mm/s: a crutch there); in the first 25 mm about 60 % (a
+# few N of mould force set the blank moving from rest). So bending with damping, not inertia, is
+# what closes the cross-ply (97 cells) at a hundredth of the inertia: without damping the folds
+# snap through near closure (the thesis' mesh, 359 cells, κ = 5: at λ = 0.812 the d'Alembert force
+# jumps to 270–545 N of the quarter's 700–940 N mould force, the fibre stress to 3.4 GPa for a
+# step, and the increments fall to 1e-4; stopped by hand at λ = 0.817 after 4 minutes).
 #
-# Not reproduced: the other lay-ups. D (the QI, the thesis' severe wrinkles) stops 16.5 mm
-# before closure with damping (at a node of the symmetry edge the plies' slip frame no longer
-# fits the support: SLIP_FRAME_UNFIT; letting the frame lock down to |n × e_c| = 1e-3 instead
-# of 0.1 moves the stop to 15.1 mm, DIVERGED_MAX_IT, not kept), 7.5 mm without, with its folds
-# 10 mm deep in the rubber; B and C stop 13.6 and 17.7 mm before closure (the quarter with
-# symmetry planes is an approximation for these two, and so are its held slopes). The fold
-# count is not converged in the mesh (A without damping: 16–18 folds on 97 cells, 20–24 on
-# 158). Open: a mesh that resolves the folds (the thesis: the element at most a third of the
-# smallest wrinkle; these folds are 30–40 mm apart on 10 mm elements), the whole blank for B
-# and C, the rigidity of the molten laminate, and a path through the snaps with less damping.
+# Not reproduced: the other lay-ups. With damping B, C and D stop 15–16.5 mm before closure, all
+# three at the same node of the x axis (x = 101 mm, by the rim), where the plies' slip frame no
+# longer fits the symmetry support (SLIP_FRAME_UNFIT: by the frame lock's rule the sheet's normal
+# there is within 6° of the axis normal, |n × e_y| < 0.1, the flange folded into the symmetry
+# plane; letting the frame lock down to |n × e_c| = 1e-3 instead of 0.1 moved D's stop to 15.1 mm,
+# DIVERGED_MAX_IT, not kept). Without damping D gets to 7.5 mm, its folds 10 mm deep in the
+# rubber, B and C to 13.6 and 17.7 mm (the quarter with symmetry planes is an approximation for
+# these two, and so are its held slopes). The fold count is not converged in the mesh either (A
+# without damping: 16–18 folds on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds
+# (the thesis: the element at most a third of the smallest wrinkle; these folds are 30–40 mm apart
+# on 10 mm elements), the whole blank for B and C, the rigidity of the molten laminate, and a path
+# through the snaps with less damping.
 #
 # ### Side by side with the thesis
 #
