@@ -12,6 +12,7 @@ from mpi4py import MPI
 from scipy.optimize import brentq
 from util import COMM, DEMOS, cli, demo_raw, make_problem, run_raw
 
+from fibre_dolfinx.core import _compat
 from fibre_dolfinx.mesh.build import build_mesh
 from fibre_dolfinx.scene import load_scene
 from fibre_dolfinx.studies.analysis import jacobian_error
@@ -211,3 +212,41 @@ def test_element_size_of_the_penalty_rule(mesh, size):
            "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0}]}
     scene = load_scene(None, None, raw=raw)
     assert build_mesh(scene, COMM).element_size() == pytest.approx(size, rel=1e-12)
+
+
+@pytest.mark.parametrize("inner", [None, 60.0])
+def test_whole_disc_has_its_rim(inner):
+    """The whole disc (mesh.params.sector = "full") names its circumference "rim" (and an
+    embedded circle "inner_rim") and has no symmetry edges: the tagged facets' chords sum to 2πR
+    less the chords' own shortfall. (A whole circle's centre of mass lies on both axes, and the
+    builder named it x_axis before.)"""
+    params = {"radius": 100.0, "sector": "full", "elements": 200}
+    if inner is not None:
+        params["inner_radius"] = inner
+    raw = {"mesh": {"geometry": "disc", "params": params},
+           "kinematics": {"kind": "membrane", "thickness": 1.0},
+           "material": [{"law": "elastic_isotropic", "volume_fraction": 1.0, "modulus": 1.0}]}
+    mesh_data = build_mesh(load_scene(None, None, raw=raw), COMM)
+    assert "x_axis" not in mesh_data.names and "y_axis" not in mesh_data.names
+    msh, tags = mesh_data.mesh, mesh_data.facet_tags
+    msh.topology.create_connectivity(1, 2)
+    msh.topology.create_connectivity(2, 1)
+    f2c, c2f = msh.topology.connectivity(1, 2), msh.topology.connectivity(2, 1)
+    owned = msh.topology.index_map(1).size_local
+    nodes = _compat.geometry_dofmap(msh)
+    for name, radius in (("rim", 100.0), ("inner_rim", inner)):
+        if radius is None:
+            assert name not in mesh_data.names
+            continue
+        facets = tags.indices[(tags.values == mesh_data.names[name]) & (tags.indices < owned)]
+        chords = []
+        for facet in facets:      # facet i of a triangle is opposite its (P1 geometry) node i
+            cell = f2c.links(facet)[0]
+            ends = np.delete(nodes[cell], int(np.flatnonzero(c2f.links(cell) == facet)[0]))
+            chords.append(float(np.linalg.norm(np.diff(msh.geometry.x[ends], axis=0))))
+        chords = np.array(chords)
+        length = COMM.allreduce(float(chords.sum()))
+        # each chord l of an arc of the circle falls short of it by l³/(24 R²) (+ O(l⁵): 1 % of
+        # it at these l/R ≈ 0.2): the tagged facets are the whole circle, each once
+        deficit = COMM.allreduce(float(np.sum(chords ** 3)) / (24.0 * radius ** 2))
+        assert abs(2.0 * math.pi * radius - length - deficit) < 0.02 * deficit, (name, length)

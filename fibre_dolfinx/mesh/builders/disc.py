@@ -64,7 +64,11 @@ def build(gmsh, params: dict, gdim: int) -> None:
         low, high = gmsh.model.getParametrizationBounds(1, curve)
         px, py, _ = gmsh.model.getValue(1, curve, [0.5 * (low[0] + high[0])])
         reach = math.hypot(px, py)                       # of a point half-way along it
-        name = ("x_axis" if abs(cy) < 1e-9 * R else "y_axis" if abs(cx) < 1e-9 * R
+        # an axis edge lies on its axis (the quarter's straight edges); a whole circle's
+        # centre of mass is on both axes, so the test is the quarter's only
+        on_axis = quarter and max(abs(cx), abs(cy)) > 1e-9 * R
+        name = ("x_axis" if on_axis and abs(cy) < 1e-9 * R
+                else "y_axis" if on_axis and abs(cx) < 1e-9 * R
                 else "rim" if reach > R * (1.0 - 1e-6) else "inner_rim")
         groups[name].append(curve)
     for name, curves in groups.items():
