@@ -311,13 +311,17 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # longer fits the symmetry support (SLIP_FRAME_UNFIT: by the frame lock's rule the sheet's normal
 # there is within 6° of the axis normal, |n × e_y| < 0.1, the flange folded into the symmetry
 # plane; letting the frame lock down to |n × e_c| = 1e-3 instead of 0.1 moved D's stop to 15.1 mm,
-# DIVERGED_MAX_IT, not kept). Without damping D gets to 7.5 mm, its folds 10 mm deep in the
-# rubber, B and C to 13.6 and 17.7 mm (the quarter with symmetry planes is an approximation for
-# these two, and so are its held slopes). The fold count is not converged in the mesh either (A
-# without damping: 16–18 folds on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds
-# (the thesis: the element at most a third of the smallest wrinkle; these folds are 30–40 mm apart
-# on 10 mm elements), the whole blank for B and C, the rigidity of the molten laminate, and a path
-# through the snaps with less damping.
+# DIVERGED_MAX_IT, not kept). But the symmetry planes are not what stops D: the whole blank
+# (`mesh.params.sector = "full"`, 388 cells, no supports, no held slopes, the same settings) stops
+# earlier, 23 mm before closure (λ = 0.503, DIVERGED_MAX_IT; Newton there converges with powers
+# 1.0–1.5 even in its converged steps, against 2 in the quarter's: not looked into). Without
+# damping D gets to 7.5 mm, its folds 10 mm deep in the rubber, B and C to 13.6
+# and 17.7 mm (the quarter with symmetry planes is an approximation for these two, and so are its
+# held slopes). The fold count is not converged in the mesh either (A without damping: 16–18 folds
+# on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds (the thesis: the element at
+# most a third of the smallest wrinkle; these folds are 30–40 mm apart on 10 mm elements), the
+# whole blank for B and C, the rigidity of the molten laminate, and a path through the snaps with
+# less damping.
 #
 # ### Side by side with the thesis
 #
