@@ -313,9 +313,9 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # plane; letting the frame lock down to |n × e_c| = 1e-3 instead of 0.1 moved D's stop to 15.1 mm,
 # DIVERGED_MAX_IT, not kept). But the symmetry planes are not what stops D: the whole blank
 # (`mesh.params.sector = "full"`, 388 cells, no supports, no held slopes, the same settings) stops
-# earlier, 23 mm before closure (λ = 0.503, DIVERGED_MAX_IT; Newton there converges with powers
-# 1.0–1.5 even in its converged steps, against 2 in the quarter's: not looked into). Without
-# damping D gets to 7.5 mm, its folds 10 mm deep in the rubber, B and C to 13.6
+# earlier, 23 mm before closure (λ = 0.503, DIVERGED_MAX_IT; ε_d's power n about 1.5 in the
+# converged steps, as in the quarter's: the condensed assumed strains of a dragged laminate,
+# docs/laminates.md). Without damping D gets to 7.5 mm, its folds 10 mm deep in the rubber, B and C to 13.6
 # and 17.7 mm (the quarter with symmetry planes is an approximation for these two, and so are its
 # held slopes). The fold count is not converged in the mesh either (A without damping: 16–18 folds
 # on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds (the thesis: the element at
