@@ -314,14 +314,13 @@ def main(out: Path, short: bool = False, layups: str | None = None,
 # DIVERGED_MAX_IT, not kept). But the symmetry planes are not what stops D: the whole blank
 # (`mesh.params.sector = "full"`, 388 cells, no supports, no held slopes, the same settings) stops
 # earlier, 23 mm before closure (λ = 0.503, DIVERGED_MAX_IT; ε_d's power n about 1.5 in the
-# converged steps, as in the quarter's: the condensed assumed strains of a dragged laminate,
-# docs/laminates.md). Without damping D gets to 7.5 mm, its folds 10 mm deep in the rubber, B and C to 13.6
-# and 17.7 mm (the quarter with symmetry planes is an approximation for these two, and so are its
-# held slopes). The fold count is not converged in the mesh either (A without damping: 16–18 folds
-# on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds (the thesis: the element at
-# most a third of the smallest wrinkle; these folds are 30–40 mm apart on 10 mm elements), the
-# whole blank for B and C, the rigidity of the molten laminate, and a path through the snaps with
-# less damping.
+# converged steps, as in the quarter's). Without damping D gets to 7.5 mm, its folds 10 mm deep in
+# the rubber, B and C to 13.6 and 17.7 mm (the quarter with symmetry planes is an approximation
+# for these two, and so are its held slopes). The fold count is not converged in the mesh either
+# (A without damping: 16–18 folds on 97 cells, 20–24 on 158). Open: a mesh that resolves the folds
+# (the thesis: the element at most a third of the smallest wrinkle; these folds are 30–40 mm apart
+# on 10 mm elements), the whole blank for B and C, the rigidity of the molten laminate, and a path
+# through the snaps with less damping.
 #
 # ### Side by side with the thesis
 #
