@@ -8,6 +8,7 @@ share, no rim fold at closure); the rim-fold measure against closed-form rims.""
 import math
 
 import numpy as np
+import pytest
 import structural
 from util import COMM, load_demo
 
@@ -137,6 +138,29 @@ def test_dome_with_bending_closes_quasi_statically_and_fold_free(shared_tmp):
     assert r["height_above_dome_max_mm"] < 0.95, r["height_above_dome_max_mm"]
     assert (shared_tmp / "dome_bending" / "layup_A" / "height_above_dome_map.png").exists()
     assert r["dome_penetration_max_mm"] <= 0.01 * 0.95 * (1.0 + 1e-9)
+
+
+def test_a_lay_up_that_stops_is_measured_to_where_it_stopped(shared_tmp):
+    """A lay-up that gives up is a result: dome.run_layup returns where and why it stopped, and
+    the measures of its converged steps (`measured`, read back from the summary the run wrote
+    on giving up). Made to stop: the short cross-ply with at most 8 Newton iterations and no
+    cut-back (measured: 31 increments, stopped at λ = 0.9457, 0.72 mm before closure; its
+    failed attempt ends at ε_u = 7.4e-10, ε_d = 5.3e-9, five times the tolerance, far from
+    round-off). Checked: the measured steps are the converged ones up to the stop, the stroke
+    is the mould's at that load factor, and the z-forces balance there as in a closed run."""
+    demo = load_demo("dome_forming")
+    raw = read_toml(demo.SCENE)
+    raw["solver"] = {**raw.get("solver", {}), "max_it": 8}
+    raw["steps"]["max_cutbacks"] = 0
+    r = dome.run_layup(raw, "A", shared_tmp / "stops", short=True, scene_path=demo.SCENE)
+    assert not r["closed"] and "gave up at load factor" in r["failed"], r
+    m = r["measured"]
+    assert not m["closed"] and m["increments"] == len(m["load_factor"]) > 10
+    assert m["load_factor"][-1] == pytest.approx(r["load_factor"], rel=1e-12)
+    assert m["stroke_mm"] == pytest.approx(r["stroke_mm"], rel=1e-12)
+    assert m["distance_to_closure_mm"][-1] == pytest.approx(dome.mould_stroke(raw)
+                                                            - r["stroke_mm"], abs=1e-9)
+    assert m["z_balance_relative"] < 1e-8
 
 
 def test_rim_folds_count_and_height():
