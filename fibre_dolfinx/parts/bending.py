@@ -19,11 +19,11 @@ E h = 1e3 N/mm, D = 1 N·mm: off the circle by 1.3e-3 / 2.9e-3 / 4.5e-3 of the d
 20 / 40 / 80 cells, growing; n D on u: 1.4e-4 / 2.8e-4 / 3.0e-4; one QTR ply 3.7e-5 on 40).
 What n D on u leaves: the curvature energy's pull on the mid-surface it is measured on (a
 stretch of order D κ²/(E h)) is carried by the top ply's membrane alone, so frictionless plies
-slip by about L D κ²/(E h) (8.1e-4 mm there; 8.4e-6 mm at E h = 1e5: as 1/(E h)),
-docs/bending.md, "Laminates". One rigidity for every ply and
-isotropic (per-direction rigidities would have to turn with each ply's angle; [bending] has
-one direction), the plies whole (a partial ply's rigidity would vary from cell to cell), not
-stacked (each stacked ply is a membrane of its own). docs/bending.md, "Laminates".
+slip by about L D κ²/(E h) (8.1e-4 mm there; 8.4e-6 mm at E h = 1e5: as 1/(E h)). One
+rigidity for every ply and isotropic (per-direction rigidities would have to turn with each
+ply's angle; [bending] has one direction), the plies whole (a partial ply's rigidity would
+vary from cell to cell), not stacked (each stacked ply is a membrane of its own).
+docs/bending.md, "Laminates".
 """
 
 from __future__ import annotations
@@ -128,7 +128,6 @@ class Bending(Part):
         clamped = ufl.Measure("ds", domain=msh, subdomain_data=self.clamped_tags,
                               metadata={"quadrature_degree": 2})(1)
         self.u = u
-        self.plies = plies
         # the sum as a Constant's value (physics/bending.py): the kernels of one ply's
         rigidities = tuple(plies * d for d in spec["rigidities"])
         self.model = BendingEnergy(u, msh, rigidities, spec["direction"], spec["penalty"],

@@ -208,7 +208,7 @@ class SemiQuadratic:
             for d in range(self.k):
                 weight = directions[:, c, d]
                 # the free variant's axes: one each (the others keep the pattern of any n_e)
-                keep = weight != 0.0 if self.free else np.ones(len(mid), dtype=bool)
+                keep = weight != 0.0 if self.free else slice(None)
                 rows.append(mid[keep] * bs + c)
                 cols.append(start[mid[keep]] + d)
                 vals.append(weight[keep])
@@ -228,8 +228,7 @@ class SemiQuadratic:
             cols.append(g[corner] * bs + c)
             vals.append(np.ones(len(corner)))
             for d in range(self.k):
-                keep = (directions[:, c, d] != 0.0 if self.free
-                        else np.ones(len(mid), dtype=bool))
+                keep = directions[:, c, d] != 0.0 if self.free else slice(None)
                 n = directions[keep, c, d]
                 mid_d, i_d, j_d = mid[keep], i[keep], j[keep]
                 rows += [first[mid_d] + d] * 3

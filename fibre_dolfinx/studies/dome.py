@@ -37,7 +37,6 @@ of the same element size for both processes), :func:`run_layup` runs it and retu
 from __future__ import annotations
 
 import copy
-import json
 import math
 import time
 from pathlib import Path
@@ -142,7 +141,7 @@ def diagonal_asymmetry(points: np.ndarray) -> float:
 
 
 def rim_folds(points: np.ndarray, threshold: float) -> dict:
-    """The folds (wrinkles) of a quarter's deformed rim, its points (m, 3) in angle order: the
+    """The folds (wrinkles) of a quarter's deformed rim, its points (m, 3) in any order: the
     rim's height z(θ) less its smooth part (the least-squares fit of 1, cos 2θ, cos 4θ: what is
     mirror-symmetric about both axes, as the quarter's draw-in is), and of that the local
     maxima whose prominence (the drop to the higher of the lowest points between it and the
@@ -262,9 +261,8 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
             failed["frame_mm"], failed["pressure_MPa"] = frame_and_pressure(raw,
                                                                             exc.load_factor)
         # its converged steps are measured as a closed run's, under "measured" (the summary
-        # the run wrote on giving up; the problem holds the last converged state)
-        simulation.problem.comm.barrier()
-        summary = json.loads((folder / "summary.json").read_text())
+        # the run finalised on giving up; the problem holds the last converged state)
+        summary = simulation.summary
         if not any(s["converged"] for s in summary["steps"]):
             return failed
     wall = time.perf_counter() - t0
@@ -335,6 +333,8 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
         dynamic = [p["inertia_z_N"] + p.get("damping_z_N", 0.0) for p in probes]
         z = [p["mould_z_N"] + p["dome_z_N"] + f for p, f in zip(probes, dynamic, strict=True)]
         scale = max(max(abs(p["mould_z_N"]), abs(p["dome_z_N"])) for p in probes)
+        # the converged steps nearest 10, 5 and 0 mm before closure (where fig. 4.17 looks)
+        nearest = {d: int(np.argmin(np.abs(np.asarray(distance) - d))) for d in (10.0, 5.0, 0.0)}
         result.update({
             "stroke_mm": stroke - distance[-1], "distance_to_closure_mm": distance,
             "mould_force_z_N": [4.0 * p["mould_z_N"] for p in probes],     # the whole blank
@@ -348,14 +348,11 @@ def run_layup(raw: dict, layup: str, out: Path, short: bool = False,
             # look (fig. 4.17: 10 and 5 mm before closure) and at closure
             "fibre_stress_before_closure": {
                 f"{d:g}": {"distance_mm": distance[i], "max_MPa": fibre_max[i],
-                           "median_MPa": fibre_median[i]}
-                for d in (10.0, 5.0, 0.0)
-                for i in [int(np.argmin(np.abs(np.asarray(distance) - d)))]},
+                           "median_MPa": fibre_median[i]} for d, i in nearest.items()},
             # the top ply's rim folds there too (the thesis' wrinkles start in the flange)
             "rim_folds_before_closure": {
                 f"{d:g}": {"distance_mm": distance[i], **folds_at(i)}
-                for d in (10.0, 5.0, 0.0)
-                for i in [int(np.argmin(np.abs(np.asarray(distance) - d)))]}})
+                for d, i in nearest.items()}})
     else:
         frame, pressure = zip(*(frame_and_pressure(raw, s["load_factor"]) for s in steps),
                               strict=True)
