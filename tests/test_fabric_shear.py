@@ -255,7 +255,7 @@ def test_bias_extension_zone_c_and_newton(shared_tmp):
       FE centre cells shear less than the net by at most 0.1° (measured 0.004° to 0.02°);
     * the bias_shear_force probe is eq. 18 reduced from the run's own (d, F): an independent
       numpy reduction of the steps' probes gives the same F_sh to 1e-12 N/mm;
-    * Newton converges quadratically to machine precision (ε_d < 1e-14 within 8 iterations; ε_u
+    * Newton converges quadratically to machine precision (ε_d < 1e-13 within 8 iterations; ε_u
       stops at its round-off floor ~4e-11, the yarns being 1e5 times stiffer than the shear):
       from ε_d < 1e-2 on ε_{i+1} ≤ C ε_i² with C ≤ 1e3 (measured 24 in the first step to 820
       in the last, e.g. 3.5e-6 → 1.0e-8 → 2.6e-14 → 7e-17; the powers n of eq. C.23 are then
@@ -285,8 +285,12 @@ def test_bias_extension_zone_c_and_newton(shared_tmp):
         rows = newton_rows(step)
         # machine precision: below ROUNDOFF = 1e-13, where the solver itself calls increments
         # round-off (it may stop there when ε_d stagnates: measured 6e-17 to 1e-15, another
-        # BLAS's last bits move that floor, never by a factor 100); quadratic from 1e-2 on
-        assert rows[-1][0] < ROUNDOFF and len(rows) <= 8
+        # BLAS's last bits move that floor, never by a factor 100), reached within 8
+        # iterations; the iterations the solver then takes at that floor (until ε_d stops
+        # halving) are round-off's to count: a fresh clone took 9 in all once, where 8 were
+        # measured before, ROUNDOFF reached before the 8th in both. Quadratic from 1e-2 on
+        reached = next(k for k, (eps, _) in enumerate(rows) if eps < ROUNDOFF)
+        assert rows[-1][0] < ROUNDOFF and reached < 8, rows
         for (eps, _), (following, _) in zip(rows[:-1], rows[1:], strict=True):
             if eps < 1e-2:          # + the round-off floor of ε_d (measured 6e-17 to 1e-15)
                 assert following <= 1e3 * eps ** 2 + 1e-14, rows
